@@ -1,0 +1,646 @@
+//! `compile`: check a spec once and build the immutable [`Model`].
+//!
+//! Every check runs even after a fault is found, so one pass reports everything wrong with a
+//! file. Checks that need a resolved name (a site's body, a path's sites) are skipped for
+//! items whose name did not resolve, which keeps the report to root causes.
+
+use std::collections::HashMap;
+
+use nalgebra::{Matrix3, Quaternion, SymmetricEigen, Unit, UnitQuaternion, Vector3};
+
+use crate::error::{Fault, ItemKind, ModelError};
+use crate::model::{BodyId, JointId, Model, MuscleId, PathNode, SiteId, SurfaceId};
+use crate::spec::{AnatomySpec, Inertial, PathElement, Shape};
+
+/// How far a written quaternion's norm may be from 1 before it is an error. Four-decimal
+/// quaternions typed by hand are off by ~1e-4; anything beyond 1e-3 is a mistake, not rounding.
+/// Accepted quaternions are normalised.
+const QUAT_NORM_TOLERANCE: f64 = 1e-3;
+
+/// Tolerance on the sum of slip shares (the contract: 1 within 1e-9).
+const SHARE_SUM_TOLERANCE: f64 = 1e-9;
+
+/// Relative slack on the inertia triangle inequality, so that a thin rod (I1 = I2 + I3 up to
+/// rounding) is accepted.
+const TRIANGLE_SLACK: f64 = 1e-9;
+
+/// Checks `spec` and builds the [`Model`], or returns every fault found.
+pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
+    let mut c = Checker::default();
+
+    let body_index = c.names(ItemKind::Body, spec.bodies.iter().map(|b| b.name.as_str()));
+    c.names(ItemKind::Joint, spec.joints.iter().map(|j| j.name.as_str()));
+    let site_index = c.names(ItemKind::Site, spec.sites.iter().map(|s| s.name.as_str()));
+    let surface_index = c.names(
+        ItemKind::Surface,
+        spec.surfaces.iter().map(|s| s.name.as_str()),
+    );
+    c.names(
+        ItemKind::Muscle,
+        spec.muscles.iter().map(|m| m.name.as_str()),
+    );
+
+    // --- Body tree ------------------------------------------------------------------------
+    let n_bodies = spec.bodies.len();
+    let mut parent_of: Vec<Option<usize>> = vec![None; n_bodies];
+    let mut roots = Vec::new();
+    for (i, body) in spec.bodies.iter().enumerate() {
+        match &body.parent {
+            None => roots.push(i),
+            Some(p) => match body_index.get(p.as_str()) {
+                Some(&pi) => parent_of[i] = Some(pi),
+                None => c.push(Fault::UnknownParent {
+                    body: body.name.clone(),
+                    parent: p.clone(),
+                }),
+            },
+        }
+    }
+    match roots.len() {
+        0 if n_bodies > 0 => c.push(Fault::NoRoot),
+        0 | 1 => {}
+        _ => c.push(Fault::MultipleRoots {
+            roots: roots.iter().map(|&i| spec.bodies[i].name.clone()).collect(),
+        }),
+    }
+    if n_bodies == 0 {
+        c.push(Fault::NoRoot);
+    }
+    // Preorder from the root(s), children in spec order: parents get smaller ids than children.
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); n_bodies];
+    for (i, p) in parent_of.iter().enumerate() {
+        if let Some(p) = *p {
+            children[p].push(i);
+        }
+    }
+    let mut order = Vec::with_capacity(n_bodies);
+    let mut stack: Vec<usize> = roots.iter().rev().copied().collect();
+    while let Some(b) = stack.pop() {
+        order.push(b);
+        stack.extend(children[b].iter().rev());
+    }
+    if order.len() < n_bodies {
+        let mut reached = vec![false; n_bodies];
+        for &b in &order {
+            reached[b] = true;
+        }
+        // Unreached bodies whose parent resolved lie on or below a cycle of parents.
+        let bodies: Vec<String> = (0..n_bodies)
+            .filter(|&i| !reached[i] && parent_of[i].is_some())
+            .map(|i| spec.bodies[i].name.clone())
+            .collect();
+        if !bodies.is_empty() {
+            c.push(Fault::Cycle { bodies });
+        }
+    }
+    let mut new_id = vec![usize::MAX; n_bodies];
+    for (new, &old) in order.iter().enumerate() {
+        new_id[old] = new;
+    }
+    // `None`: no such body. `Some(None)`: the body exists but is not reachable from the root,
+    // which is already reported (unknown parent, cycle) and must not cascade.
+    let body_lookup = |name: &str| -> Option<Option<BodyId>> {
+        body_index.get(name).map(|&i| {
+            Some(new_id[i])
+                .filter(|&n| n != usize::MAX)
+                .map(BodyId::from_usize)
+        })
+    };
+
+    // --- Body numbers ---------------------------------------------------------------------
+    let mut body_pos = vec![Vector3::zeros(); order.len()];
+    let mut body_quat = vec![UnitQuaternion::identity(); order.len()];
+    let mut body_mass = vec![0.0; order.len()];
+    let mut body_com = vec![Vector3::zeros(); order.len()];
+    let mut body_inertia = vec![Matrix3::zeros(); order.len()];
+    for (i, body) in spec.bodies.iter().enumerate() {
+        let item = &body.name;
+        let pos = c.vec3(ItemKind::Body, item, "pos", body.pos);
+        let quat = c.quat(ItemKind::Body, item, "quat", body.quat);
+        let (mass, com, inertia) = match &body.inertial {
+            None => (0.0, Vector3::zeros(), Matrix3::zeros()),
+            Some(inertial) => c.inertial(item, inertial),
+        };
+        if new_id[i] != usize::MAX {
+            let n = new_id[i];
+            body_pos[n] = pos;
+            body_quat[n] = quat;
+            body_mass[n] = mass;
+            body_com[n] = com;
+            body_inertia[n] = inertia;
+        }
+    }
+    let body_parent: Vec<Option<BodyId>> = order
+        .iter()
+        .map(|&old| parent_of[old].map(|p| BodyId::from_usize(new_id[p])))
+        .collect();
+
+    // --- Joints ---------------------------------------------------------------------------
+    let mut joint_body = Vec::with_capacity(spec.joints.len());
+    let mut joint_axis = Vec::with_capacity(spec.joints.len());
+    let mut joint_pos = Vec::with_capacity(spec.joints.len());
+    let mut joint_range = Vec::with_capacity(spec.joints.len());
+    let mut joint_damping = Vec::with_capacity(spec.joints.len());
+    let mut joint_reference = Vec::with_capacity(spec.joints.len());
+    for joint in &spec.joints {
+        let item = &joint.name;
+        let body = c.body_ref(ItemKind::Joint, item, &joint.body, &body_lookup);
+        let axis = c.vec3(ItemKind::Joint, item, "axis", joint.axis);
+        let axis = match Unit::try_new(axis, 1e-12) {
+            Some(a) => a,
+            None => {
+                if axis.iter().all(|v| v.is_finite()) {
+                    c.push(Fault::ZeroAxis {
+                        joint: item.clone(),
+                    });
+                }
+                Vector3::z_axis()
+            }
+        };
+        let pos = c.vec3(ItemKind::Joint, item, "pos", joint.pos);
+        let [lo, hi] = joint.range;
+        let lo = c.finite(ItemKind::Joint, item, "range", lo);
+        let hi = c.finite(ItemKind::Joint, item, "range", hi);
+        if lo > hi {
+            c.push(Fault::InvalidRange {
+                joint: item.clone(),
+                min: lo,
+                max: hi,
+            });
+        }
+        let damping = joint.damping.unwrap_or(0.0);
+        let damping = c.non_negative(ItemKind::Joint, item, "damping", damping);
+        let reference = c.finite(
+            ItemKind::Joint,
+            item,
+            "reference",
+            joint.reference.unwrap_or(0.0),
+        );
+        joint_body.push(body.unwrap_or(BodyId(0)));
+        joint_axis.push(axis);
+        joint_pos.push(pos);
+        joint_range.push([lo, hi]);
+        joint_damping.push(damping);
+        joint_reference.push(reference);
+    }
+    // Joints grouped by body, DoF order within a body.
+    let mut body_joint_adr = vec![0; order.len()];
+    let mut body_joint_num = vec![0; order.len()];
+    let mut body_joint_list = Vec::with_capacity(joint_body.len());
+    for b in 0..order.len() {
+        body_joint_adr[b] = body_joint_list.len();
+        for (j, jb) in joint_body.iter().enumerate() {
+            if jb.index() == b {
+                body_joint_list.push(JointId::from_usize(j));
+            }
+        }
+        body_joint_num[b] = body_joint_list.len() - body_joint_adr[b];
+    }
+
+    // --- Sites and surfaces ---------------------------------------------------------------
+    let mut site_body = Vec::with_capacity(spec.sites.len());
+    let mut site_pos = Vec::with_capacity(spec.sites.len());
+    for site in &spec.sites {
+        let body = c.body_ref(ItemKind::Site, &site.name, &site.body, &body_lookup);
+        site_body.push(body.unwrap_or(BodyId(0)));
+        site_pos.push(c.vec3(ItemKind::Site, &site.name, "pos", site.pos));
+    }
+    let mut surface_body = Vec::with_capacity(spec.surfaces.len());
+    let mut surface_pos = Vec::with_capacity(spec.surfaces.len());
+    let mut surface_quat = Vec::with_capacity(spec.surfaces.len());
+    let mut surface_shape = Vec::with_capacity(spec.surfaces.len());
+    for surface in &spec.surfaces {
+        let item = &surface.name;
+        let body = c.body_ref(ItemKind::Surface, item, &surface.body, &body_lookup);
+        surface_body.push(body.unwrap_or(BodyId(0)));
+        surface_pos.push(c.vec3(ItemKind::Surface, item, "pos", surface.pos));
+        surface_quat.push(c.quat(ItemKind::Surface, item, "quat", surface.quat));
+        match surface.shape {
+            Shape::Sphere { radius } => {
+                c.positive(ItemKind::Surface, item, "radius", radius);
+            }
+            Shape::Cylinder {
+                radius,
+                half_length,
+            } => {
+                c.positive(ItemKind::Surface, item, "radius", radius);
+                c.positive(ItemKind::Surface, item, "half_length", half_length);
+            }
+        }
+        surface_shape.push(surface.shape);
+    }
+
+    // --- Muscles --------------------------------------------------------------------------
+    let mut muscle_branch_adr = Vec::with_capacity(spec.muscles.len());
+    let mut muscle_branch_num = Vec::with_capacity(spec.muscles.len());
+    let mut branch_muscle = Vec::new();
+    let mut branch_slip = Vec::new();
+    let mut branch_share = Vec::new();
+    let mut branch_node_adr = Vec::new();
+    let mut branch_node_num = Vec::new();
+    let mut path_node = Vec::new();
+    for (mi, muscle) in spec.muscles.iter().enumerate() {
+        let item = &muscle.name;
+        c.positive(ItemKind::Muscle, item, "f_max", muscle.f_max);
+        c.positive(
+            ItemKind::Muscle,
+            item,
+            "optimal_fiber_length",
+            muscle.optimal_fiber_length,
+        );
+        c.positive(
+            ItemKind::Muscle,
+            item,
+            "tendon_slack_length",
+            muscle.tendon_slack_length,
+        );
+        if !(0.0 < muscle.ia && muscle.ia <= 1.0) {
+            c.push(Fault::IaOutOfRange {
+                muscle: item.clone(),
+                ia: muscle.ia,
+            });
+        }
+        if !(muscle.pennation >= 0.0 && muscle.pennation < std::f64::consts::FRAC_PI_2) {
+            c.push(Fault::PennationOutOfRange {
+                muscle: item.clone(),
+                pennation: muscle.pennation,
+            });
+        }
+
+        let resolve = |elements: &[PathElement], c: &mut Checker| -> Vec<Option<PathNode>> {
+            elements
+                .iter()
+                .map(|e| match e {
+                    PathElement::Site(s) => c.site_ref(item, s, &site_index).map(PathNode::Site),
+                    PathElement::Wrap { surface, side } => {
+                        let sf = match surface_index.get(surface.as_str()) {
+                            Some(&i) => Some(SurfaceId::from_usize(i)),
+                            None => {
+                                c.push(Fault::UnknownSurface {
+                                    muscle: item.clone(),
+                                    surface: surface.clone(),
+                                });
+                                None
+                            }
+                        };
+                        let side = match side {
+                            None => Some(None),
+                            Some(s) => c.site_ref(item, s, &site_index).map(Some),
+                        };
+                        match (sf, side) {
+                            (Some(surface), Some(side)) => Some(PathNode::Wrap { surface, side }),
+                            _ => None,
+                        }
+                    }
+                })
+                .collect()
+        };
+        let common = resolve(&muscle.path, &mut c);
+
+        muscle_branch_adr.push(branch_muscle.len());
+        let mut branches: Vec<(Option<String>, f64, Vec<Option<PathNode>>)> = Vec::new();
+        if muscle.slips.is_empty() {
+            branches.push((None, 1.0, common.clone()));
+        } else {
+            c.names(ItemKind::Slip, muscle.slips.iter().map(|s| s.name.as_str()));
+            let mut sum = 0.0;
+            for slip in &muscle.slips {
+                c.positive(ItemKind::Slip, &slip.name, "share", slip.share);
+                sum += slip.share;
+                let mut full = common.clone();
+                full.extend(resolve(&slip.path, &mut c));
+                branches.push((Some(slip.name.clone()), slip.share, full));
+            }
+            // Written so that a NaN sum is a fault too.
+            if (sum - 1.0).abs() > SHARE_SUM_TOLERANCE || sum.is_nan() {
+                c.push(Fault::SlipSharesSum {
+                    muscle: item.clone(),
+                    sum,
+                });
+            }
+        }
+        for (slip, share, nodes) in branches {
+            let raw: Vec<&PathElement> = muscle
+                .path
+                .iter()
+                .chain(
+                    slip.as_ref()
+                        .and_then(|s| muscle.slips.iter().find(|x| &x.name == s))
+                        .map(|x| x.path.as_slice())
+                        .unwrap_or(&[]),
+                )
+                .collect();
+            c.path_shape(item, slip.as_deref(), &raw);
+            branch_muscle.push(MuscleId::from_usize(mi));
+            branch_slip.push(slip);
+            branch_share.push(share);
+            branch_node_adr.push(path_node.len());
+            branch_node_num.push(nodes.len());
+            // Unresolved elements are already faults; the model is not built then.
+            path_node.extend(nodes.into_iter().flatten());
+        }
+        muscle_branch_num.push(branch_muscle.len() - muscle_branch_adr[mi]);
+    }
+
+    if !c.faults.is_empty() {
+        return Err(ModelError {
+            model: spec.name.clone(),
+            faults: c.faults,
+        });
+    }
+
+    let reorder = |v: &dyn Fn(usize) -> String| order.iter().map(|&i| v(i)).collect::<Vec<_>>();
+    Ok(Model {
+        name: spec.name.clone(),
+        description: spec.description.clone(),
+        body_name: reorder(&|i| spec.bodies[i].name.clone()),
+        body_parent,
+        body_pos,
+        body_quat,
+        body_mass,
+        body_com,
+        body_inertia,
+        body_joint_adr,
+        body_joint_num,
+        body_joint_list,
+        joint_name: spec.joints.iter().map(|j| j.name.clone()).collect(),
+        joint_body,
+        joint_axis,
+        joint_pos,
+        joint_range,
+        joint_damping,
+        joint_reference,
+        site_name: spec.sites.iter().map(|s| s.name.clone()).collect(),
+        site_body,
+        site_pos,
+        surface_name: spec.surfaces.iter().map(|s| s.name.clone()).collect(),
+        surface_body,
+        surface_pos,
+        surface_quat,
+        surface_shape,
+        muscle_name: spec.muscles.iter().map(|m| m.name.clone()).collect(),
+        muscle_f_max: spec.muscles.iter().map(|m| m.f_max).collect(),
+        muscle_optimal_fiber_length: spec
+            .muscles
+            .iter()
+            .map(|m| m.optimal_fiber_length)
+            .collect(),
+        muscle_tendon_slack_length: spec.muscles.iter().map(|m| m.tendon_slack_length).collect(),
+        muscle_pennation: spec.muscles.iter().map(|m| m.pennation).collect(),
+        muscle_ia: spec.muscles.iter().map(|m| m.ia).collect(),
+        muscle_source: spec.muscles.iter().map(|m| m.source.clone()).collect(),
+        muscle_branch_adr,
+        muscle_branch_num,
+        branch_muscle,
+        branch_slip,
+        branch_share,
+        branch_node_adr,
+        branch_node_num,
+        path_node,
+    })
+}
+
+/// Collects faults; each helper returns a usable value even when it records a fault, so the
+/// remaining checks can go on.
+#[derive(Default)]
+struct Checker {
+    faults: Vec<Fault>,
+}
+
+impl Checker {
+    fn push(&mut self, fault: Fault) {
+        // The common path of a muscle with slips is checked once per slip; report it once.
+        if !self.faults.contains(&fault) {
+            self.faults.push(fault);
+        }
+    }
+
+    /// Records duplicate names and returns the first index of each name.
+    fn names<'a>(
+        &mut self,
+        kind: ItemKind,
+        names: impl Iterator<Item = &'a str>,
+    ) -> HashMap<&'a str, usize> {
+        let mut index = HashMap::new();
+        let mut count: HashMap<&'a str, usize> = HashMap::new();
+        let mut dups = Vec::new();
+        for (i, name) in names.enumerate() {
+            index.entry(name).or_insert(i);
+            let n = count.entry(name).or_insert(0);
+            *n += 1;
+            if *n == 2 {
+                dups.push(name);
+            }
+        }
+        for name in dups {
+            self.push(Fault::DuplicateName {
+                kind,
+                name: name.to_string(),
+                count: count[name],
+            });
+        }
+        index
+    }
+
+    fn body_ref(
+        &mut self,
+        kind: ItemKind,
+        item: &str,
+        body: &str,
+        lookup: &dyn Fn(&str) -> Option<Option<BodyId>>,
+    ) -> Option<BodyId> {
+        match lookup(body) {
+            Some(id) => id,
+            None => {
+                self.push(Fault::UnknownBody {
+                    kind,
+                    item: item.to_string(),
+                    body: body.to_string(),
+                });
+                None
+            }
+        }
+    }
+
+    fn site_ref(
+        &mut self,
+        muscle: &str,
+        site: &str,
+        index: &HashMap<&str, usize>,
+    ) -> Option<SiteId> {
+        match index.get(site) {
+            Some(&i) => Some(SiteId::from_usize(i)),
+            None => {
+                self.push(Fault::UnknownSite {
+                    muscle: muscle.to_string(),
+                    site: site.to_string(),
+                });
+                None
+            }
+        }
+    }
+
+    /// A branch path must have two sites, and every wrap a site right before and after it.
+    fn path_shape(&mut self, muscle: &str, slip: Option<&str>, path: &[&PathElement]) {
+        let sites = path
+            .iter()
+            .filter(|e| matches!(e, PathElement::Site(_)))
+            .count();
+        if sites < 2 {
+            self.push(Fault::TooFewSites {
+                muscle: muscle.to_string(),
+                slip: slip.map(str::to_string),
+                count: sites,
+            });
+        }
+        for (i, e) in path.iter().enumerate() {
+            if let PathElement::Wrap { surface, .. } = e {
+                let is_site = |k: Option<usize>| {
+                    k.and_then(|k| path.get(k))
+                        .is_some_and(|e| matches!(e, PathElement::Site(_)))
+                };
+                if !is_site(i.checked_sub(1)) || !is_site(Some(i + 1)) {
+                    self.push(Fault::WrapWithoutSites {
+                        muscle: muscle.to_string(),
+                        slip: slip.map(str::to_string),
+                        surface: surface.clone(),
+                    });
+                }
+            }
+        }
+    }
+
+    fn finite(&mut self, kind: ItemKind, item: &str, field: &'static str, value: f64) -> f64 {
+        if value.is_finite() {
+            value
+        } else {
+            self.push(Fault::NonFinite {
+                kind,
+                item: item.to_string(),
+                field,
+                value,
+            });
+            0.0
+        }
+    }
+
+    fn positive(&mut self, kind: ItemKind, item: &str, field: &'static str, value: f64) -> f64 {
+        let v = self.finite(kind, item, field, value);
+        if value.is_finite() && v <= 0.0 {
+            self.push(Fault::NonPositive {
+                kind,
+                item: item.to_string(),
+                field,
+                value,
+            });
+        }
+        v
+    }
+
+    fn non_negative(&mut self, kind: ItemKind, item: &str, field: &'static str, value: f64) -> f64 {
+        let v = self.finite(kind, item, field, value);
+        if v < 0.0 {
+            self.push(Fault::Negative {
+                kind,
+                item: item.to_string(),
+                field,
+                value,
+            });
+        }
+        v
+    }
+
+    fn vec3(
+        &mut self,
+        kind: ItemKind,
+        item: &str,
+        field: &'static str,
+        v: [f64; 3],
+    ) -> Vector3<f64> {
+        Vector3::from(v.map(|x| self.finite(kind, item, field, x)))
+    }
+
+    fn quat(
+        &mut self,
+        kind: ItemKind,
+        item: &str,
+        field: &'static str,
+        q: [f64; 4],
+    ) -> UnitQuaternion<f64> {
+        let [w, x, y, z] = q.map(|x| self.finite(kind, item, field, x));
+        let q = Quaternion::new(w, x, y, z);
+        let norm = q.norm();
+        if q.coords.iter().all(|v| v.is_finite()) && (norm - 1.0).abs() > QUAT_NORM_TOLERANCE {
+            self.push(Fault::NotUnitQuaternion {
+                kind,
+                item: item.to_string(),
+                field,
+                norm,
+            });
+        }
+        if norm > 0.0 {
+            UnitQuaternion::from_quaternion(q)
+        } else {
+            UnitQuaternion::identity()
+        }
+    }
+
+    /// Mass, centre of mass and inertia tensor in body axes.
+    fn inertial(&mut self, body: &str, inertial: &Inertial) -> (f64, Vector3<f64>, Matrix3<f64>) {
+        let k = ItemKind::Body;
+        match inertial {
+            Inertial::Full { mass, com, inertia } => {
+                let mass = self.positive(k, body, "mass", *mass);
+                let com = self.vec3(k, body, "com", *com);
+                let rows = inertia.map(|r| r.map(|x| self.finite(k, body, "inertia", x)));
+                let m = Matrix3::from_fn(|i, j| rows[i][j]);
+                let finite = inertia.iter().flatten().all(|x| x.is_finite());
+                let scale = m.abs().max().max(f64::MIN_POSITIVE);
+                let symmetric = (m - m.transpose()).abs().max() <= 1e-9 * scale;
+                if finite {
+                    if !symmetric {
+                        self.push(Fault::InertiaNotPositiveDefinite {
+                            body: body.to_string(),
+                        });
+                    } else {
+                        let eig = SymmetricEigen::new(m).eigenvalues;
+                        let moments = [eig[0], eig[1], eig[2]];
+                        self.moments(body, moments);
+                    }
+                }
+                (mass, com, m)
+            }
+            Inertial::Principal {
+                mass,
+                com,
+                moments,
+                orientation,
+            } => {
+                let mass = self.positive(k, body, "mass", *mass);
+                let com = self.vec3(k, body, "com", *com);
+                let moments = moments.map(|x| self.finite(k, body, "moments", x));
+                let rot = self.quat(k, body, "orientation", *orientation);
+                self.moments(body, moments);
+                let d = Matrix3::from_diagonal(&Vector3::from(moments));
+                let r = rot.to_rotation_matrix();
+                (mass, com, r.matrix() * d * r.matrix().transpose())
+            }
+        }
+    }
+
+    fn moments(&mut self, body: &str, moments: [f64; 3]) {
+        if moments.iter().any(|&m| m <= 0.0) {
+            self.push(Fault::InertiaNotPositiveDefinite {
+                body: body.to_string(),
+            });
+            return;
+        }
+        let sum: f64 = moments.iter().sum();
+        if moments.iter().any(|&m| m > sum - m + TRIANGLE_SLACK * sum) {
+            self.push(Fault::InertiaTriangleInequality {
+                body: body.to_string(),
+                moments,
+            });
+        }
+    }
+}

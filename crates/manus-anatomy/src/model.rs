@@ -1,0 +1,331 @@
+//! `Model`: the compiled, immutable, structure-of-arrays form of a spec.
+//!
+//! Built only by [`crate::compile`], which has checked every invariant listed on the fields, so
+//! downstream code indexes these arrays without re-validating. Fields are private and read
+//! through slice getters: a `Model` cannot be edited after compile (edit the spec and compile
+//! again). It is deliberately not `Serialize`: the spec is the file format.
+
+use nalgebra::{Matrix3, Unit, UnitQuaternion, Vector3};
+
+pub use crate::spec::Shape;
+
+macro_rules! id_type {
+    ($(#[$doc:meta])* $name:ident) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+        pub struct $name(pub(crate) u32);
+
+        impl $name {
+            /// Position of this item in the model's arrays of its kind.
+            #[inline]
+            pub fn index(self) -> usize {
+                self.0 as usize
+            }
+
+            pub(crate) fn from_usize(i: usize) -> Self {
+                // `compile` rejects nothing by count, but u32 is far above any real model.
+                $name(u32::try_from(i).expect("fewer than 2^32 items of one kind"))
+            }
+        }
+    };
+}
+
+id_type!(
+    /// A body; bodies are numbered parents before children, the root is 0.
+    BodyId
+);
+id_type!(
+    /// A joint, i.e. a degree of freedom; numbered in spec order (the model's DoF order).
+    JointId
+);
+id_type!(
+    /// A site.
+    SiteId
+);
+id_type!(
+    /// A wrapping surface.
+    SurfaceId
+);
+id_type!(
+    /// A muscle.
+    MuscleId
+);
+id_type!(
+    /// A branch of a muscle's path: the whole path of a muscle without slips, or the common
+    /// path followed by one slip.
+    BranchId
+);
+
+/// One element of a compiled path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathNode {
+    Site(SiteId),
+    Wrap {
+        surface: SurfaceId,
+        side: Option<SiteId>,
+    },
+}
+
+/// The compiled model. See the module docs.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub(crate) name: String,
+    pub(crate) description: String,
+
+    // Bodies, parents before children (`body_parent[b] < b`), root = 0.
+    pub(crate) body_name: Vec<String>,
+    pub(crate) body_parent: Vec<Option<BodyId>>,
+    pub(crate) body_pos: Vec<Vector3<f64>>,
+    pub(crate) body_quat: Vec<UnitQuaternion<f64>>,
+    pub(crate) body_mass: Vec<f64>,
+    pub(crate) body_com: Vec<Vector3<f64>>,
+    pub(crate) body_inertia: Vec<Matrix3<f64>>,
+    pub(crate) body_joint_adr: Vec<usize>,
+    pub(crate) body_joint_num: Vec<usize>,
+    pub(crate) body_joint_list: Vec<JointId>,
+
+    // Joints (DoF), spec order.
+    pub(crate) joint_name: Vec<String>,
+    pub(crate) joint_body: Vec<BodyId>,
+    pub(crate) joint_axis: Vec<Unit<Vector3<f64>>>,
+    pub(crate) joint_pos: Vec<Vector3<f64>>,
+    pub(crate) joint_range: Vec<[f64; 2]>,
+    pub(crate) joint_damping: Vec<f64>,
+    pub(crate) joint_reference: Vec<f64>,
+
+    // Sites.
+    pub(crate) site_name: Vec<String>,
+    pub(crate) site_body: Vec<BodyId>,
+    pub(crate) site_pos: Vec<Vector3<f64>>,
+
+    // Wrapping surfaces.
+    pub(crate) surface_name: Vec<String>,
+    pub(crate) surface_body: Vec<BodyId>,
+    pub(crate) surface_pos: Vec<Vector3<f64>>,
+    pub(crate) surface_quat: Vec<UnitQuaternion<f64>>,
+    pub(crate) surface_shape: Vec<Shape>,
+
+    // Muscles.
+    pub(crate) muscle_name: Vec<String>,
+    pub(crate) muscle_f_max: Vec<f64>,
+    pub(crate) muscle_optimal_fiber_length: Vec<f64>,
+    pub(crate) muscle_tendon_slack_length: Vec<f64>,
+    pub(crate) muscle_pennation: Vec<f64>,
+    pub(crate) muscle_ia: Vec<f64>,
+    pub(crate) muscle_source: Vec<String>,
+    pub(crate) muscle_branch_adr: Vec<usize>,
+    pub(crate) muscle_branch_num: Vec<usize>,
+
+    // Branches, grouped by muscle.
+    pub(crate) branch_muscle: Vec<MuscleId>,
+    pub(crate) branch_slip: Vec<Option<String>>,
+    pub(crate) branch_share: Vec<f64>,
+    pub(crate) branch_node_adr: Vec<usize>,
+    pub(crate) branch_node_num: Vec<usize>,
+    pub(crate) path_node: Vec<PathNode>,
+}
+
+macro_rules! getters {
+    ($($(#[$doc:meta])* $field:ident : $ty:ty;)*) => {
+        $(
+            $(#[$doc])*
+            #[inline]
+            pub fn $field(&self) -> &[$ty] {
+                &self.$field
+            }
+        )*
+    };
+}
+
+impl Model {
+    /// The spec's `name`.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The spec's `description`.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+
+    pub fn n_bodies(&self) -> usize {
+        self.body_name.len()
+    }
+
+    /// Number of degrees of freedom (hinge joints).
+    pub fn n_dof(&self) -> usize {
+        self.joint_name.len()
+    }
+
+    pub fn n_sites(&self) -> usize {
+        self.site_name.len()
+    }
+
+    pub fn n_surfaces(&self) -> usize {
+        self.surface_name.len()
+    }
+
+    pub fn n_muscles(&self) -> usize {
+        self.muscle_name.len()
+    }
+
+    /// Number of path branches (muscles without slips count one each).
+    pub fn n_branches(&self) -> usize {
+        self.branch_muscle.len()
+    }
+
+    /// Number of tendon slips (branches that belong to a muscle with slips).
+    pub fn n_slips(&self) -> usize {
+        self.branch_slip.iter().filter(|s| s.is_some()).count()
+    }
+
+    getters! {
+        /// Body names, `n_bodies`.
+        body_name: String;
+        /// Parent of each body; `None` only for the root (body 0). `body_parent[b] < b`.
+        body_parent: Option<BodyId>;
+        /// Body frame origin in the parent frame at zero joint angles [m], `n_bodies`.
+        body_pos: Vector3<f64>;
+        /// Body frame orientation in the parent frame at zero joint angles, `n_bodies`.
+        body_quat: UnitQuaternion<f64>;
+        /// Body mass [kg]; 0 for a massless body, `n_bodies`.
+        body_mass: f64;
+        /// Centre of mass in the body frame [m], `n_bodies`.
+        body_com: Vector3<f64>;
+        /// Inertia about the centre of mass in body-frame axes [kg m^2], `n_bodies`.
+        body_inertia: Matrix3<f64>;
+        /// Joint names, `n_dof`.
+        joint_name: String;
+        /// Body each joint moves, `n_dof`.
+        joint_body: BodyId;
+        /// Unit rotation axis in the body frame, `n_dof`.
+        joint_axis: Unit<Vector3<f64>>;
+        /// Point on the axis in the body frame [m], `n_dof`.
+        joint_pos: Vector3<f64>;
+        /// `[min, max]` [rad], `n_dof`.
+        joint_range: [f64; 2];
+        /// Viscous damping [N m s / rad], `n_dof`.
+        joint_damping: f64;
+        /// Angle at which the body is at its spec pose [rad], `n_dof`.
+        joint_reference: f64;
+        /// Site names, `n_sites`.
+        site_name: String;
+        /// Body of each site, `n_sites`.
+        site_body: BodyId;
+        /// Site position in its body frame [m], `n_sites`.
+        site_pos: Vector3<f64>;
+        /// Surface names, `n_surfaces`.
+        surface_name: String;
+        /// Body of each surface, `n_surfaces`.
+        surface_body: BodyId;
+        /// Surface centre in its body frame [m], `n_surfaces`.
+        surface_pos: Vector3<f64>;
+        /// Surface orientation in its body frame, `n_surfaces`.
+        surface_quat: UnitQuaternion<f64>;
+        /// Surface geometry, `n_surfaces`.
+        surface_shape: Shape;
+        /// Muscle names, `n_muscles`.
+        muscle_name: String;
+        /// Maximum isometric force [N], `n_muscles`.
+        muscle_f_max: f64;
+        /// Optimal fibre length at full activation [m], `n_muscles`.
+        muscle_optimal_fiber_length: f64;
+        /// Tendon slack length [m], `n_muscles`.
+        muscle_tendon_slack_length: f64;
+        /// Pennation angle at optimal fibre length [rad], `n_muscles`.
+        muscle_pennation: f64;
+        /// Walter force-length constant in (0, 1], `n_muscles`.
+        muscle_ia: f64;
+        /// Citation of each muscle's numbers, `n_muscles`.
+        muscle_source: String;
+        /// Muscle each branch belongs to, `n_branches`.
+        branch_muscle: MuscleId;
+        /// Slip name of each branch; `None` for a muscle without slips, `n_branches`.
+        branch_slip: Option<String>;
+        /// Force share of each branch; the shares of one muscle sum to 1, `n_branches`.
+        branch_share: f64;
+    }
+
+    /// Joints of body `b`, in DoF order.
+    pub fn body_joints(&self, b: BodyId) -> &[JointId] {
+        let adr = self.body_joint_adr[b.index()];
+        &self.body_joint_list[adr..adr + self.body_joint_num[b.index()]]
+    }
+
+    /// The branches of muscle `m` (one for a muscle without slips).
+    pub fn muscle_branches(&self, m: MuscleId) -> impl ExactSizeIterator<Item = BranchId> {
+        let adr = self.muscle_branch_adr[m.index()];
+        (adr..adr + self.muscle_branch_num[m.index()]).map(BranchId::from_usize)
+    }
+
+    /// The full path of branch `k`, origin first. Starts and ends with a site, has at least two
+    /// sites, and every wrap has a site on each side.
+    pub fn branch_path(&self, k: BranchId) -> &[PathNode] {
+        let adr = self.branch_node_adr[k.index()];
+        &self.path_node[adr..adr + self.branch_node_num[k.index()]]
+    }
+
+    pub fn body_ids(&self) -> impl ExactSizeIterator<Item = BodyId> {
+        (0..self.n_bodies()).map(BodyId::from_usize)
+    }
+
+    pub fn joint_ids(&self) -> impl ExactSizeIterator<Item = JointId> {
+        (0..self.n_dof()).map(JointId::from_usize)
+    }
+
+    pub fn site_ids(&self) -> impl ExactSizeIterator<Item = SiteId> {
+        (0..self.n_sites()).map(SiteId::from_usize)
+    }
+
+    pub fn surface_ids(&self) -> impl ExactSizeIterator<Item = SurfaceId> {
+        (0..self.n_surfaces()).map(SurfaceId::from_usize)
+    }
+
+    pub fn muscle_ids(&self) -> impl ExactSizeIterator<Item = MuscleId> {
+        (0..self.n_muscles()).map(MuscleId::from_usize)
+    }
+
+    pub fn branch_ids(&self) -> impl ExactSizeIterator<Item = BranchId> {
+        (0..self.n_branches()).map(BranchId::from_usize)
+    }
+
+    pub fn body_id(&self, name: &str) -> Option<BodyId> {
+        position(&self.body_name, name).map(BodyId::from_usize)
+    }
+
+    pub fn joint_id(&self, name: &str) -> Option<JointId> {
+        position(&self.joint_name, name).map(JointId::from_usize)
+    }
+
+    pub fn site_id(&self, name: &str) -> Option<SiteId> {
+        position(&self.site_name, name).map(SiteId::from_usize)
+    }
+
+    pub fn surface_id(&self, name: &str) -> Option<SurfaceId> {
+        position(&self.surface_name, name).map(SurfaceId::from_usize)
+    }
+
+    pub fn muscle_id(&self, name: &str) -> Option<MuscleId> {
+        position(&self.muscle_name, name).map(MuscleId::from_usize)
+    }
+
+    /// Whether body `ancestor` is `body` or lies on its path to the root.
+    pub fn is_ancestor(&self, ancestor: BodyId, body: BodyId) -> bool {
+        let mut b = Some(body);
+        while let Some(cur) = b {
+            if cur == ancestor {
+                return true;
+            }
+            if cur < ancestor {
+                // Parents have smaller ids, so `ancestor` cannot be further up.
+                return false;
+            }
+            b = self.body_parent[cur.index()];
+        }
+        false
+    }
+}
+
+fn position(names: &[String], name: &str) -> Option<usize> {
+    names.iter().position(|n| n == name)
+}

@@ -1,0 +1,213 @@
+//! `AnatomySpec`: the one human-edited model format.
+//!
+//! Everything here is plain data with serde derives, so that a RON file maps one-to-one onto
+//! these structs and back (the round trip is tested). Nothing is checked here: a spec can be
+//! wrong in every way a person can get a file wrong, and [`crate::compile`] says how.
+//!
+//! Units are SI (m, kg, N, rad). Quaternions are `[w, x, y, z]`, the order MuJoCo uses.
+
+use serde::{Deserialize, Serialize};
+
+/// A whole model as a person writes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnatomySpec {
+    /// Short identifier, shown by `manus model info` and recorded in results.
+    pub name: String,
+    /// Free text: what the model is, where it came from, what it is not.
+    #[serde(default)]
+    pub description: String,
+    /// The body tree. Exactly one body has no parent (the root, fixed in the world).
+    pub bodies: Vec<BodySpec>,
+    /// Degrees of freedom. Their order in this list is the DoF order of the model.
+    #[serde(default)]
+    pub joints: Vec<JointSpec>,
+    /// Named points fixed on bodies: muscle origins, via points, pulleys, insertions.
+    #[serde(default)]
+    pub sites: Vec<SiteSpec>,
+    /// Surfaces that muscle paths wrap over.
+    #[serde(default)]
+    pub surfaces: Vec<SurfaceSpec>,
+    /// Musculotendon units.
+    #[serde(default)]
+    pub muscles: Vec<MuscleSpec>,
+}
+
+/// A rigid body and where its frame sits in its parent's frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    pub name: String,
+    /// Name of the parent body; `None` for the root.
+    #[serde(default)]
+    pub parent: Option<String>,
+    /// Origin of this body's frame in the parent frame [m] (at zero joint angles).
+    #[serde(default)]
+    pub pos: [f64; 3],
+    /// Orientation of this body's frame in the parent frame, unit quaternion `[w, x, y, z]`.
+    #[serde(default = "identity_quat")]
+    pub quat: [f64; 4],
+    /// Mass properties; `None` for a massless body (e.g. a fixed root).
+    #[serde(default)]
+    pub inertial: Option<Inertial>,
+}
+
+/// Mass properties of a body, in the body frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Inertial {
+    /// Full 3x3 inertia tensor about the centre of mass, in body-frame axes [kg m^2].
+    Full {
+        /// [kg]
+        mass: f64,
+        /// Centre of mass in the body frame [m].
+        com: [f64; 3],
+        /// Symmetric inertia tensor about the centre of mass, rows of the matrix [kg m^2].
+        inertia: [[f64; 3]; 3],
+    },
+    /// Principal moments about the centre of mass and the orientation of the principal axes.
+    Principal {
+        /// [kg]
+        mass: f64,
+        /// Centre of mass in the body frame [m].
+        com: [f64; 3],
+        /// Principal moments of inertia [kg m^2].
+        moments: [f64; 3],
+        /// Orientation of the principal axes in the body frame, unit quaternion `[w, x, y, z]`.
+        #[serde(default = "identity_quat")]
+        orientation: [f64; 4],
+    },
+}
+
+/// A hinge joint: one rotational DoF of `body` relative to its parent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    pub name: String,
+    /// The body this joint moves (relative to that body's parent).
+    pub body: String,
+    /// Rotation axis in the body frame; normalised by `compile`.
+    pub axis: [f64; 3],
+    /// A point on the axis, in the body frame [m] (MuJoCo's joint `pos`).
+    #[serde(default)]
+    pub pos: [f64; 3],
+    /// `[min, max]` joint angle [rad].
+    pub range: [f64; 2],
+    /// Viscous damping [N m s / rad].
+    #[serde(default)]
+    pub damping: Option<f64>,
+    /// Angle at which the body sits at its spec pose [rad] (MuJoCo's `ref`); default 0.
+    #[serde(default)]
+    pub reference: Option<f64>,
+}
+
+/// A named point fixed on a body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SiteSpec {
+    pub name: String,
+    pub body: String,
+    /// Position in the body frame [m].
+    pub pos: [f64; 3],
+}
+
+/// A wrapping surface fixed on a body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceSpec {
+    pub name: String,
+    pub body: String,
+    /// Centre of the surface in the body frame [m].
+    #[serde(default)]
+    pub pos: [f64; 3],
+    /// Orientation in the body frame, `[w, x, y, z]`; a cylinder's axis is its local z.
+    #[serde(default = "identity_quat")]
+    pub quat: [f64; 4],
+    pub shape: Shape,
+}
+
+/// Geometry of a wrapping surface.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Shape {
+    Sphere {
+        radius: f64,
+    },
+    /// Axis along the surface's local z. MuJoCo wraps over the infinite cylinder; the half
+    /// length is kept for drawing and for MJCF round trips.
+    Cylinder {
+        radius: f64,
+        half_length: f64,
+    },
+}
+
+/// A musculotendon unit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MuscleSpec {
+    pub name: String,
+    /// Maximum isometric force [N].
+    pub f_max: f64,
+    /// Optimal fibre length at full activation, l0 [m].
+    pub optimal_fiber_length: f64,
+    /// Tendon slack length [m]; the tendon is rigid (paper, section 4).
+    pub tendon_slack_length: f64,
+    /// Pennation angle at optimal fibre length [rad]; 0 as in the paper.
+    #[serde(default)]
+    pub pennation: f64,
+    /// Walter (1999) force-length shape constant, 0 < ia <= 1 (paper, eq. 5).
+    pub ia: f64,
+    /// Origin to insertion, or origin to the branch point when `slips` is not empty.
+    pub path: Vec<PathElement>,
+    /// Tendon slips that continue `path` to separate insertions (EDC to four fingers).
+    #[serde(default)]
+    pub slips: Vec<SlipSpec>,
+    /// Where the numbers and the path come from.
+    pub source: String,
+}
+
+/// One distal branch of a muscle's tendon.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlipSpec {
+    pub name: String,
+    /// Fraction of the muscle force carried by this slip; the shares of a muscle sum to 1.
+    pub share: f64,
+    /// Continues from the last element of the muscle's common `path`.
+    pub path: Vec<PathElement>,
+}
+
+/// One element of a muscle path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum PathElement {
+    /// The path passes through this site (origin, via point, pulley, insertion).
+    Site(String),
+    /// The path wraps over this surface when the straight segment between the neighbouring
+    /// sites would cross it; the optional side site picks the side (MuJoCo `sidesite`).
+    Wrap {
+        surface: String,
+        #[serde(default)]
+        side: Option<String>,
+    },
+}
+
+fn identity_quat() -> [f64; 4] {
+    [1.0, 0.0, 0.0, 0.0]
+}
+
+impl AnatomySpec {
+    /// Reads a spec from RON text. Syntax and type errors carry line and column.
+    pub fn from_ron(text: &str) -> Result<Self, crate::ParseError> {
+        ron::from_str(text).map_err(crate::ParseError::from_ron)
+    }
+
+    /// Writes the spec as pretty RON; [`AnatomySpec::from_ron`] reads it back exactly.
+    pub fn to_ron(&self) -> String {
+        let config = ron::ser::PrettyConfig::new()
+            .struct_names(false)
+            .indentor("  ".to_string());
+        // Serialising plain data with only string keys cannot fail.
+        ron::ser::to_string_pretty(self, config).expect("AnatomySpec serialises to RON")
+    }
+}

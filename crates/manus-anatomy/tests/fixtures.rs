@@ -1,0 +1,181 @@
+//! Every committed fixture: valid models compile, each invalid model reports its one fault.
+
+use std::path::{Path, PathBuf};
+
+use manus_anatomy::{compile, default_model, load, Fault, LoadError, PathNode};
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/models")
+}
+
+#[test]
+fn test_models_compile() {
+    for name in ["one_hinge", "two_link_finger"] {
+        let path = fixtures().join("test").join(format!("{name}.ron"));
+        let (spec, model) = load(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(model.name(), spec.name);
+        assert_eq!(model.n_dof(), spec.joints.len());
+        assert_eq!(model.n_muscles(), spec.muscles.len());
+    }
+}
+
+#[test]
+fn default_model_is_the_embedded_test_model() {
+    let model = default_model();
+    assert_eq!(model.name(), "two_link_finger");
+    assert_eq!(model.n_dof(), 2);
+    assert_eq!(model.n_muscles(), 2);
+    assert!(model.description().contains("not hand38"));
+}
+
+#[test]
+fn compiled_arrays_follow_the_spec() {
+    let (_, model) = load(&fixtures().join("test/two_link_finger.ron")).unwrap();
+    // Bodies in preorder, parents first.
+    assert_eq!(model.body_name(), ["metacarpal", "proximal", "middle"]);
+    for b in model.body_ids().skip(1) {
+        assert!(model.body_parent()[b.index()].unwrap() < b);
+    }
+    assert!(model.body_parent()[0].is_none());
+    let pip = model.joint_id("pip_flexion").unwrap();
+    let middle = model.body_id("middle").unwrap();
+    assert_eq!(model.joint_body()[pip.index()], middle);
+    assert_eq!(model.body_joints(middle), [pip]);
+    assert!((model.joint_damping()[pip.index()] - 0.001).abs() < 1e-15);
+    // One branch per muscle, share 1, path of three sites.
+    let flexor = model.muscle_id("flexor").unwrap();
+    let branches: Vec<_> = model.muscle_branches(flexor).collect();
+    assert_eq!(branches.len(), 1);
+    assert_eq!(model.branch_share()[branches[0].index()], 1.0);
+    let path = model.branch_path(branches[0]);
+    assert_eq!(path.len(), 3);
+    assert_eq!(
+        path[1],
+        PathNode::Site(model.site_id("flexor_pulley").unwrap())
+    );
+    // Principal moments about axes aligned with the body give a diagonal tensor.
+    let proximal = model.body_id("proximal").unwrap();
+    let inertia = model.body_inertia()[proximal.index()];
+    assert!((inertia[(1, 1)] - 1.85e-6).abs() < 1e-18);
+    assert!(inertia[(0, 1)].abs() < 1e-20);
+    assert!(model.is_ancestor(proximal, middle));
+    assert!(!model.is_ancestor(middle, proximal));
+}
+
+#[test]
+fn slips_become_branches_with_the_common_path_first() {
+    let text = std::fs::read_to_string(fixtures().join("test/one_hinge.ron")).unwrap();
+    let mut spec = manus_anatomy::parse(&text).unwrap();
+    let m = &mut spec.muscles[0];
+    m.path = vec![manus_anatomy::PathElement::Site("origin".into())];
+    m.slips = vec![
+        manus_anatomy::SlipSpec {
+            name: "a".into(),
+            share: 0.25,
+            path: vec![manus_anatomy::PathElement::Site("insertion".into())],
+        },
+        manus_anatomy::SlipSpec {
+            name: "b".into(),
+            share: 0.75,
+            path: vec![manus_anatomy::PathElement::Site("insertion".into())],
+        },
+    ];
+    let model = compile(&spec).unwrap();
+    assert_eq!(model.n_branches(), 2);
+    assert_eq!(model.n_slips(), 2);
+    let b: Vec<_> = model.branch_ids().collect();
+    assert_eq!(model.branch_share()[b[1].index()], 0.75);
+    assert_eq!(model.branch_slip()[b[0].index()].as_deref(), Some("a"));
+    assert_eq!(model.branch_path(b[1]).len(), 2);
+}
+
+/// The expected fault of each file in fixtures/models/invalid, and the item its message names.
+fn expected(stem: &str) -> (fn(&Fault) -> bool, &'static str) {
+    match stem {
+        "unknown_parent" => (|f| matches!(f, Fault::UnknownParent { .. }), "grond"),
+        "unknown_body" => (|f| matches!(f, Fault::UnknownBody { .. }), "forearm"),
+        "unknown_site" => (|f| matches!(f, Fault::UnknownSite { .. }), "insertoin"),
+        "unknown_surface" => (
+            |f| matches!(f, Fault::UnknownSurface { .. }),
+            "elbow_cylinder",
+        ),
+        "duplicate_name" => (|f| matches!(f, Fault::DuplicateName { .. }), "origin"),
+        "multiple_roots" => (|f| matches!(f, Fault::MultipleRoots { .. }), "arm"),
+        "cycle" => (|f| matches!(f, Fault::Cycle { .. }), "loop_a"),
+        "non_finite" => (|f| matches!(f, Fault::NonFinite { .. }), "f_max"),
+        "non_positive_mass" => (|f| matches!(f, Fault::NonPositive { .. }), "mass"),
+        "inertia_not_positive_definite" => (
+            |f| matches!(f, Fault::InertiaNotPositiveDefinite { .. }),
+            "arm",
+        ),
+        "inertia_triangle" => (
+            |f| matches!(f, Fault::InertiaTriangleInequality { .. }),
+            "arm",
+        ),
+        "zero_axis" => (|f| matches!(f, Fault::ZeroAxis { .. }), "hinge"),
+        "inverted_range" => (|f| matches!(f, Fault::InvalidRange { .. }), "hinge"),
+        "too_few_sites" => (|f| matches!(f, Fault::TooFewSites { .. }), "flexor"),
+        "wrap_without_sites" => (
+            |f| matches!(f, Fault::WrapWithoutSites { .. }),
+            "elbow_cylinder",
+        ),
+        "slip_shares" => (|f| matches!(f, Fault::SlipSharesSum { .. }), "flexor"),
+        "ia_out_of_range" => (|f| matches!(f, Fault::IaOutOfRange { .. }), "flexor"),
+        "not_unit_quaternion" => (|f| matches!(f, Fault::NotUnitQuaternion { .. }), "arm"),
+        "negative_damping" => (|f| matches!(f, Fault::Negative { .. }), "damping"),
+        other => panic!("fixtures/models/invalid/{other}.ron has no expected fault in this test"),
+    }
+}
+
+#[test]
+fn each_invalid_model_reports_its_one_fault() {
+    let mut checked = 0;
+    let mut entries: Vec<_> = std::fs::read_dir(fixtures().join("invalid"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    entries.sort();
+    for path in entries {
+        let stem = path.file_stem().unwrap().to_str().unwrap().to_string();
+        if stem == "syntax_error" {
+            continue;
+        }
+        let (is_expected, named) = expected(&stem);
+        match load(&path) {
+            Err(LoadError::Invalid { source, .. }) => {
+                assert_eq!(source.faults.len(), 1, "{stem}: {source}");
+                assert!(is_expected(&source.faults[0]), "{stem}: got {source}");
+                assert!(
+                    source.to_string().contains(named),
+                    "{stem}: message does not name `{named}`: {source}"
+                );
+            }
+            other => panic!("{stem}: expected an invalid-model error, got {other:?}"),
+        }
+        checked += 1;
+    }
+    assert!(checked >= 12, "only {checked} invalid fixtures");
+}
+
+#[test]
+fn syntax_errors_carry_line_and_column() {
+    match load(&fixtures().join("invalid/syntax_error.ron")) {
+        Err(LoadError::Parse { source, .. }) => {
+            assert_eq!(source.line, 14, "{source}");
+            assert!(source.column > 1, "{source}");
+        }
+        other => panic!("expected a parse error, got {other:?}"),
+    }
+}
+
+#[test]
+fn compile_reports_every_fault_not_only_the_first() {
+    let text = std::fs::read_to_string(fixtures().join("test/one_hinge.ron")).unwrap();
+    let mut spec = manus_anatomy::parse(&text).unwrap();
+    spec.muscles[0].ia = 0.0;
+    spec.muscles[0].f_max = -1.0;
+    spec.joints[0].axis = [0.0; 3];
+    spec.sites[0].body = "nowhere".into();
+    let err = compile(&spec).unwrap_err();
+    assert_eq!(err.faults.len(), 4, "{err}");
+}

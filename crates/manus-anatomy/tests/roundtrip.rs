@@ -1,0 +1,246 @@
+//! Property tests: the RON format round-trips exactly, and no edit of a file panics.
+
+use manus_anatomy::{
+    compile, parse, AnatomySpec, BodySpec, Inertial, JointSpec, MuscleSpec, PathElement, Shape,
+    SiteSpec, SlipSpec, SurfaceSpec,
+};
+use proptest::prelude::*;
+
+const ONE_HINGE: &str = include_str!("../../../fixtures/models/test/one_hinge.ron");
+const FINGER: &str = include_str!("../../../fixtures/models/test/two_link_finger.ron");
+
+fn name() -> impl Strategy<Value = String> {
+    "[a-z][a-z0-9_]{0,8}"
+}
+
+/// Finite floats of any magnitude and sign, including integers and subnormals.
+fn num() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        -1e3f64..1e3,
+        any::<f64>().prop_filter("finite", |x| x.is_finite()),
+        Just(0.0),
+        Just(-0.0),
+        (-5i32..5).prop_map(f64::from),
+    ]
+}
+
+fn v3() -> impl Strategy<Value = [f64; 3]> {
+    [num(), num(), num()]
+}
+
+fn v4() -> impl Strategy<Value = [f64; 4]> {
+    [num(), num(), num(), num()]
+}
+
+fn inertial() -> impl Strategy<Value = Option<Inertial>> {
+    prop_oneof![
+        Just(None),
+        (num(), v3(), [v3(), v3(), v3()]).prop_map(|(mass, com, inertia)| Some(Inertial::Full {
+            mass,
+            com,
+            inertia
+        })),
+        (num(), v3(), v3(), v4()).prop_map(|(mass, com, moments, orientation)| Some(
+            Inertial::Principal {
+                mass,
+                com,
+                moments,
+                orientation
+            }
+        )),
+    ]
+}
+
+fn element() -> impl Strategy<Value = PathElement> {
+    prop_oneof![
+        name().prop_map(PathElement::Site),
+        (name(), proptest::option::of(name()))
+            .prop_map(|(surface, side)| PathElement::Wrap { surface, side }),
+    ]
+}
+
+fn spec() -> impl Strategy<Value = AnatomySpec> {
+    let body = (name(), proptest::option::of(name()), v3(), v4(), inertial()).prop_map(
+        |(name, parent, pos, quat, inertial)| BodySpec {
+            name,
+            parent,
+            pos,
+            quat,
+            inertial,
+        },
+    );
+    let joint = (
+        name(),
+        name(),
+        v3(),
+        v3(),
+        [num(), num()],
+        proptest::option::of(num()),
+        proptest::option::of(num()),
+    )
+        .prop_map(
+            |(name, body, axis, pos, range, damping, reference)| JointSpec {
+                name,
+                body,
+                axis,
+                pos,
+                range,
+                damping,
+                reference,
+            },
+        );
+    let site = (name(), name(), v3()).prop_map(|(name, body, pos)| SiteSpec { name, body, pos });
+    let shape = prop_oneof![
+        num().prop_map(|radius| Shape::Sphere { radius }),
+        (num(), num()).prop_map(|(radius, half_length)| Shape::Cylinder {
+            radius,
+            half_length
+        }),
+    ];
+    let surface = (name(), name(), v3(), v4(), shape).prop_map(|(name, body, pos, quat, shape)| {
+        SurfaceSpec {
+            name,
+            body,
+            pos,
+            quat,
+            shape,
+        }
+    });
+    let slip = (name(), num(), prop::collection::vec(element(), 0..3))
+        .prop_map(|(name, share, path)| SlipSpec { name, share, path });
+    let muscle = (
+        (name(), num(), num(), num(), num(), num()),
+        prop::collection::vec(element(), 0..5),
+        prop::collection::vec(slip, 0..3),
+        ".{0,20}",
+    )
+        .prop_map(
+            |((name, f_max, l0, lts, pennation, ia), path, slips, source)| MuscleSpec {
+                name,
+                f_max,
+                optimal_fiber_length: l0,
+                tendon_slack_length: lts,
+                pennation,
+                ia,
+                path,
+                slips,
+                source,
+            },
+        );
+    (
+        name(),
+        ".{0,30}",
+        prop::collection::vec(body, 0..4),
+        prop::collection::vec(joint, 0..3),
+        prop::collection::vec(site, 0..4),
+        prop::collection::vec(surface, 0..2),
+        prop::collection::vec(muscle, 0..3),
+    )
+        .prop_map(
+            |(name, description, bodies, joints, sites, surfaces, muscles)| AnatomySpec {
+                name,
+                description,
+                bodies,
+                joints,
+                sites,
+                surfaces,
+                muscles,
+            },
+        )
+}
+
+/// One random edit of a text: delete a span, insert a token, change a digit or a letter.
+#[derive(Debug, Clone)]
+enum Edit {
+    Delete { at: usize, len: usize },
+    Insert { at: usize, token: &'static str },
+    Replace { at: usize, with: char },
+}
+
+fn edit() -> impl Strategy<Value = Edit> {
+    prop_oneof![
+        (any::<usize>(), 1usize..20).prop_map(|(at, len)| Edit::Delete { at, len }),
+        (
+            any::<usize>(),
+            prop::sample::select(vec![
+                ",",
+                "(",
+                ")",
+                "[",
+                "]",
+                ":",
+                "\"",
+                "-",
+                "1e999",
+                "NaN",
+                "inf",
+                "Some(",
+                "None",
+                "0",
+                "x",
+                "Site(\"origin\")",
+                "Wrap(surface: \"q\")",
+            ])
+        )
+            .prop_map(|(at, token)| Edit::Insert { at, token }),
+        (
+            any::<usize>(),
+            prop::sample::select(vec!['0', '9', '-', '.', 'e', 'a', 'z', '_', ' '])
+        )
+            .prop_map(|(at, with)| Edit::Replace { at, with }),
+    ]
+}
+
+fn apply(text: &str, edits: &[Edit]) -> String {
+    let mut chars: Vec<char> = text.chars().collect();
+    for e in edits {
+        let n = chars.len().max(1);
+        match *e {
+            Edit::Delete { at, len } => {
+                let at = at % n;
+                let end = (at + len).min(chars.len());
+                chars.drain(at.min(end)..end);
+            }
+            Edit::Insert { at, token } => {
+                let at = at % (chars.len() + 1);
+                chars.splice(at..at, token.chars());
+            }
+            Edit::Replace { at, with } => {
+                if !chars.is_empty() {
+                    let at = at % chars.len();
+                    chars[at] = with;
+                }
+            }
+        }
+    }
+    chars.into_iter().collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, rng_seed: proptest::test_runner::RngSeed::Fixed(0x6d616e7573), ..ProptestConfig::default() })]
+
+    #[test]
+    fn spec_to_ron_to_spec_is_exact(spec in spec()) {
+        let text = spec.to_ron();
+        let back = parse(&text).map_err(|e| TestCaseError::fail(format!("{e}\n{text}")))?;
+        prop_assert_eq!(back, spec);
+    }
+
+    #[test]
+    fn compile_never_panics_on_random_specs(spec in spec()) {
+        let _ = compile(&spec);
+    }
+
+    #[test]
+    fn random_edits_never_panic_parse_or_compile(
+        base in prop::sample::select(vec![ONE_HINGE, FINGER]),
+        edits in prop::collection::vec(edit(), 1..6),
+    ) {
+        let text = apply(base, &edits);
+        if let Ok(spec) = parse(&text) {
+            if let Err(err) = compile(&spec) {
+                prop_assert!(!err.faults.is_empty());
+            }
+        }
+    }
+}

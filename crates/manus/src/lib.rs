@@ -1,0 +1,1 @@
+pub use manus_anatomy as anatomy;
