@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use manus_anatomy::{compile, default_model, load, Fault, LoadError, PathNode};
+use manus_anatomy::{compile, default_model, load, LoadError, PathNode};
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/models")
@@ -89,42 +89,12 @@ fn slips_become_branches_with_the_common_path_first() {
     assert_eq!(model.branch_path(b[1]).len(), 2);
 }
 
-/// The expected fault of each file in fixtures/models/invalid, and the item its message names.
-fn expected(stem: &str) -> (fn(&Fault) -> bool, &'static str) {
-    match stem {
-        "unknown_parent" => (|f| matches!(f, Fault::UnknownParent { .. }), "grond"),
-        "unknown_body" => (|f| matches!(f, Fault::UnknownBody { .. }), "forearm"),
-        "unknown_site" => (|f| matches!(f, Fault::UnknownSite { .. }), "insertoin"),
-        "unknown_surface" => (
-            |f| matches!(f, Fault::UnknownSurface { .. }),
-            "elbow_cylinder",
-        ),
-        "duplicate_name" => (|f| matches!(f, Fault::DuplicateName { .. }), "origin"),
-        "multiple_roots" => (|f| matches!(f, Fault::MultipleRoots { .. }), "arm"),
-        "cycle" => (|f| matches!(f, Fault::Cycle { .. }), "loop_a"),
-        "non_finite" => (|f| matches!(f, Fault::NonFinite { .. }), "f_max"),
-        "non_positive_mass" => (|f| matches!(f, Fault::NonPositive { .. }), "mass"),
-        "inertia_not_positive_definite" => (
-            |f| matches!(f, Fault::InertiaNotPositiveDefinite { .. }),
-            "arm",
-        ),
-        "inertia_triangle" => (
-            |f| matches!(f, Fault::InertiaTriangleInequality { .. }),
-            "arm",
-        ),
-        "zero_axis" => (|f| matches!(f, Fault::ZeroAxis { .. }), "hinge"),
-        "inverted_range" => (|f| matches!(f, Fault::InvalidRange { .. }), "hinge"),
-        "too_few_sites" => (|f| matches!(f, Fault::TooFewSites { .. }), "flexor"),
-        "wrap_without_sites" => (
-            |f| matches!(f, Fault::WrapWithoutSites { .. }),
-            "elbow_cylinder",
-        ),
-        "slip_shares" => (|f| matches!(f, Fault::SlipSharesSum { .. }), "flexor"),
-        "ia_out_of_range" => (|f| matches!(f, Fault::IaOutOfRange { .. }), "flexor"),
-        "not_unit_quaternion" => (|f| matches!(f, Fault::NotUnitQuaternion { .. }), "arm"),
-        "negative_damping" => (|f| matches!(f, Fault::Negative { .. }), "damping"),
-        other => panic!("fixtures/models/invalid/{other}.ron has no expected fault in this test"),
-    }
+/// The `// expect: Variant name` header of an invalid fixture: the one fault `compile` must
+/// report, and a name its message must contain.
+fn expectation(text: &str) -> Option<(&str, &str)> {
+    let line = text.lines().find_map(|l| l.strip_prefix("// expect: "))?;
+    let mut words = line.split_whitespace();
+    Some((words.next()?, words.next()?))
 }
 
 #[test]
@@ -140,11 +110,18 @@ fn each_invalid_model_reports_its_one_fault() {
         if stem == "syntax_error" {
             continue;
         }
-        let (is_expected, named) = expected(&stem);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let (variant, named) =
+            expectation(&text).unwrap_or_else(|| panic!("{stem}: no `// expect:` header"));
         match load(&path) {
             Err(LoadError::Invalid { source, .. }) => {
                 assert_eq!(source.faults.len(), 1, "{stem}: {source}");
-                assert!(is_expected(&source.faults[0]), "{stem}: got {source}");
+                // A variant's Debug form starts with its name.
+                let debug = format!("{:?}", source.faults[0]);
+                assert!(
+                    debug.starts_with(&format!("{variant} ")) || debug == variant,
+                    "{stem}: expected {variant}, got {debug}"
+                );
                 assert!(
                     source.to_string().contains(named),
                     "{stem}: message does not name `{named}`: {source}"
@@ -159,10 +136,19 @@ fn each_invalid_model_reports_its_one_fault() {
 
 #[test]
 fn syntax_errors_carry_line_and_column() {
-    match load(&fixtures().join("invalid/syntax_error.ron")) {
+    let path = fixtures().join("invalid/syntax_error.ron");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let line: usize = text
+        .lines()
+        .find_map(|l| l.strip_prefix("// expect: parse error at line "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    match load(&path) {
         Err(LoadError::Parse { source, .. }) => {
-            assert_eq!(source.line, 14, "{source}");
-            assert!(source.column > 1, "{source}");
+            assert_eq!(source.line, line, "{source}");
+            // The missing comma is after `axis: (0.0, 0.0, 1.0)`, well into the line.
+            assert!(source.column > 40, "{source}");
         }
         other => panic!("expected a parse error, got {other:?}"),
     }

@@ -1,0 +1,123 @@
+//! The `manus` binary as a user runs it: exit codes, stdout and stderr.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn manus(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_manus"))
+        .args(args)
+        .output()
+        .expect("run manus")
+}
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/models")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[test]
+fn info_on_the_default_model_says_it_is_a_test_model() {
+    let out = manus(&["model", "info"]);
+    assert!(out.status.success());
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("2 DoF, 2 muscles"), "{stdout}");
+    assert!(stdout.contains("test model"), "{stdout}");
+    assert!(stdout.contains("mcp_flexion"), "{stdout}");
+    // The MCP range -0.35..1.57 rad is printed in degrees.
+    assert!(
+        stdout.contains("-20.1") && stdout.contains("90.0"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn info_csv_has_a_header_and_one_row_per_muscle() {
+    let path = fixtures().join("test/two_link_finger.ron");
+    let out = manus(&[
+        "model",
+        "info",
+        "--model",
+        path.to_str().unwrap(),
+        "--format",
+        "csv",
+    ]);
+    assert!(out.status.success());
+    let stdout = text(&out.stdout);
+    let mut lines = stdout.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        header[..4],
+        [
+            "muscle",
+            "f_max",
+            "optimal_fiber_length",
+            "tendon_slack_length"
+        ]
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0][0], "flexor");
+    assert_eq!(rows[0][1].parse::<f64>().unwrap(), 100.0);
+    assert_eq!(rows[1][3].parse::<f64>().unwrap(), 0.073);
+}
+
+#[test]
+fn check_accepts_a_valid_model_with_a_one_line_summary() {
+    let path = fixtures().join("test/one_hinge.ron");
+    let out = manus(&["model", "check", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(text(&out.stdout).lines().count(), 1);
+    assert!(text(&out.stdout).contains("1 DoF"));
+}
+
+#[test]
+fn check_rejects_every_invalid_fixture_with_exit_2_naming_the_item() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(fixtures().join("invalid")).unwrap() {
+        let path = entry.unwrap().path();
+        let file = std::fs::read_to_string(&path).unwrap();
+        let out = manus(&["model", "check", path.to_str().unwrap()]);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{}: {stderr}", path.display());
+        assert!(out.stdout.is_empty());
+        // The header `// expect: Variant name` names what the message must mention.
+        let header = file
+            .lines()
+            .find_map(|l| l.strip_prefix("// expect: "))
+            .unwrap();
+        let named = if header.starts_with("parse error at line ") {
+            header.trim_start_matches("parse error at ").to_string()
+        } else {
+            header.split_whitespace().nth(1).unwrap().to_string()
+        };
+        assert!(stderr.contains(&named), "{}: {stderr}", path.display());
+        n += 1;
+    }
+    assert!(n >= 13);
+}
+
+#[test]
+fn a_missing_file_is_exit_1_and_usage_errors_are_exit_2() {
+    let out = manus(&["model", "check", "/nonexistent/model.ron"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("/nonexistent/model.ron"));
+    let out = manus(&["model", "frobnicate"]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for args in [
+        &["--help"][..],
+        &["model", "--help"],
+        &["model", "info", "--help"],
+        &["model", "check", "--help"],
+    ] {
+        let out = manus(args);
+        assert!(out.status.success(), "{args:?}");
+        assert!(text(&out.stdout).contains("Usage"), "{args:?}");
+    }
+}
