@@ -1,1 +1,46 @@
-fn main() {}
+//! Project chores in plain Rust (`cargo xtask <task>`), in the spirit of rust-analyzer's xtask.
+//!
+//! Tasks:
+//! - `ci`: what `.ci/run` runs (fmt check, clippy with warnings denied, the workspace tests),
+//!   stopping at the first failure.
+
+use std::process::{Command, ExitCode};
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("ci") => ci(),
+        Some("help") | Some("--help") | None => {
+            println!("usage: cargo xtask <task>\n\ntasks:\n  ci    fmt check, clippy -D warnings, cargo test --workspace");
+            ExitCode::SUCCESS
+        }
+        Some(other) => {
+            eprintln!("error: unknown task `{other}`; run `cargo xtask help`");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn ci() -> ExitCode {
+    let steps: [&[&str]; 3] = [
+        &["fmt", "--all", "--", "--check"],
+        &["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"],
+        &["test", "--workspace"],
+    ];
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
+    for args in steps {
+        println!("== cargo {}", args.join(" "));
+        match Command::new(&cargo).args(args).status() {
+            Ok(status) if status.success() => {}
+            Ok(status) => {
+                eprintln!("error: `cargo {}` failed ({status})", args.join(" "));
+                return ExitCode::FAILURE;
+            }
+            Err(err) => {
+                eprintln!("error: cannot run {cargo}: {err}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    ExitCode::SUCCESS
+}
