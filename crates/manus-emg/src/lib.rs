@@ -1,0 +1,79 @@
+//! manus-emg: from surface EMG to activation.
+//!
+//! This crate knows nothing about models, kinematics or solvers: it maps signals to signals.
+//! What is here is the paper's EMG-to-activation model (eq. 3); processing of raw EMG, file
+//! formats and agreement metrics are issue 7.
+
+/// A shape factor outside the model's domain.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("EMG shape factor A = {0} is outside (-3, 0]; Lloyd & Besier 2003 constrain it there")]
+pub struct InvalidShapeFactor(pub f64);
+
+/// The non-linear EMG-to-activation map a = (e^(A u) - 1) / (e^A - 1) (paper eq. 3, Lloyd &
+/// Besier 2003), with u the processed, normalised EMG in [0, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmgToActivation {
+    shape: f64,
+}
+
+impl EmgToActivation {
+    /// The paper's A = -1 (the mean of Lloyd's six subjects, -1.0105, rounded; section 6.1).
+    pub const PAPER_SHAPE: f64 = -1.0;
+
+    /// Checks -3 < A <= 0; A = 0 is the linear limit a = u.
+    pub fn new(shape: f64) -> Result<Self, InvalidShapeFactor> {
+        if shape > -3.0 && shape <= 0.0 {
+            Ok(EmgToActivation { shape })
+        } else {
+            Err(InvalidShapeFactor(shape))
+        }
+    }
+
+    pub fn shape(&self) -> f64 {
+        self.shape
+    }
+
+    /// Activation for processed EMG `u`. Written with expm1, so small |A| has no cancellation
+    /// and A = 0 gives exactly u.
+    pub fn activation(&self, u: f64) -> f64 {
+        let a = self.shape;
+        if a == 0.0 {
+            u
+        } else {
+            (a * u).exp_m1() / a.exp_m1()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_the_paper_formula_and_fixes_the_ends() {
+        let m = EmgToActivation::new(-1.0).unwrap();
+        let u: f64 = 0.3;
+        let expected = ((-u).exp() - 1.0) / ((-1.0f64).exp() - 1.0);
+        assert!((m.activation(u) - expected).abs() < 1e-15);
+        assert_eq!(m.activation(0.0), 0.0);
+        assert!((m.activation(1.0) - 1.0).abs() < 1e-15);
+        // A < 0 lifts low EMG: a > u inside (0, 1).
+        assert!(m.activation(0.3) > 0.3);
+    }
+
+    #[test]
+    fn tends_to_linear_without_cancellation() {
+        let m = EmgToActivation::new(-1e-12).unwrap();
+        for u in [0.0, 0.1, 0.5, 0.9, 1.0] {
+            assert!((m.activation(u) - u).abs() < 1e-12, "u {u}");
+        }
+        assert_eq!(EmgToActivation::new(0.0).unwrap().activation(0.37), 0.37);
+    }
+
+    #[test]
+    fn rejects_shape_factors_outside_the_domain() {
+        for a in [-3.0, -3.5, 0.1, f64::NAN] {
+            assert!(EmgToActivation::new(a).is_err(), "A = {a}");
+        }
+    }
+}

@@ -1,0 +1,212 @@
+//! manus-kinematics: where the bones are, and how long the muscles are.
+//!
+//! Free functions over a read-only [`Model`] and a preallocated [`KinematicsData`] (MuJoCo's
+//! Model/Data split, Pinocchio's `algorithm(&model, &mut data, inputs)`):
+//! - [`forward`]: world poses of bodies, joint axes, sites and wrapping surfaces for a posture.
+//! - [`muscle_paths`]: musculotendon lengths L and the moment-arm matrix R = -dL/dq
+//!   (`n_dof x n_muscles`), analytic from the path geometry.
+//!
+//! Neither allocates: all storage is made once by [`KinematicsData::new`].
+//! This crate knows nothing about muscle mechanics, solvers or files.
+
+mod path;
+pub mod wrap;
+
+use manus_anatomy::Model;
+use nalgebra::{DMatrix, Matrix3, Rotation3, Unit, Vector3};
+
+pub use path::muscle_paths;
+
+/// A posture that cannot be evaluated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PostureError {
+    #[error("posture has {got} joint angles but the model has {expected} DoF")]
+    WrongLength { expected: usize, got: usize },
+    #[error("joint `{joint}`: angle is {value}, which is not a finite number")]
+    NonFinite { joint: String, value: f64 },
+}
+
+/// Per-posture results and scratch, sized for one model. Fields are grouped by the algorithm
+/// that writes them; shapes are in the getters' docs.
+#[derive(Debug, Clone)]
+pub struct KinematicsData {
+    // forward
+    pub(crate) q: Vec<f64>,
+    pub(crate) body_xpos: Vec<Vector3<f64>>,
+    pub(crate) body_xrot: Vec<Matrix3<f64>>,
+    pub(crate) joint_xaxis: Vec<Vector3<f64>>,
+    pub(crate) joint_xanchor: Vec<Vector3<f64>>,
+    pub(crate) site_xpos: Vec<Vector3<f64>>,
+    pub(crate) surface_xpos: Vec<Vector3<f64>>,
+    pub(crate) surface_xrot: Vec<Matrix3<f64>>,
+    // muscle_paths
+    pub(crate) branch_length: Vec<f64>,
+    pub(crate) muscle_length: Vec<f64>,
+    pub(crate) moment_arm: DMatrix<f64>,
+    pub(crate) path_point: Vec<Vector3<f64>>,
+    pub(crate) branch_point_adr: Vec<usize>,
+    pub(crate) branch_point_num: Vec<usize>,
+}
+
+impl KinematicsData {
+    /// Allocates everything [`forward`] and [`muscle_paths`] write, for `model`.
+    pub fn new(model: &Model) -> Self {
+        // Room for every site and two contact points per wrap, per branch.
+        let mut branch_point_adr = Vec::with_capacity(model.n_branches());
+        let mut total = 0;
+        for k in model.branch_ids() {
+            branch_point_adr.push(total);
+            total += model
+                .branch_path(k)
+                .iter()
+                .map(|n| match n {
+                    manus_anatomy::PathNode::Site(_) => 1,
+                    manus_anatomy::PathNode::Wrap { .. } => 2,
+                })
+                .sum::<usize>();
+        }
+        KinematicsData {
+            q: vec![0.0; model.n_dof()],
+            body_xpos: vec![Vector3::zeros(); model.n_bodies()],
+            body_xrot: vec![Matrix3::identity(); model.n_bodies()],
+            joint_xaxis: vec![Vector3::zeros(); model.n_dof()],
+            joint_xanchor: vec![Vector3::zeros(); model.n_dof()],
+            site_xpos: vec![Vector3::zeros(); model.n_sites()],
+            surface_xpos: vec![Vector3::zeros(); model.n_surfaces()],
+            surface_xrot: vec![Matrix3::identity(); model.n_surfaces()],
+            branch_length: vec![0.0; model.n_branches()],
+            muscle_length: vec![0.0; model.n_muscles()],
+            moment_arm: DMatrix::zeros(model.n_dof(), model.n_muscles()),
+            path_point: vec![Vector3::zeros(); total],
+            branch_point_adr,
+            branch_point_num: vec![0; model.n_branches()],
+        }
+    }
+
+    /// The posture of the last [`forward`] call [rad], `n_dof`.
+    pub fn q(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// World position of each body frame's origin [m], `n_bodies`.
+    pub fn body_xpos(&self) -> &[Vector3<f64>] {
+        &self.body_xpos
+    }
+
+    /// World orientation of each body frame (columns are its axes), `n_bodies`.
+    pub fn body_xrot(&self) -> &[Matrix3<f64>] {
+        &self.body_xrot
+    }
+
+    /// World direction of each joint axis (unit), `n_dof`.
+    pub fn joint_xaxis(&self) -> &[Vector3<f64>] {
+        &self.joint_xaxis
+    }
+
+    /// World position of each joint's anchor [m], `n_dof`.
+    pub fn joint_xanchor(&self) -> &[Vector3<f64>] {
+        &self.joint_xanchor
+    }
+
+    /// World position of each site [m], `n_sites`.
+    pub fn site_xpos(&self) -> &[Vector3<f64>] {
+        &self.site_xpos
+    }
+
+    /// World centre of each wrapping surface [m], `n_surfaces`.
+    pub fn surface_xpos(&self) -> &[Vector3<f64>] {
+        &self.surface_xpos
+    }
+
+    /// World orientation of each wrapping surface, `n_surfaces`.
+    pub fn surface_xrot(&self) -> &[Matrix3<f64>] {
+        &self.surface_xrot
+    }
+
+    /// Musculotendon length L = sum_k share_k L_k [m], `n_muscles`.
+    pub fn muscle_length(&self) -> &[f64] {
+        &self.muscle_length
+    }
+
+    /// Length of each branch (a muscle's whole path, or common path + one slip) [m],
+    /// `n_branches`.
+    pub fn branch_length(&self) -> &[f64] {
+        &self.branch_length
+    }
+
+    /// Moment arms R[j][i] = -dL_i/dq_j [m], `n_dof x n_muscles`, so that tau = R F.
+    pub fn moment_arm(&self) -> &DMatrix<f64> {
+        &self.moment_arm
+    }
+
+    /// The points of branch `k`'s path as last computed: sites and wrap contact points, origin
+    /// first (for drawing and inspection).
+    pub fn branch_points(&self, k: manus_anatomy::BranchId) -> &[Vector3<f64>] {
+        let adr = self.branch_point_adr[k.index()];
+        &self.path_point[adr..adr + self.branch_point_num[k.index()]]
+    }
+}
+
+/// Forward kinematics: world poses of bodies, joint axes and anchors, sites and surfaces at
+/// posture `q` [rad] (`n_dof`, DoF order). Hinge semantics as MuJoCo's (docs/conventions.md):
+/// each joint turns its body about its axis through its anchor by `q - reference`.
+pub fn forward(model: &Model, data: &mut KinematicsData, q: &[f64]) -> Result<(), PostureError> {
+    if q.len() != model.n_dof() {
+        return Err(PostureError::WrongLength {
+            expected: model.n_dof(),
+            got: q.len(),
+        });
+    }
+    if let Some((j, &value)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(PostureError::NonFinite {
+            joint: model.joint_name()[j].clone(),
+            value,
+        });
+    }
+    data.q.copy_from_slice(q);
+
+    for b in model.body_ids() {
+        let i = b.index();
+        let local_rot = model.body_quat()[i].to_rotation_matrix().into_inner();
+        let (mut pos, mut rot) = match model.body_parent()[i] {
+            Some(p) => {
+                let (ppos, prot) = (data.body_xpos[p.index()], data.body_xrot[p.index()]);
+                (ppos + prot * model.body_pos()[i], prot * local_rot)
+            }
+            None => (model.body_pos()[i], local_rot),
+        };
+        for &j in model.body_joints(b) {
+            let jj = j.index();
+            let anchor = pos + rot * model.joint_pos()[jj];
+            let axis_local = model.joint_axis()[jj];
+            data.joint_xanchor[jj] = anchor;
+            data.joint_xaxis[jj] = rot * axis_local.into_inner();
+            let angle = q[jj] - model.joint_reference()[jj];
+            let turn = Rotation3::from_axis_angle(&axis_local, angle).into_inner();
+            rot *= turn;
+            // The anchor stays where it is.
+            pos = anchor - rot * model.joint_pos()[jj];
+        }
+        data.body_xpos[i] = pos;
+        data.body_xrot[i] = rot;
+    }
+    for s in model.site_ids() {
+        let b = model.site_body()[s.index()].index();
+        data.site_xpos[s.index()] =
+            data.body_xpos[b] + data.body_xrot[b] * model.site_pos()[s.index()];
+    }
+    for w in model.surface_ids() {
+        let (i, b) = (w.index(), model.surface_body()[w.index()].index());
+        data.surface_xpos[i] = data.body_xpos[b] + data.body_xrot[b] * model.surface_pos()[i];
+        data.surface_xrot[i] =
+            data.body_xrot[b] * model.surface_quat()[i].to_rotation_matrix().into_inner();
+    }
+    Ok(())
+}
+
+/// Unit vector helper that returns `None` for a near-zero vector.
+#[inline]
+pub(crate) fn unit(v: &Vector3<f64>) -> Option<Unit<Vector3<f64>>> {
+    Unit::try_new(*v, 1e-14)
+}
