@@ -42,15 +42,15 @@ fn compiled_arrays_follow_the_spec() {
     assert_eq!(model.joint_body()[pip.index()], middle);
     assert_eq!(model.body_joints(middle), [pip]);
     assert!((model.joint_damping()[pip.index()] - 0.001).abs() < 1e-15);
-    // One branch per muscle, share 1, path of three sites.
+    // One branch per muscle, share 1, path of four sites.
     let flexor = model.muscle_id("flexor").unwrap();
     let branches: Vec<_> = model.muscle_branches(flexor).collect();
     assert_eq!(branches.len(), 1);
     assert_eq!(model.branch_share()[branches[0].index()], 1.0);
     let path = model.branch_path(branches[0]);
-    assert_eq!(path.len(), 3);
+    assert_eq!(path.len(), 4);
     assert_eq!(
-        path[1],
+        path[2],
         PathNode::Site(model.site_id("flexor_pulley").unwrap())
     );
     // Principal moments about axes aligned with the body give a diagonal tensor.

@@ -1,0 +1,170 @@
+//! Identities of paths and moment arms on random models (seeded).
+
+mod support;
+
+use manus_anatomy::{compile, PathNode};
+use manus_kinematics::{forward, muscle_paths, KinematicsData};
+use proptest::prelude::*;
+use support::{lengths, one_sided_slopes, random_model, random_posture, random_spec, Rng};
+
+fn config() -> ProptestConfig {
+    ProptestConfig {
+        cases: 128,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x6b696e),
+        ..ProptestConfig::default()
+    }
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// R = -dL/dq against central differences. Where the path switches (a wrap starts, ends
+    /// or changes side within the step) L has a kink and there is no derivative to compare:
+    /// such (posture, DoF) pairs are detected by one-sided differences that disagree and
+    /// skipped, and they must stay rare.
+    #[test]
+    fn moment_arms_equal_central_differences_of_length(seed in any::<u64>()) {
+        let model = random_model(seed);
+        let mut data = KinematicsData::new(&model);
+        let mut rng = Rng::new(seed ^ 0x5eed);
+        let h = 1e-6;
+        let (mut compared, mut skipped) = (0, 0);
+        for _ in 0..4 {
+            let q = random_posture(&model, &mut rng);
+            forward(&model, &mut data, &q).unwrap();
+            muscle_paths(&model, &mut data);
+            let r = data.moment_arm().clone();
+            for j in 0..model.n_dof() {
+                let (fwd, bwd) = one_sided_slopes(&model, &mut data, &q, j, h);
+                for m in 0..model.n_muscles() {
+                    // One-sided differences agree to O(h L'') ~ 1e-6 * 0.1 on smooth paths.
+                    if (fwd[m] - bwd[m]).abs() > 1e-5 {
+                        skipped += 1;
+                        continue;
+                    }
+                    let central = 0.5 * (fwd[m] + bwd[m]);
+                    // Central differences are accurate to O(h^2 L''') + O(eps L / h) ~ 1e-11.
+                    prop_assert!(
+                        (r[(j, m)] + central).abs() < 1e-7,
+                        "dof {j} muscle {m}: analytic {} vs -dL/dq {}", r[(j, m)], -central
+                    );
+                    compared += 1;
+                }
+            }
+        }
+        prop_assert!(skipped * 10 <= compared + skipped, "{skipped} of {} skipped", compared + skipped);
+    }
+
+    /// A DoF that does not lie between the bodies a path touches cannot move it.
+    #[test]
+    fn moment_arms_vanish_off_the_path(seed in any::<u64>()) {
+        let model = random_model(seed);
+        let mut data = KinematicsData::new(&model);
+        let q = random_posture(&model, &mut Rng::new(seed));
+        forward(&model, &mut data, &q).unwrap();
+        muscle_paths(&model, &mut data);
+        for m in model.muscle_ids() {
+            // Bodies the path touches: sites' bodies and wrapped surfaces' bodies.
+            let mut bodies = Vec::new();
+            for k in model.muscle_branches(m) {
+                for node in model.branch_path(k) {
+                    match *node {
+                        PathNode::Site(s) => bodies.push(model.site_body()[s.index()]),
+                        PathNode::Wrap { surface, .. } => bodies.push(model.surface_body()[surface.index()]),
+                    }
+                }
+            }
+            // A joint can matter only if it moves some touched body but not all of them.
+            for j in model.joint_ids() {
+                let jb = model.joint_body()[j.index()];
+                let moved = bodies.iter().filter(|&&b| model.is_ancestor(jb, b)).count();
+                if moved == 0 || moved == bodies.len() {
+                    prop_assert_eq!(data.moment_arm()[(j.index(), m.index())], 0.0);
+                }
+            }
+        }
+    }
+
+    /// Moving the whole model (the root's pose) changes neither lengths nor moment arms.
+    #[test]
+    fn lengths_and_moment_arms_are_invariant_to_placing_the_model(seed in any::<u64>()) {
+        let spec = random_spec(seed);
+        let model = compile(&spec).unwrap();
+        let mut moved = spec.clone();
+        let mut rng = Rng::new(seed.rotate_left(7));
+        moved.bodies[0].pos = rng.vec3(1.0);
+        moved.bodies[0].quat = rng.quat();
+        let moved = compile(&moved).unwrap();
+        let q = random_posture(&model, &mut rng);
+        let (mut a, mut b) = (KinematicsData::new(&model), KinematicsData::new(&moved));
+        let la = lengths(&model, &mut a, &q);
+        let lb = lengths(&moved, &mut b, &q);
+        for (x, y) in la.iter().zip(&lb) {
+            prop_assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+        prop_assert!((a.moment_arm() - b.moment_arm()).amax() < 1e-12);
+    }
+
+    /// Reordering muscles in the spec reorders R's columns and nothing else.
+    #[test]
+    fn permuting_muscles_permutes_moment_arm_columns(seed in any::<u64>()) {
+        let spec = random_spec(seed);
+        let model = compile(&spec).unwrap();
+        let mut reversed = spec.clone();
+        reversed.muscles.reverse();
+        let reversed = compile(&reversed).unwrap();
+        let q = random_posture(&model, &mut Rng::new(seed));
+        let (mut a, mut b) = (KinematicsData::new(&model), KinematicsData::new(&reversed));
+        lengths(&model, &mut a, &q);
+        lengths(&reversed, &mut b, &q);
+        let n = model.n_muscles();
+        for m in 0..n {
+            prop_assert_eq!(a.muscle_length()[m], b.muscle_length()[n - 1 - m]);
+            prop_assert_eq!(a.moment_arm().column(m), b.moment_arm().column(n - 1 - m));
+        }
+    }
+
+    /// A muscle with slips has L = sum share_k L_k.
+    #[test]
+    fn slip_lengths_combine_by_share(seed in any::<u64>()) {
+        let model = random_model(seed);
+        let mut data = KinematicsData::new(&model);
+        lengths(&model, &mut data, &random_posture(&model, &mut Rng::new(seed)));
+        for m in model.muscle_ids() {
+            let sum: f64 = model
+                .muscle_branches(m)
+                .map(|k| model.branch_share()[k.index()] * data.branch_length()[k.index()])
+                .sum();
+            prop_assert!((data.muscle_length()[m.index()] - sum).abs() < 1e-15);
+        }
+    }
+}
+
+/// The random models exercise wrapping: over many seeds, a fair share of the wraps in paths
+/// are active (contact points inserted) at random postures. A random segment seldom meets a
+/// small surface, so about one in five is (94 of 476 at the time of writing); without this the
+/// identities above could pass on straight paths alone.
+#[test]
+fn random_models_do_wrap() {
+    let (mut wraps, mut active) = (0, 0);
+    for seed in 0..300u64 {
+        let model = random_model(seed);
+        let mut data = KinematicsData::new(&model);
+        lengths(
+            &model,
+            &mut data,
+            &random_posture(&model, &mut Rng::new(seed)),
+        );
+        for k in model.branch_ids() {
+            let path = model.branch_path(k);
+            let sites = path
+                .iter()
+                .filter(|n| matches!(n, PathNode::Site(_)))
+                .count();
+            wraps += path.len() - sites;
+            active += (data.branch_points(k).len() - sites) / 2;
+        }
+    }
+    assert!(wraps > 100, "only {wraps} wraps in the random models");
+    assert!(active * 6 > wraps, "only {active} of {wraps} wraps active");
+}
