@@ -11,6 +11,7 @@
 
 mod compile;
 mod error;
+pub mod mjcf;
 mod model;
 mod spec;
 

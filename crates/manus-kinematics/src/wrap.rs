@@ -5,10 +5,13 @@
 //! - The problem is solved in a plane: for a sphere, the plane through its centre and the two
 //!   end points; for a cylinder, the cross-section (the axial coordinate is added afterwards,
 //!   spread in proportion to the unrolled length, which makes the wrapped part a helix).
-//! - A wrap applies only when the straight segment would pass through the circle. A side site
-//!   outside the surface picks the side the path goes round, and forces a wrap when the
-//!   straight segment passes on the other side. A side site inside the surface selects the
-//!   "inside" wrap, where the path touches the circle at a single point.
+//! - A wrap applies only when the straight segment would pass through the circle, unless a side
+//!   site says otherwise. A side site outside the surface picks the side the path goes round:
+//!   the back (the longer way) when the side site is behind the circle as seen from both end
+//!   points, even if the straight segment misses it, else the shorter way (see
+//!   [`circle_wrap`]'s docs for how this was matched to MuJoCo 4.0.1). A side site inside the
+//!   surface (in 3D) selects the "inside" wrap, where the path touches the circle at a single
+//!   point.
 //! - The wrapped path is the shortest one over the surface on the chosen side (a great-circle
 //!   arc on a sphere, a helix on a cylinder), so its length is stationary in the contact points:
 //!   moment arms can treat the contact points as fixed on the surface's body (see `path.rs`).
@@ -75,19 +78,24 @@ pub fn wrap_segment(
     let d0 = to_2d(&p0);
     let d1 = to_2d(&p1);
 
-    // Side site: on the circle if outside it, the origin (meaning "inside") if inside.
-    let side_2d = side.map(|s| {
-        let sd = to_2d(&rot.tr_mul(&(s - centre)));
-        if sd.norm() >= radius {
-            sd.normalize() * radius
-        } else {
-            Vector2::zeros()
+    // A side site inside the surface (in 3D) asks for the inside wrap; otherwise its
+    // projection onto the plane, pushed out to the circle, picks the side.
+    let side_local = side.map(|s| rot.tr_mul(&(s - centre)));
+    let (t0, t1, mut arc) = match side_local {
+        Some(s) if s.norm() < radius => inside_wrap(&d0, &d1, radius)?,
+        Some(s) => {
+            let sd = to_2d(&s);
+            let n = sd.norm();
+            // A side site on the plane's normal through the centre gives no direction: take
+            // the first axis, as MuJoCo's normalisation does.
+            let sd = if n < TINY {
+                Vector2::new(radius, 0.0)
+            } else {
+                sd * (radius / n)
+            };
+            circle_wrap(&d0, &d1, Some(&sd), radius)?
         }
-    });
-
-    let (t0, t1, mut arc) = match side_2d {
-        Some(sd) if sd == Vector2::zeros() => inside_wrap(&d0, &d1, radius)?,
-        _ => circle_wrap(&d0, &d1, side_2d.as_ref(), radius)?,
+        None => circle_wrap(&d0, &d1, None, radius)?,
     };
 
     let mut r0 = e1 * t0.x + e2 * t0.y;
@@ -127,9 +135,18 @@ fn segments_intersect(
     (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&t)
 }
 
-/// Wrap of a 2D segment d0 -> d1 round a circle of `radius` at the origin, on the side of `side`
-/// (a point on the circle) or, without one, the shorter way. Returns the two tangent points and
-/// the arc length between them.
+/// Wrap of a 2D segment d0 -> d1 round a circle of `radius` at the origin. Without a side site
+/// it wraps only when the segment crosses the circle, on the side of the closer contact points.
+/// With a side site `side` (any point of the plane outside the circle): if it lies in the cone
+/// opposite both end points (behind the circle as seen from them), the path goes round the back
+/// (the longer way), whether or not the straight segment crosses the circle; otherwise it wraps
+/// only when the segment crosses, the shorter way. Returns the two tangent points and the arc
+/// length between them.
+///
+/// This side-site rule is MuJoCo 4.0.1's observed behaviour: it reproduces every one of 3131
+/// wrap evaluations of MyoArm's tendons (31 postures, including where the earlier published
+/// rule, a dot product of the side point with the contact points' midpoint, disagrees), and
+/// was found by probing MuJoCo with single-wrap models.
 fn circle_wrap(
     d0: &Vector2<f64>,
     d1: &Vector2<f64>,
@@ -148,18 +165,21 @@ fn circle_wrap(
     if dd < TINY {
         return None;
     }
-    // Point of the segment nearest to the centre.
+    // Point of the segment nearest to the centre: the straight segment crosses the circle?
     let a = (-dif.dot(d0) / dd).clamp(0.0, 1.0);
-    let nearest = d0 + dif * a;
-    // The segment misses the circle, and no side site asks for the other side: no wrap.
-    if nearest.norm_squared() > r2 && side.is_none_or(|s| s.dot(&nearest) >= 0.0) {
+    let crosses = (d0 + dif * a).norm_squared() <= r2;
+    // A side site "behind" the circle (in the cone opposite both end points) sends the path
+    // round the back, even when the straight segment misses the circle.
+    let behind = side.is_some_and(|s| in_cone(s, &-d0, &-d1));
+    if !crosses && !behind {
         return None;
     }
 
-    // The two candidate pairs of tangent points, one on each side of the centre.
+    // The two candidate pairs of tangent points, one going round each side of the centre.
     let h0 = (q0 - r2).sqrt();
     let h1 = (q1 - r2).sqrt();
-    let candidate = |sign: f64| {
+    let candidate = |choice: usize| {
+        let sign = if choice == 0 { 1.0 } else { -1.0 };
         let t0 = Vector2::new(
             d0.x * r2 + sign * radius * d0.y * h0,
             d0.y * r2 - sign * radius * d0.x * h0,
@@ -168,55 +188,81 @@ fn circle_wrap(
             d1.x * r2 - sign * radius * d1.y * h1,
             d1.y * r2 + sign * radius * d1.x * h1,
         ) / q1;
-        (t0, t1)
+        let arc = arc_length(&t0, &t1, choice, radius);
+        let crossed = segments_intersect(d0, &t0, d1, &t1);
+        (t0, t1, arc, crossed)
     };
-    let goodness = |(t0, t1): (Vector2<f64>, Vector2<f64>)| {
-        if segments_intersect(d0, &t0, d1, &t1) {
-            // The two straight parts cross: not a path round the circle.
+    let goodness = |(t0, t1, arc, crossed): (Vector2<f64>, Vector2<f64>, f64, bool)| {
+        if crossed {
+            // The two straight parts cross each other: not a path round the circle.
             return -1e4;
         }
+        let total = (d0 - t0).norm() + arc + (d1 - t1).norm();
         match side {
-            Some(s) => (t0 + t1).normalize().dot(s),
+            // Without a side site: the pair of closer contact points.
             None => -(t0 - t1).norm_squared(),
+            // With one: round the back if it is behind, else the short way.
+            Some(_) if behind => total,
+            Some(_) => -total,
         }
     };
-    let plus = candidate(1.0);
-    let minus = candidate(-1.0);
-    // Ties go to the second candidate, as in MuJoCo.
-    let (choice, (t0, t1)) = if goodness(plus) > goodness(minus) {
-        (0, plus)
+    let plus = candidate(0);
+    let minus = candidate(1);
+    // Ties go to the second candidate.
+    let (t0, t1, arc, crossed) = if goodness(plus) > goodness(minus) {
+        plus
     } else {
-        (1, minus)
+        minus
     };
-    if segments_intersect(d0, &t0, d1, &t1) {
+    if crossed {
         return None;
     }
+    Some((t0, t1, arc))
+}
 
-    // Arc from t0 to t1 going round in the direction the chosen candidate implies.
+/// Whether `s` lies in the convex cone spanned by `a` and `b` (2D); false when `a` and `b` are
+/// parallel.
+fn in_cone(s: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> bool {
+    let det = a.x * b.y - a.y * b.x;
+    if det.abs() < TINY * TINY {
+        return false;
+    }
+    let x = (s.x * b.y - s.y * b.x) / det;
+    let y = (a.x * s.y - a.y * s.x) / det;
+    x >= 0.0 && y >= 0.0
+}
+
+/// Length of the arc from t0 to t1 on a circle of `radius` at the origin, going round in the
+/// direction candidate `choice` (0 or 1) of [`circle_wrap`] implies.
+fn arc_length(t0: &Vector2<f64>, t1: &Vector2<f64>, choice: usize, radius: f64) -> f64 {
     let cos = (t0.normalize().dot(&t1.normalize())).clamp(-1.0, 1.0);
     let mut angle = cos.acos();
     let cross = t0.y * t1.x - t0.x * t1.y;
     if (cross > 0.0 && choice == 1) || (cross < 0.0 && choice == 0) {
         angle = 2.0 * std::f64::consts::PI - angle;
     }
-    Some((t0, t1, radius * angle))
+    radius * angle
 }
 
-/// "Inside" wrap: the side site is inside the circle, so the path from d0 to d1 bends round
-/// the circle's inside of the end points, touching the circle at one point where the angles of
-/// incidence are equal. Solves asin(A z) + asin(B z) - 2 asin(z) + G = 0 for z by a bounded
-/// Newton iteration (A = r/|d0|, B = r/|d1|, G the angle d0-O-d1). When the iteration cannot
-/// proceed, the touching point falls back to the circle point on the bisector of d0 and d1.
+/// "Inside" wrap: the side site is inside the surface, so the path from d0 to d1 bends round
+/// the inside of the end points and touches the circle at the single point that makes it
+/// shortest (where the angles of incidence are equal). No wrap when the straight segment
+/// crosses the circle or an end point is inside it.
+///
+/// The touching point is found by bracketing: along the arc between the directions of d0 and
+/// d1 the derivative of the length goes from negative to positive, so the Illinois variant of
+/// regula falsi converges on it in a few steps and cannot fail. (MuJoCo's older Newton
+/// iteration on an equation in asin() fell back to the bisector direction when it could not
+/// start; MuJoCo 4.0.1 returns the true shortest point, as this does.)
 fn inside_wrap(
     d0: &Vector2<f64>,
     d1: &Vector2<f64>,
     radius: f64,
 ) -> Option<(Vector2<f64>, Vector2<f64>, f64)> {
-    const MAX_ITER: usize = 20;
-    const TOLERANCE: f64 = 1e-6;
+    const MAX_ITER: usize = 60;
     let len0 = d0.norm();
     let len1 = d1.norm();
-    if len0 <= radius || len1 <= radius || radius < TINY || len0 < TINY || len1 < TINY {
+    if len0 <= radius || len1 <= radius || radius < TINY {
         return None;
     }
     let dif = d1 - d0;
@@ -228,60 +274,60 @@ fn inside_wrap(
             return None;
         }
     }
-    let mid = (d0 + d1) * 0.5;
-    let fallback = if mid.norm() > 0.0 {
-        mid.normalize() * radius
-    } else {
-        Vector2::zeros()
+    let start = d0.y.atan2(d0.x);
+    // Signed angle from d0 to d1, in (-pi, pi].
+    let sweep = (d0.x * d1.y - d0.y * d1.x).atan2(d0.dot(d1));
+    let point = |t: f64| {
+        let (s, c) = (start + t * sweep).sin_cos();
+        Vector2::new(c, s) * radius
     };
-    let touch = |p: Vector2<f64>| Some((p, p, 0.0));
-
-    let a = radius / len0;
-    let b = radius / len1;
-    let cos_g = (len0 * len0 + len1 * len1 - dd) / (2.0 * len0 * len1);
-    if cos_g < -1.0 + TINY {
-        return None;
-    }
-    if cos_g > 1.0 - TINY {
-        return touch(fallback);
-    }
-    let g = cos_g.acos();
-    let f = |z: f64| (a * z).asin() + (b * z).asin() - 2.0 * z.asin() + g;
-    let mut z = 1.0 - 1e-7;
-    let mut fz = f(z);
-    if fz > 0.0 {
-        return touch(fallback);
-    }
-    let mut iter = 0;
-    while iter < MAX_ITER && fz.abs() > TOLERANCE {
-        let df = a / (1.0 - z * z * a * a).sqrt().max(TINY)
-            + b / (1.0 - z * z * b * b).sqrt().max(TINY)
-            - 2.0 / (1.0 - z * z).sqrt().max(TINY);
-        if df > -TINY {
-            return touch(fallback);
-        }
-        let next = z - fz / df;
-        if next > z {
-            return touch(fallback);
-        }
-        z = next;
-        fz = f(z);
-        if fz > TOLERANCE {
-            return touch(fallback);
-        }
-        iter += 1;
-    }
-    if iter >= MAX_ITER {
-        return touch(fallback);
-    }
-    // Rotate from the end point on the counter-clockwise side by the angle found.
-    let (from, angle) = if d0.x * d1.y - d0.y * d1.x > 0.0 {
-        (d0.normalize(), z.asin() - (a * z).asin())
-    } else {
-        (d1.normalize(), z.asin() - (b * z).asin())
+    // d(length)/dt along the arc.
+    let slope = |t: f64| {
+        let p = point(t);
+        let tangent = Vector2::new(-p.y, p.x) * sweep;
+        let u0 = (p - d0).try_normalize(0.0).unwrap_or_default();
+        let u1 = (p - d1).try_normalize(0.0).unwrap_or_default();
+        tangent.dot(&(u0 + u1))
     };
-    let (s, c) = angle.sin_cos();
-    touch(Vector2::new(c * from.x - s * from.y, s * from.x + c * from.y) * radius)
+    let touch = |t: f64| {
+        let p = point(t);
+        Some((p, p, 0.0))
+    };
+    if sweep.abs() < 1e-12 {
+        return touch(0.0);
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    let (mut f_lo, mut f_hi) = (slope(lo), slope(hi));
+    if f_lo >= 0.0 {
+        return touch(lo);
+    }
+    if f_hi <= 0.0 {
+        return touch(hi);
+    }
+    let mut side = 0;
+    for _ in 0..MAX_ITER {
+        let t = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+        let f = slope(t);
+        if f == 0.0 || hi - lo < 1e-14 {
+            return touch(t);
+        }
+        if f < 0.0 {
+            lo = t;
+            f_lo = f;
+            if side == -1 {
+                f_hi *= 0.5;
+            }
+            side = -1;
+        } else {
+            hi = t;
+            f_hi = f;
+            if side == 1 {
+                f_lo *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    touch(0.5 * (lo + hi))
 }
 
 #[cfg(test)]

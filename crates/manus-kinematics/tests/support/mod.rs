@@ -135,8 +135,13 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
     for m in 0..1 + rng.below(4) {
         let mut path = vec![any_site(&mut rng)];
         for _ in 0..1 + rng.below(3) {
+            let mut next = any_site(&mut rng);
             if !surfaces.is_empty() && rng.chance(0.4) {
                 let w = &surfaces[rng.below(surfaces.len())];
+                // End the wrapped segment on the surface's body, near which the surface sits,
+                // so that the segment often meets it.
+                let on_body: Vec<&SiteSpec> = sites.iter().filter(|s| s.body == w.body).collect();
+                next = PathElement::Site(on_body[rng.below(on_body.len())].name.clone());
                 let side = if rng.chance(0.5) {
                     let PathElement::Site(s) = any_site(&mut rng) else {
                         unreachable!()
@@ -150,7 +155,7 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
                     side,
                 });
             }
-            path.push(any_site(&mut rng));
+            path.push(next);
         }
         let slips = if rng.chance(0.3) {
             let share = rng.uniform(0.2, 0.8);

@@ -1,0 +1,174 @@
+//! MyoArm imported from MJCF reproduces MuJoCo's musculotendon lengths and moment arms
+//! (fixtures/reference/, made by tools/reference/myoarm_reference.py with MuJoCo 4.0.1) within
+//! 0.1 mm, for every muscle x DoF at the neutral posture, in the 24 single-DoF sweeps, and at
+//! 50 seeded random postures.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use manus_anatomy::mjcf::{import_file, MjcfOptions};
+use manus_anatomy::{compile, Model};
+use manus_kinematics::{forward, muscle_paths, KinematicsData};
+
+/// The tolerance; the reference CSVs carry 1e-9 m, so this is all model error.
+const TOLERANCE_M: f64 = 1e-4;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn csv(name: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(repo().join("fixtures/reference").join(name)).unwrap();
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    (header, rows)
+}
+
+fn num(s: &str) -> f64 {
+    s.parse().unwrap_or_else(|_| panic!("not a number: {s}"))
+}
+
+struct Harness {
+    model: Model,
+    data: KinematicsData,
+    dofs: Vec<String>,
+    worst: f64,
+    worst_at: String,
+    checked: usize,
+}
+
+impl Harness {
+    fn new() -> Self {
+        let (header, _) = csv("myoarm_neutral.csv");
+        let dofs: Vec<String> = header[2..].to_vec();
+        let options = MjcfOptions {
+            keep_joints: Some(dofs.clone()),
+            ..MjcfOptions::default()
+        };
+        let import = import_file(
+            &repo().join("fixtures/mjcf/myoarm/myoarm_manus.xml"),
+            &options,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let model = compile(&import.spec).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(model.n_dof(), 24);
+        let data = KinematicsData::new(&model);
+        Harness {
+            model,
+            data,
+            dofs,
+            worst: 0.0,
+            worst_at: String::new(),
+            checked: 0,
+        }
+    }
+
+    /// Sets the 24 DoF by name (others are not in the model: locked at neutral on import).
+    fn set(&mut self, q: &HashMap<&str, f64>) {
+        let mut posture = vec![0.0; self.model.n_dof()];
+        for j in self.model.joint_ids() {
+            let name = self.model.joint_name()[j.index()].as_str();
+            let [lo, hi] = self.model.joint_range()[j.index()];
+            posture[j.index()] = q.get(name).copied().unwrap_or(0.0f64.clamp(lo, hi));
+        }
+        forward(&self.model, &mut self.data, &posture).unwrap();
+        muscle_paths(&self.model, &mut self.data);
+    }
+
+    fn check(&mut self, what: &str, muscle: &str, dof: Option<&str>, expected: f64) {
+        let m = self
+            .model
+            .muscle_id(muscle)
+            .unwrap_or_else(|| panic!("muscle {muscle} not imported"))
+            .index();
+        let got = match dof {
+            None => self.data.muscle_length()[m],
+            Some(d) => {
+                let j = self.model.joint_id(d).unwrap().index();
+                self.data.moment_arm()[(j, m)]
+            }
+        };
+        let err = (got - expected).abs();
+        if err > self.worst {
+            self.worst = err;
+            self.worst_at = format!("{what}: {muscle} {dof:?}: manus {got} vs MuJoCo {expected}");
+        }
+        self.checked += 1;
+    }
+
+    fn finish(&self, what: &str) {
+        eprintln!(
+            "{what}: {} values, worst |manus - MuJoCo| = {:.3e} m ({})",
+            self.checked, self.worst, self.worst_at
+        );
+        assert!(self.worst < TOLERANCE_M, "{what}: {}", self.worst_at);
+    }
+}
+
+#[test]
+fn neutral_posture_matches_mujoco() {
+    let mut h = Harness::new();
+    h.set(&HashMap::new());
+    let (header, rows) = csv("myoarm_neutral.csv");
+    for row in &rows {
+        h.check("neutral", &row[0], None, num(&row[1]));
+        for (k, dof) in header[2..].iter().enumerate() {
+            h.check("neutral", &row[0], Some(dof), num(&row[2 + k]));
+        }
+    }
+    assert_eq!(h.checked, rows.len() * 25);
+    h.finish("neutral");
+}
+
+#[test]
+fn single_dof_sweeps_match_mujoco() {
+    let mut h = Harness::new();
+    let (_, rows) = csv("myoarm_sweeps.csv");
+    let mut last: Option<(String, String)> = None;
+    for row in &rows {
+        let key = (row[0].clone(), row[1].clone());
+        if last.as_ref() != Some(&key) {
+            h.set(&HashMap::from([(row[0].as_str(), num(&row[1]))]));
+            last = Some(key);
+        }
+        h.check("sweep", &row[2], None, num(&row[3]));
+        h.check("sweep", &row[2], Some(&row[0]), num(&row[4]));
+    }
+    assert_eq!(h.checked, rows.len() * 2);
+    assert_eq!(rows.len(), 24 * 9 * 48);
+    h.finish("sweeps");
+}
+
+#[test]
+fn random_postures_match_mujoco() {
+    let mut h = Harness::new();
+    let (pheader, postures) = csv("myoarm_random_postures.csv");
+    let (header, rows) = csv("myoarm_random.csv");
+    assert_eq!(postures.len(), 50);
+    let dofs = h.dofs.clone();
+    for row in &rows {
+        let p: usize = row[0].parse().unwrap();
+        if row[1] == rows[0][1] {
+            let q: HashMap<&str, f64> = pheader[1..]
+                .iter()
+                .zip(&postures[p][1..])
+                .map(|(d, v)| (d.as_str(), num(v)))
+                .collect();
+            h.set(&q);
+        }
+        h.check("random", &row[1], None, num(&row[2]));
+        for (k, dof) in header[3..].iter().enumerate() {
+            assert_eq!(dof, &dofs[k]);
+            h.check("random", &row[1], Some(dof), num(&row[3 + k]));
+        }
+    }
+    h.finish("random postures");
+}
