@@ -172,3 +172,57 @@ fn random_postures_match_mujoco() {
     }
     h.finish("random postures");
 }
+
+/// Analytic moment arms of imported MyoArm equal central differences of its lengths within
+/// 1e-7 m at seeded random postures, except across a wrap switch (one-sided differences that
+/// disagree, counted and required to be rare).
+#[test]
+fn myoarm_moment_arms_equal_central_differences() {
+    let mut h = Harness::new();
+    let (model, data) = (&h.model, &mut h.data);
+    let mut seed = 0x6d796f61u64;
+    let mut uniform = |lo: f64, hi: f64| {
+        // splitmix64
+        seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = seed;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        lo + (hi - lo) * ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let lengths = |data: &mut KinematicsData, q: &[f64]| {
+        forward(model, data, q).unwrap();
+        muscle_paths(model, data);
+        data.muscle_length().to_vec()
+    };
+    let h_step = 1e-6;
+    let (mut compared, mut skipped, mut worst) = (0, 0, 0.0f64);
+    for _ in 0..10 {
+        let q: Vec<f64> = model
+            .joint_range()
+            .iter()
+            .map(|[lo, hi]| uniform(*lo, *hi))
+            .collect();
+        let l0 = lengths(data, &q);
+        let r = data.moment_arm().clone();
+        for j in 0..model.n_dof() {
+            let mut qp = q.clone();
+            qp[j] += h_step;
+            let lp = lengths(data, &qp);
+            qp[j] = q[j] - h_step;
+            let lm = lengths(data, &qp);
+            for m in 0..model.n_muscles() {
+                let (fwd, bwd) = ((lp[m] - l0[m]) / h_step, (l0[m] - lm[m]) / h_step);
+                if (fwd - bwd).abs() > 1e-5 {
+                    skipped += 1;
+                    continue;
+                }
+                let err = (r[(j, m)] + 0.5 * (fwd + bwd)).abs();
+                worst = worst.max(err);
+                assert!(err < 1e-7, "dof {j} muscle {}: {err}", model.muscle_name()[m]);
+                compared += 1;
+            }
+        }
+    }
+    eprintln!("MyoArm FD: {compared} compared, {skipped} skipped at wrap switches, worst {worst:.2e} m");
+    assert!(skipped * 100 <= compared, "{skipped} skipped of {compared}");
+}

@@ -168,3 +168,122 @@ fn random_models_do_wrap() {
     assert!(wraps > 100, "only {wraps} wraps in the random models");
     assert!(active * 8 > wraps, "only {active} of {wraps} wraps active");
 }
+
+/// The default model's moment arms equal central differences of its lengths (seeded postures).
+#[test]
+fn default_model_moment_arms_equal_central_differences() {
+    let model = manus_anatomy::default_model();
+    let mut data = KinematicsData::new(&model);
+    let mut rng = Rng::new(7);
+    for _ in 0..50 {
+        let q = random_posture(&model, &mut rng);
+        lengths(&model, &mut data, &q);
+        let r = data.moment_arm().clone();
+        for j in 0..model.n_dof() {
+            let (fwd, bwd) = one_sided_slopes(&model, &mut data, &q, j, 1e-6);
+            for m in 0..model.n_muscles() {
+                let central = 0.5 * (fwd[m] + bwd[m]);
+                assert!((r[(j, m)] + central).abs() < 1e-7, "dof {j} muscle {m}");
+            }
+        }
+    }
+}
+
+/// Degenerate geometry gives finite lengths and moment arms: a site exactly on a wrap surface,
+/// a segment through a sphere's centre, coincident sites, a site at a surface's centre.
+#[test]
+fn degenerate_paths_are_finite() {
+    use manus_anatomy::{AnatomySpec, BodySpec, JointSpec, MuscleSpec, Shape, SiteSpec, SurfaceSpec};
+    let site = |name: &str, body: &str, pos: [f64; 3]| SiteSpec {
+        name: name.into(),
+        body: body.into(),
+        pos,
+    };
+    let muscle = |name: &str, path: Vec<PathElement>| MuscleSpec {
+        name: name.into(),
+        f_max: 1.0,
+        optimal_fiber_length: 0.1,
+        tendon_slack_length: 0.1,
+        pennation: 0.0,
+        ia: 1.0,
+        path,
+        slips: vec![],
+        source: "degenerate test".into(),
+    };
+    use manus_anatomy::PathElement;
+    let s = |n: &str| PathElement::Site(n.into());
+    let w = |n: &str| PathElement::Wrap {
+        surface: n.into(),
+        side: None,
+    };
+    let spec = AnatomySpec {
+        name: "degenerate".into(),
+        description: String::new(),
+        bodies: vec![
+            BodySpec {
+                name: "ground".into(),
+                parent: None,
+                pos: [0.0; 3],
+                quat: [1.0, 0.0, 0.0, 0.0],
+                inertial: None,
+            },
+            BodySpec {
+                name: "arm".into(),
+                parent: Some("ground".into()),
+                pos: [0.0; 3],
+                quat: [1.0, 0.0, 0.0, 0.0],
+                inertial: None,
+            },
+        ],
+        joints: vec![JointSpec {
+            name: "hinge".into(),
+            body: "arm".into(),
+            axis: [0.0, 0.0, 1.0],
+            pos: [0.0; 3],
+            range: [-1.0, 1.0],
+            damping: None,
+            reference: None,
+        }],
+        sites: vec![
+            site("far_left", "ground", [-0.1, 0.0, 0.0]),
+            site("far_right", "arm", [0.1, 0.0, 0.0]),
+            site("on_surface", "arm", [0.01, 0.0, 0.0]),
+            site("centre", "arm", [0.0, 0.0, 0.0]),
+            site("twin_a", "ground", [0.0, 0.05, 0.0]),
+            site("twin_b", "ground", [0.0, 0.05, 0.0]),
+        ],
+        surfaces: vec![SurfaceSpec {
+            name: "ball".into(),
+            body: "arm".into(),
+            pos: [0.0; 3],
+            quat: [1.0, 0.0, 0.0, 0.0],
+            shape: Shape::Sphere { radius: 0.01 },
+        }],
+        muscles: vec![
+            muscle("through_centre", vec![s("far_left"), w("ball"), s("far_right")]),
+            muscle("from_surface", vec![s("on_surface"), w("ball"), s("far_left")]),
+            muscle("from_centre", vec![s("centre"), w("ball"), s("far_left")]),
+            muscle("coincident", vec![s("twin_a"), s("twin_b"), s("far_right")]),
+            muscle("coincident_wrap", vec![s("twin_a"), w("ball"), s("twin_b")]),
+        ],
+    };
+    let model = compile(&spec).unwrap();
+    let mut data = KinematicsData::new(&model);
+    for q in [-1.0, 0.0, 0.3, 1.0] {
+        lengths(&model, &mut data, &[q]);
+        for m in model.muscle_ids() {
+            let l = data.muscle_length()[m.index()];
+            assert!(l.is_finite() && l >= 0.0, "{}: L = {l}", model.muscle_name()[m.index()]);
+        }
+        assert!(data.moment_arm().iter().all(|r| r.is_finite()), "{}", data.moment_arm());
+    }
+    // At q = 0 the straight path through the centre wraps half-way round the sphere either
+    // way: 2 * sqrt(0.1^2 - 0.01^2) + 0.01 * (pi - 2 acos(0.1)).
+    lengths(&model, &mut data, &[0.0]);
+    let expected = 2.0 * (0.01f64 - 1e-4).sqrt() + 0.01 * (std::f64::consts::PI - 2.0 * (0.1f64).acos());
+    assert!((data.muscle_length()[0] - expected).abs() < 1e-12);
+    // Coincident sites contribute nothing: the path is twin_b -> far_right.
+    let direct: f64 = (0.1f64 * 0.1 + 0.05 * 0.05).sqrt();
+    assert!((data.muscle_length()[3] - direct).abs() < 1e-15);
+    assert_eq!(data.muscle_length()[4], 0.0);
+}
