@@ -218,11 +218,101 @@ fn myoarm_moment_arms_equal_central_differences() {
                 }
                 let err = (r[(j, m)] + 0.5 * (fwd + bwd)).abs();
                 worst = worst.max(err);
-                assert!(err < 1e-7, "dof {j} muscle {}: {err}", model.muscle_name()[m]);
+                assert!(
+                    err < 1e-7,
+                    "dof {j} muscle {}: {err}",
+                    model.muscle_name()[m]
+                );
                 compared += 1;
             }
         }
     }
-    eprintln!("MyoArm FD: {compared} compared, {skipped} skipped at wrap switches, worst {worst:.2e} m");
+    eprintln!(
+        "MyoArm FD: {compared} compared, {skipped} skipped at wrap switches, worst {worst:.2e} m"
+    );
     assert!(skipped * 100 <= compared, "{skipped} skipped of {compared}");
+}
+
+/// Locking a joint at a value on import is the same as setting it there; importing a subtree
+/// (root = humerus) keeps the lengths and moment arms of the muscles inside it.
+#[test]
+fn locking_and_subtree_import_preserve_geometry() {
+    let path = repo().join("fixtures/mjcf/myoarm/myoarm_manus.xml");
+    let full = compile(&import_file(&path, &MjcfOptions::default()).unwrap().spec).unwrap();
+    let locks = vec![
+        ("shoulder_elv".to_string(), 0.7),
+        ("elv_angle".to_string(), -0.4),
+        ("elbow_flexion".to_string(), 1.1),
+    ];
+    let locked_spec = import_file(
+        &path,
+        &MjcfOptions {
+            lock: locks.clone(),
+            ..MjcfOptions::default()
+        },
+    )
+    .unwrap()
+    .spec;
+    let locked = compile(&locked_spec).unwrap();
+    let sub = compile(
+        &import_file(
+            &path,
+            &MjcfOptions {
+                root: Some("humerus".into()),
+                lock: vec![("elbow_flexion".into(), 1.1)],
+                ..MjcfOptions::default()
+            },
+        )
+        .unwrap()
+        .spec,
+    )
+    .unwrap();
+    assert_eq!(locked.n_dof(), full.n_dof() - 3);
+
+    let posture = |model: &Model, values: &HashMap<&str, f64>| -> Vec<f64> {
+        model
+            .joint_ids()
+            .map(|j| {
+                let name = model.joint_name()[j.index()].as_str();
+                let [lo, hi] = model.joint_range()[j.index()];
+                values.get(name).copied().unwrap_or(0.0f64.clamp(lo, hi))
+            })
+            .collect()
+    };
+    let mut values: HashMap<&str, f64> = locks.iter().map(|(n, v)| (n.as_str(), *v)).collect();
+    values.insert("flexion", 0.3);
+    values.insert("mcp2_flexion", 0.9);
+    let eval = |model: &Model| {
+        let mut data = KinematicsData::new(model);
+        forward(model, &mut data, &posture(model, &values)).unwrap();
+        muscle_paths(model, &mut data);
+        data
+    };
+    let (a, b, c) = (eval(&full), eval(&locked), eval(&sub));
+    let mut compared = 0;
+    for m in full.muscle_ids() {
+        let name = &full.muscle_name()[m.index()];
+        let lb = b.muscle_length()[locked.muscle_id(name).unwrap().index()];
+        assert!((a.muscle_length()[m.index()] - lb).abs() < 1e-12, "{name}");
+        for j in locked.joint_ids() {
+            let jf = full.joint_id(&locked.joint_name()[j.index()]).unwrap();
+            let mb = locked.muscle_id(name).unwrap();
+            assert!(
+                (a.moment_arm()[(jf.index(), m.index())] - b.moment_arm()[(j.index(), mb.index())])
+                    .abs()
+                    < 1e-12
+            );
+        }
+        if let Some(ms) = sub.muscle_id(name) {
+            assert!(
+                (a.muscle_length()[m.index()] - c.muscle_length()[ms.index()]).abs() < 1e-12,
+                "{name}"
+            );
+            compared += 1;
+        }
+    }
+    // The subtree keeps the 45 muscles whose paths lie from the humerus down (of MyoArm's 63;
+    // those starting on the thorax, clavicle or scapula are dropped with a warning).
+    eprintln!("subtree import: {compared} muscles compared");
+    assert_eq!(compared, 45);
 }

@@ -193,7 +193,9 @@ fn default_model_moment_arms_equal_central_differences() {
 /// a segment through a sphere's centre, coincident sites, a site at a surface's centre.
 #[test]
 fn degenerate_paths_are_finite() {
-    use manus_anatomy::{AnatomySpec, BodySpec, JointSpec, MuscleSpec, Shape, SiteSpec, SurfaceSpec};
+    use manus_anatomy::{
+        AnatomySpec, BodySpec, JointSpec, MuscleSpec, Shape, SiteSpec, SurfaceSpec,
+    };
     let site = |name: &str, body: &str, pos: [f64; 3]| SiteSpec {
         name: name.into(),
         body: body.into(),
@@ -260,8 +262,14 @@ fn degenerate_paths_are_finite() {
             shape: Shape::Sphere { radius: 0.01 },
         }],
         muscles: vec![
-            muscle("through_centre", vec![s("far_left"), w("ball"), s("far_right")]),
-            muscle("from_surface", vec![s("on_surface"), w("ball"), s("far_left")]),
+            muscle(
+                "through_centre",
+                vec![s("far_left"), w("ball"), s("far_right")],
+            ),
+            muscle(
+                "from_surface",
+                vec![s("on_surface"), w("ball"), s("far_left")],
+            ),
             muscle("from_centre", vec![s("centre"), w("ball"), s("far_left")]),
             muscle("coincident", vec![s("twin_a"), s("twin_b"), s("far_right")]),
             muscle("coincident_wrap", vec![s("twin_a"), w("ball"), s("twin_b")]),
@@ -273,14 +281,23 @@ fn degenerate_paths_are_finite() {
         lengths(&model, &mut data, &[q]);
         for m in model.muscle_ids() {
             let l = data.muscle_length()[m.index()];
-            assert!(l.is_finite() && l >= 0.0, "{}: L = {l}", model.muscle_name()[m.index()]);
+            assert!(
+                l.is_finite() && l >= 0.0,
+                "{}: L = {l}",
+                model.muscle_name()[m.index()]
+            );
         }
-        assert!(data.moment_arm().iter().all(|r| r.is_finite()), "{}", data.moment_arm());
+        assert!(
+            data.moment_arm().iter().all(|r| r.is_finite()),
+            "{}",
+            data.moment_arm()
+        );
     }
     // At q = 0 the straight path through the centre wraps half-way round the sphere either
     // way: 2 * sqrt(0.1^2 - 0.01^2) + 0.01 * (pi - 2 acos(0.1)).
     lengths(&model, &mut data, &[0.0]);
-    let expected = 2.0 * (0.01f64 - 1e-4).sqrt() + 0.01 * (std::f64::consts::PI - 2.0 * (0.1f64).acos());
+    let expected =
+        2.0 * (0.01f64 - 1e-4).sqrt() + 0.01 * (std::f64::consts::PI - 2.0 * (0.1f64).acos());
     assert!((data.muscle_length()[0] - expected).abs() < 1e-12);
     // Coincident sites contribute nothing: the path is twin_b -> far_right.
     let direct: f64 = (0.1f64 * 0.1 + 0.05 * 0.05).sqrt();
