@@ -1,9 +1,12 @@
 //! manus: real-time musculoskeletal simulation of the human hand and forearm.
 //!
-//! This is the facade (layer L3): it re-exports the layers below so that `manus::anatomy` etc.
-//! can be used directly, and holds what a user runs (reports, and later the simulator, file
-//! output and plots). Nothing below this crate depends on it.
+//! This is the facade (layer L3): it re-exports the layers below so that `manus::anatomy`,
+//! `manus::kinematics` etc. can be used directly, and holds what a user runs (reports, and
+//! later the simulator, file output and plots). Nothing below this crate depends on it.
 
 pub use manus_anatomy as anatomy;
+pub use manus_kinematics as kinematics;
 
+pub mod moment_arms;
+pub mod posture;
 pub mod report;

@@ -1,13 +1,15 @@
 //! The `manus` command line. Exit codes (also in the README):
 //! 0 success; 1 a failure not caused by the input's content (e.g. a file cannot be read);
-//! 2 invalid input (usage error, malformed or invalid model file).
+//! 2 invalid input (usage error, malformed or invalid model file, a posture that does not fit).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use manus::anatomy::mjcf::{import_file, MjcfError, MjcfOptions};
 use manus::anatomy::{self, LoadError, Model};
-use manus::report;
+use manus::kinematics::KinematicsData;
+use manus::{moment_arms, posture, report};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -16,7 +18,8 @@ use manus::report;
     about = "Real-time musculoskeletal simulation of the human hand and forearm",
     long_about = "Real-time musculoskeletal simulation of the human hand and forearm.\n\n\
                   Exit codes: 0 success; 1 a failure not caused by the input (e.g. a file \
-                  cannot be read); 2 invalid input (usage, malformed or invalid model)."
+                  cannot be read); 2 invalid input (usage, malformed or invalid model, a \
+                  posture that does not fit the model)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -28,15 +31,38 @@ enum Command {
     /// Inspect and check model files.
     #[command(subcommand)]
     Model(ModelCommand),
+    /// Musculotendon lengths and moment arms r = -dL/dq at a posture, or over a DoF's range.
+    MomentArms {
+        #[command(flatten)]
+        source: ModelSource,
+        /// `neutral`: every DoF at 0 clipped into its range.
+        #[arg(
+            long,
+            value_name = "neutral",
+            conflicts_with = "q",
+            default_value = "neutral"
+        )]
+        posture: PostureName,
+        /// DoF angles in degrees over the neutral posture, e.g. "mcp2_flexion=45,flexion=-20".
+        #[arg(long, value_name = "NAME=DEG,...")]
+        q: Option<String>,
+        /// Sweep this DoF over its range (the other DoF stay at the posture).
+        #[arg(long, value_name = "DOF")]
+        sweep: Option<String>,
+        /// Number of evenly spaced sweep angles, range ends included.
+        #[arg(long, default_value_t = 9, requires = "sweep")]
+        points: usize,
+        #[arg(long, value_enum, default_value_t = Format::Table)]
+        format: Format,
+    },
 }
 
 #[derive(Debug, Subcommand)]
 enum ModelCommand {
     /// Counts, the DoF table and the muscle table of a model.
     Info {
-        /// Model file (RON AnatomySpec); the embedded default model if absent.
-        #[arg(long, value_name = "FILE")]
-        model: Option<PathBuf>,
+        #[command(flatten)]
+        source: ModelSource,
         /// `table` for people, `csv` (the muscle table with a header row) for scripts.
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
@@ -48,36 +74,167 @@ enum ModelCommand {
     },
 }
 
+/// Where the model comes from: a RON spec, an MJCF file, or the embedded default.
+#[derive(Debug, Args)]
+struct ModelSource {
+    /// Model file (RON AnatomySpec); the embedded default model if neither this nor --mjcf.
+    #[arg(long, value_name = "FILE", conflicts_with = "mjcf")]
+    model: Option<PathBuf>,
+    /// MuJoCo XML model to import (the MyoSuite subset).
+    #[arg(long, value_name = "FILE")]
+    mjcf: Option<PathBuf>,
+    /// With --mjcf: import only this body's subtree, fixed at its neutral world pose.
+    #[arg(long, value_name = "BODY", requires = "mjcf")]
+    root: Option<String>,
+    /// With --mjcf: keep only these joints; lock all others at 0 clipped into range.
+    #[arg(
+        long,
+        value_name = "NAME,...",
+        requires = "mjcf",
+        value_delimiter = ','
+    )]
+    dofs: Option<Vec<String>>,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Format {
     Table,
     Csv,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PostureName {
+    Neutral,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(code) => code,
+    }
+}
+
+fn run(cli: Cli) -> Result<(), ExitCode> {
     match cli.command {
-        Command::Model(ModelCommand::Info { model, format }) => {
-            let (model, origin) = match model {
-                Some(path) => match load(&path) {
-                    Ok(m) => (m, format!("file {}", path.display())),
-                    Err(code) => return code,
-                },
-                None => (anatomy::default_model(), default_origin()),
-            };
+        Command::Model(ModelCommand::Info { source, format }) => {
+            let loaded = source.load()?;
             match format {
-                Format::Table => print!("{}", report::model_info(&model, &origin)),
-                Format::Csv => print!("{}", report::muscle_csv(&model)),
+                Format::Table => {
+                    print!("{}", report::model_info(&loaded.model, &loaded.origin));
+                    if !loaded.warnings.is_empty() {
+                        println!("\nNot imported from the MJCF file:");
+                        for w in &loaded.warnings {
+                            println!("  - {w}");
+                        }
+                    }
+                }
+                Format::Csv => print!("{}", report::muscle_csv(&loaded.model)),
             }
-            ExitCode::SUCCESS
         }
-        Command::Model(ModelCommand::Check { file }) => match load(&file) {
-            Ok(model) => {
-                println!("{}: ok: {}", file.display(), report::model_summary(&model));
-                ExitCode::SUCCESS
-            }
-            Err(code) => code,
-        },
+        Command::Model(ModelCommand::Check { file }) => {
+            let model = load_ron(&file)?;
+            println!("{}: ok: {}", file.display(), report::model_summary(&model));
+        }
+        Command::MomentArms {
+            source,
+            posture: _,
+            q,
+            sweep,
+            points,
+            format,
+        } => {
+            let loaded = source.load()?;
+            let model = &loaded.model;
+            let q = match q {
+                Some(text) => posture::parse_assignments(model, &text).map_err(invalid)?,
+                None => posture::neutral(model),
+            };
+            let mut data = KinematicsData::new(model);
+            let text = match sweep {
+                Some(dof) => {
+                    let j = model
+                        .joint_id(&dof)
+                        .ok_or_else(|| {
+                            invalid(format!(
+                                "no DoF named `{dof}`; the model's DoF are: {}",
+                                model.joint_name().join(", ")
+                            ))
+                        })?
+                        .index();
+                    if points == 0 {
+                        return Err(invalid("--points must be at least 1"));
+                    }
+                    match format {
+                        Format::Table => moment_arms::sweep_table(model, &mut data, &q, j, points),
+                        Format::Csv => moment_arms::sweep_csv(model, &mut data, &q, j, points),
+                    }
+                }
+                None => {
+                    moment_arms::at_posture(model, &mut data, &q);
+                    match format {
+                        Format::Table => moment_arms::posture_table(model, &data, &q),
+                        Format::Csv => moment_arms::posture_csv(model, &data),
+                    }
+                }
+            };
+            print!("{text}");
+        }
+    }
+    Ok(())
+}
+
+/// Prints an input error and gives exit code 2.
+fn invalid(err: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {err}");
+    ExitCode::from(2)
+}
+
+struct Loaded {
+    model: Model,
+    origin: String,
+    warnings: Vec<String>,
+}
+
+impl ModelSource {
+    fn load(&self) -> Result<Loaded, ExitCode> {
+        if let Some(path) = &self.mjcf {
+            let options = MjcfOptions {
+                root: self.root.clone(),
+                keep_joints: self.dofs.clone(),
+                ..MjcfOptions::default()
+            };
+            let import = import_file(path, &options).map_err(|err| {
+                eprintln!("error: {err}");
+                match err {
+                    MjcfError::Io { .. } => ExitCode::from(1),
+                    _ => ExitCode::from(2),
+                }
+            })?;
+            let model = anatomy::compile(&import.spec).map_err(|err| {
+                invalid(format!(
+                    "{}: the imported model is invalid: {err}",
+                    path.display()
+                ))
+            })?;
+            return Ok(Loaded {
+                model,
+                origin: format!("MJCF file {}", path.display()),
+                warnings: import.warnings,
+            });
+        }
+        match &self.model {
+            Some(path) => Ok(Loaded {
+                model: load_ron(path)?,
+                origin: format!("file {}", path.display()),
+                warnings: Vec::new(),
+            }),
+            None => Ok(Loaded {
+                model: anatomy::default_model(),
+                origin: default_origin(),
+                warnings: Vec::new(),
+            }),
+        }
     }
 }
 
@@ -91,8 +248,8 @@ fn default_origin() -> String {
     }
 }
 
-/// Loads a model, printing the error to stderr and choosing the exit code on failure.
-fn load(path: &std::path::Path) -> Result<Model, ExitCode> {
+/// Loads a RON model, printing the error to stderr and choosing the exit code on failure.
+fn load_ron(path: &Path) -> Result<Model, ExitCode> {
     match anatomy::load(path) {
         Ok((_, model)) => Ok(model),
         Err(err) => {

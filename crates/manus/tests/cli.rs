@@ -121,3 +121,80 @@ fn every_subcommand_has_help() {
         assert!(text(&out.stdout).contains("Usage"), "{args:?}");
     }
 }
+
+#[test]
+fn moment_arms_of_the_default_model_match_the_closed_form() {
+    let out = manus(&["moment-arms", "--format", "csv"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    let flexor = stdout.lines().find(|l| l.starts_with("flexor,")).unwrap();
+    let cols: Vec<f64> = flexor
+        .split(',')
+        .skip(1)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    // At q = 0 the MCP-spanning segment runs from (-8, 8) mm on the metacarpal to (22.5, 8) mm
+    // on the proximal phalanx: r = head . (z x via) / |via - head| = 8 mm exactly.
+    assert!((cols[1] - 0.008).abs() < 1e-9, "{flexor}");
+}
+
+#[test]
+fn moment_arms_reject_postures_that_do_not_fit() {
+    let out = manus(&["moment-arms", "--q", "pip_flexion=170"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("pip_flexion"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = manus(&["moment-arms", "--q", "wrist=10"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("wrist"));
+    let out = manus(&["moment-arms", "--sweep", "elbow"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("elbow"));
+}
+
+#[test]
+fn moment_arms_of_imported_myoarm_match_the_mujoco_reference_file() {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let reference =
+        std::fs::read_to_string(repo.join("fixtures/reference/myoarm_neutral.csv")).unwrap();
+    let header = reference.lines().next().unwrap();
+    let dofs = header.split(',').skip(2).collect::<Vec<_>>().join(",");
+    let mjcf = repo.join("fixtures/mjcf/myoarm/myoarm_manus.xml");
+    let out = manus(&[
+        "moment-arms",
+        "--mjcf",
+        mjcf.to_str().unwrap(),
+        "--dofs",
+        &dofs,
+        "--format",
+        "csv",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert_eq!(stdout.lines().next().unwrap(), header);
+    let ours: std::collections::HashMap<&str, &str> = stdout
+        .lines()
+        .skip(1)
+        .map(|l| (l.split(',').next().unwrap(), l))
+        .collect();
+    for line in reference.lines().skip(1) {
+        let name = line.split(',').next().unwrap();
+        let a: Vec<f64> = line
+            .split(',')
+            .skip(1)
+            .map(|v| v.parse().unwrap())
+            .collect();
+        let b: Vec<f64> = ours[name]
+            .split(',')
+            .skip(1)
+            .map(|v| v.parse().unwrap())
+            .collect();
+        for (x, y) in a.iter().zip(&b) {
+            // Both files print 1e-9 m; the models agree to a few 1e-9 m.
+            assert!((x - y).abs() < 1e-8, "{name}: {x} vs {y}");
+        }
+    }
+}

@@ -1,0 +1,92 @@
+//! Postures a user names on the command line: neutral, or `name=deg,...` over neutral.
+
+use crate::anatomy::Model;
+
+/// A posture that does not fit the model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PostureSpecError {
+    #[error("`{item}` is not `name=degrees`")]
+    Syntax { item: String },
+    #[error("no DoF named `{name}`; the model's DoF are: {known}")]
+    UnknownDof { name: String, known: String },
+    #[error("{dof} = {value_deg} deg is outside its range [{min_deg:.1}, {max_deg:.1}] deg")]
+    OutOfRange {
+        dof: String,
+        value_deg: f64,
+        min_deg: f64,
+        max_deg: f64,
+    },
+}
+
+/// Every DoF at 0 clipped into its range (the posture MuJoCo's `qpos = 0` gives) [rad].
+pub fn neutral(model: &Model) -> Vec<f64> {
+    model
+        .joint_range()
+        .iter()
+        .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
+        .collect()
+}
+
+/// Parses `name=deg,name=deg` over the neutral posture; each angle must be finite and in range.
+pub fn parse_assignments(model: &Model, text: &str) -> Result<Vec<f64>, PostureSpecError> {
+    let mut q = neutral(model);
+    for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let syntax = || PostureSpecError::Syntax { item: item.into() };
+        let (name, value) = item.split_once('=').ok_or_else(syntax)?;
+        let deg: f64 = value.trim().parse().map_err(|_| syntax())?;
+        if !deg.is_finite() {
+            return Err(syntax());
+        }
+        let name = name.trim();
+        let j = model
+            .joint_id(name)
+            .ok_or_else(|| PostureSpecError::UnknownDof {
+                name: name.into(),
+                known: model.joint_name().join(", "),
+            })?
+            .index();
+        let [lo, hi] = model.joint_range()[j];
+        let rad = deg.to_radians();
+        // Allow rounding of a range end written in degrees.
+        if rad < lo - 1e-9 || rad > hi + 1e-9 {
+            return Err(PostureSpecError::OutOfRange {
+                dof: name.into(),
+                value_deg: deg,
+                min_deg: lo.to_degrees(),
+                max_deg: hi.to_degrees(),
+            });
+        }
+        q[j] = rad.clamp(lo, hi);
+    }
+    Ok(q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn assignments_override_neutral_and_are_checked() {
+        let model = crate::anatomy::default_model();
+        let q = parse_assignments(&model, "pip_flexion=30").unwrap();
+        assert_eq!(q[0], 0.0);
+        assert!((q[1] - 30f64.to_radians()).abs() < 1e-15);
+        assert!(matches!(
+            parse_assignments(&model, "pip=30"),
+            Err(PostureSpecError::UnknownDof { .. })
+        ));
+        assert!(matches!(
+            parse_assignments(&model, "pip_flexion=300"),
+            Err(PostureSpecError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            parse_assignments(&model, "pip_flexion"),
+            Err(PostureSpecError::Syntax { .. })
+        ));
+        assert!(matches!(
+            parse_assignments(&model, "pip_flexion=NaN"),
+            Err(PostureSpecError::Syntax { .. })
+        ));
+    }
+}
