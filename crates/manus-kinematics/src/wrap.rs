@@ -249,17 +249,19 @@ fn arc_length(t0: &Vector2<f64>, t1: &Vector2<f64>, choice: usize, radius: f64) 
 /// shortest (where the angles of incidence are equal). No wrap when the straight segment
 /// crosses the circle or an end point is inside it.
 ///
-/// The touching point is found by bracketing: along the arc between the directions of d0 and
-/// d1 the derivative of the length goes from negative to positive, so the Illinois variant of
-/// regula falsi converges on it in a few steps and cannot fail. (MuJoCo's older Newton
-/// iteration on an equation in asin() fell back to the bisector direction when it could not
-/// start; MuJoCo 4.0.1 returns the true shortest point, as this does.)
+/// The touching point minimises |p - d0| + |p - d1| over the circle. Along the arc between the
+/// directions of d0 and d1 the derivative of that length goes from negative to positive, so the
+/// root is bracketed: Newton steps (analytic second derivative) from the bisector direction
+/// converge in a few iterations, and a step that would leave the bracket is replaced by
+/// bisection, so the iteration cannot fail. (MuJoCo's older Newton iteration on an equation in
+/// asin() fell back to the bisector direction when it could not start; MuJoCo 4.0.1 returns the
+/// true shortest point, as this does.)
 fn inside_wrap(
     d0: &Vector2<f64>,
     d1: &Vector2<f64>,
     radius: f64,
 ) -> Option<(Vector2<f64>, Vector2<f64>, f64)> {
-    const MAX_ITER: usize = 60;
+    const MAX_ITER: usize = 50;
     let len0 = d0.norm();
     let len1 = d1.norm();
     if len0 <= radius || len1 <= radius || radius < TINY {
@@ -281,14 +283,6 @@ fn inside_wrap(
         let (s, c) = (start + t * sweep).sin_cos();
         Vector2::new(c, s) * radius
     };
-    // d(length)/dt along the arc.
-    let slope = |t: f64| {
-        let p = point(t);
-        let tangent = Vector2::new(-p.y, p.x) * sweep;
-        let u0 = (p - d0).try_normalize(0.0).unwrap_or_default();
-        let u1 = (p - d1).try_normalize(0.0).unwrap_or_default();
-        tangent.dot(&(u0 + u1))
-    };
     let touch = |t: f64| {
         let p = point(t);
         Some((p, p, 0.0))
@@ -296,38 +290,57 @@ fn inside_wrap(
     if sweep.abs() < 1e-12 {
         return touch(0.0);
     }
+    // First and second derivatives of the length with respect to t.
+    let derivatives = |t: f64| {
+        let p = point(t);
+        let dp = Vector2::new(-p.y, p.x) * sweep;
+        let ddp = -p * (sweep * sweep);
+        let (mut first, mut second) = (0.0, 0.0);
+        for d in [d0, d1] {
+            let e = p - d;
+            let dist = e.norm().max(TINY);
+            let u = e / dist;
+            let along = dp.dot(&u);
+            first += along;
+            second += ddp.dot(&u) + (dp.norm_squared() - along * along) / dist;
+        }
+        (first, second)
+    };
     let (mut lo, mut hi) = (0.0, 1.0);
-    let (mut f_lo, mut f_hi) = (slope(lo), slope(hi));
-    if f_lo >= 0.0 {
+    if derivatives(lo).0 >= 0.0 {
         return touch(lo);
     }
-    if f_hi <= 0.0 {
+    if derivatives(hi).0 <= 0.0 {
         return touch(hi);
     }
-    let mut side = 0;
+    // The bisector of d0 and d1 as seen from the centre.
+    let mut t = len0 / (len0 + len1);
     for _ in 0..MAX_ITER {
-        let t = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
-        let f = slope(t);
-        if f == 0.0 || hi - lo < 1e-14 {
+        let (f, df) = derivatives(t);
+        if f == 0.0 {
             return touch(t);
         }
         if f < 0.0 {
             lo = t;
-            f_lo = f;
-            if side == -1 {
-                f_hi *= 0.5;
-            }
-            side = -1;
         } else {
             hi = t;
-            f_hi = f;
-            if side == 1 {
-                f_lo *= 0.5;
+        }
+        let newton = t - f / df;
+        if df > 0.0 && newton >= lo && newton <= hi {
+            // 1e-12 of the arc is far below what lengths and moment arms can resolve: the
+            // length is stationary here, so its error is quadratic in the step.
+            if (newton - t).abs() < 1e-12 {
+                return touch(newton);
             }
-            side = 1;
+            t = newton;
+        } else {
+            t = 0.5 * (lo + hi);
+            if hi - lo < 1e-12 {
+                return touch(t);
+            }
         }
     }
-    touch(0.5 * (lo + hi))
+    touch(t)
 }
 
 #[cfg(test)]

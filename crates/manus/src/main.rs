@@ -123,7 +123,7 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 Format::Table => {
                     print!("{}", report::model_info(&loaded.model, &loaded.origin));
                     if !loaded.warnings.is_empty() {
-                        println!("\nNot imported from the MJCF file:");
+                        println!("\nImport notes (what the MJCF import left out or adjusted):");
                         for w in &loaded.warnings {
                             println!("  - {w}");
                         }
