@@ -5,6 +5,7 @@ use std::fmt::Write;
 
 use crate::anatomy::Model;
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
+use crate::report::width;
 
 /// Lengths [m] and moment arms [m] (`n_dof x n_muscles`, column-major by muscle) at `q`.
 pub fn at_posture(model: &Model, data: &mut KinematicsData, q: &[f64]) {
@@ -47,13 +48,7 @@ pub fn posture_table(model: &Model, data: &KinematicsData, q: &[f64]) -> String 
         );
     }
     out.push_str("\nmoment arms r = -dL/dq [mm] (positive: the muscle turns the DoF positively)\n");
-    let name_w = model
-        .muscle_name()
-        .iter()
-        .map(|n| n.len())
-        .max()
-        .unwrap_or(6)
-        .max(6);
+    let name_w = width(model.muscle_name(), "muscle");
     let col_w = spanned
         .iter()
         .map(|&j| model.joint_name()[j].len())
@@ -148,13 +143,7 @@ pub fn sweep_table(
         "moment arms r = -dL/dq [mm] about {} over its range (other DoF as given)\n",
         model.joint_name()[j]
     );
-    let name_w = model
-        .muscle_name()
-        .iter()
-        .map(|n| n.len())
-        .max()
-        .unwrap_or(6)
-        .max(6);
+    let name_w = width(model.muscle_name(), "muscle \\ deg");
     let _ = write!(out, "{:<name_w$}", "muscle \\ deg");
     for a in &angles {
         let _ = write!(out, "  {:>7.1}", a.to_degrees());

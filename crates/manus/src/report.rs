@@ -112,7 +112,8 @@ fn slips(model: &Model, m: crate::anatomy::MuscleId) -> usize {
         .count()
 }
 
-fn width(names: &[String], header: &str) -> usize {
+/// Width of a text column: its longest entry or its header.
+pub(crate) fn width(names: &[String], header: &str) -> usize {
     names
         .iter()
         .map(|n| n.chars().count())
