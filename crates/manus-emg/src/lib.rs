@@ -17,8 +17,8 @@ pub struct EmgToActivation {
 }
 
 impl EmgToActivation {
-    /// The paper's A = -1 (the mean of Lloyd's six subjects, -1.0105, rounded; section 6.1).
-    pub const PAPER_SHAPE: f64 = -1.0;
+    /// The paper's A = -1 (see [`manus_muscle::MuscleConstants::emg_shape`] for its source).
+    pub const PAPER_SHAPE: f64 = manus_muscle::MuscleConstants::PAPER.emg_shape;
 
     /// Checks -3 < A <= 0; A = 0 is the linear limit a = u.
     pub fn new(shape: f64) -> Result<Self, InvalidShapeFactor> {
@@ -51,7 +51,8 @@ mod tests {
 
     #[test]
     fn matches_the_paper_formula_and_fixes_the_ends() {
-        let m = EmgToActivation::new(-1.0).unwrap();
+        let m = EmgToActivation::new(EmgToActivation::PAPER_SHAPE).unwrap();
+        assert_eq!(m.shape(), -1.0);
         let u: f64 = 0.3;
         let expected = ((-u).exp() - 1.0) / ((-1.0f64).exp() - 1.0);
         assert!((m.activation(u) - expected).abs() < 1e-15);

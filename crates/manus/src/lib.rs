@@ -6,7 +6,10 @@
 
 pub use manus_anatomy as anatomy;
 pub use manus_kinematics as kinematics;
+pub use manus_muscle as muscle;
 
 pub mod moment_arms;
+pub mod output;
+pub mod plot;
 pub mod posture;
 pub mod report;

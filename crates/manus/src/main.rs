@@ -9,7 +9,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use manus::anatomy::mjcf::{import_file, MjcfError, MjcfOptions};
 use manus::anatomy::{self, LoadError, Model};
 use manus::kinematics::KinematicsData;
-use manus::{moment_arms, posture, report};
+use manus::muscle::MuscleConstants;
+use manus::output::write_atomic;
+use manus::{moment_arms, plot, posture, report};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -31,6 +33,9 @@ enum Command {
     /// Inspect and check model files.
     #[command(subcommand)]
     Model(ModelCommand),
+    /// Figures as SVG files.
+    #[command(subcommand)]
+    Plot(PlotCommand),
     /// Musculotendon lengths and moment arms r = -dL/dq at a posture, or over a DoF's range.
     MomentArms {
         #[command(flatten)]
@@ -54,6 +59,19 @@ enum Command {
         points: usize,
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum PlotCommand {
+    /// The paper's Fig. 9: F/F_max against fibre strain for a = 0, 0.25, 0.5, 0.75, 1.
+    MuscleCurves {
+        /// SVG file to write.
+        #[arg(long, value_name = "FILE.svg")]
+        out: PathBuf,
+        /// Walter's force-length constant of the curve shown, in (0, 1].
+        #[arg(long, default_value_t = 1.0)]
+        ia: f64,
     },
 }
 
@@ -135,6 +153,22 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
         Command::Model(ModelCommand::Check { file }) => {
             let model = load_ron(&file)?;
             println!("{}: ok: {}", file.display(), report::model_summary(&model));
+        }
+        Command::Plot(PlotCommand::MuscleCurves { out, ia }) => {
+            if !(ia > 0.0 && ia <= 1.0) {
+                return Err(invalid(format!(
+                    "--ia {ia}: Walter's constant must be in (0, 1]"
+                )));
+            }
+            let svg = plot::muscle_curves_svg(ia, &MuscleConstants::PAPER).map_err(|e| {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            })?;
+            write_atomic(&out, svg.as_bytes()).map_err(|e| {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            })?;
+            eprintln!("wrote {}", out.display());
         }
         Command::MomentArms {
             source,

@@ -198,3 +198,30 @@ fn moment_arms_of_imported_myoarm_match_the_mujoco_reference_file() {
         }
     }
 }
+
+#[test]
+fn plot_muscle_curves_writes_an_svg_and_checks_ia() {
+    let dir = std::env::temp_dir().join(format!("manus-cli-plot-{}", std::process::id()));
+    let out = dir.join("fig9.svg");
+    let run = manus(&[
+        "plot",
+        "muscle-curves",
+        "--out",
+        out.to_str().unwrap(),
+        "--ia",
+        "0.6",
+    ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("ia = 0.6"));
+    let run = manus(&[
+        "plot",
+        "muscle-curves",
+        "--out",
+        out.to_str().unwrap(),
+        "--ia",
+        "0",
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(text(&run.stderr).contains("--ia"));
+}

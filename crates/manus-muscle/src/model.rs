@@ -1,0 +1,278 @@
+//! The musculotendon unit of the paper's eq. 4: forward (force and its derivatives from
+//! activation and length) and inverse (activation from force and length).
+
+use crate::curves::{active_force_length, optimal_fiber_length_at, passive_force_length};
+use crate::MuscleConstants;
+
+/// One muscle's parameters. No `Default`: every number comes from a model with a source.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MuscleParams {
+    /// Maximum isometric force F_max [N].
+    pub f_max: f64,
+    /// Optimal fibre length at full activation, l0 [m].
+    pub optimal_fiber_length: f64,
+    /// Tendon slack length [m]; the tendon is rigid (paper, section 4).
+    pub tendon_slack_length: f64,
+    /// Pennation angle at optimal fibre length alpha0 [rad] (0 in the paper).
+    pub pennation: f64,
+    /// Walter (1999) force-length constant, 0 < ia <= 1.
+    pub ia: f64,
+}
+
+/// The muscle at one activation and length, with analytic derivatives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MuscleState {
+    /// Tendon force F [N].
+    pub force: f64,
+    /// dF/da at fixed musculotendon length (through f, and through eps via l0(a)) [N].
+    pub d_force_d_activation: f64,
+    /// dF/dL_MT at fixed activation [N/m].
+    pub d_force_d_length: f64,
+    /// dF/da at fixed strain [N] (= F_max f(eps) cos(alpha)).
+    pub d_force_d_activation_at_strain: f64,
+    /// dF/deps at fixed activation [N].
+    pub d_force_d_strain: f64,
+    /// Fibre strain eps = (l - l0(a)) / l0(a).
+    pub strain: f64,
+    /// Fibre length l [m].
+    pub fiber_length: f64,
+    /// cos(alpha): the projection of fibre force onto the tendon (1 without pennation).
+    pub cos_pennation: f64,
+    /// Active part F_max a f(eps) cos(alpha) [N].
+    pub active_force: f64,
+    /// Passive part F_max f_p(eps) cos(alpha) [N].
+    pub passive_force: f64,
+}
+
+impl MuscleParams {
+    /// Fibre length and cos(alpha) at musculotendon length `l_mt` [m], and d l / d L_MT.
+    ///
+    /// Rigid tendon: the fibres span `l_mt - tendon_slack_length` along the tendon. With a
+    /// pennation angle, the standard constant-thickness projection (Zajac 1989) keeps the
+    /// muscle's height h = l0 sin(alpha0) fixed, so l = sqrt(h^2 + (L_MT - L_ts)^2) and
+    /// cos(alpha) = (L_MT - L_ts) / l. Without pennation l = L_MT - L_ts exactly (the paper).
+    /// A slack or inverted tendon (L_MT <= L_ts) gives l = 0 (no force).
+    pub fn fiber_geometry(&self, l_mt: f64) -> (f64, f64, f64) {
+        let along = l_mt - self.tendon_slack_length;
+        if along <= 0.0 {
+            return (0.0, 1.0, 0.0);
+        }
+        if self.pennation == 0.0 {
+            return (along, 1.0, 1.0);
+        }
+        let h = self.optimal_fiber_length * self.pennation.sin();
+        let l = along.hypot(h);
+        (l, along / l, along / l)
+    }
+
+    /// Force, strain and derivatives at activation `a` in [0, 1] and length `l_mt` [m]
+    /// (paper eq. 4, with eq. 5-7 for the curves and eq. 6 for l0(a)).
+    pub fn state(&self, a: f64, l_mt: f64, c: &MuscleConstants) -> MuscleState {
+        let (l, cos, dl_dlmt) = self.fiber_geometry(l_mt);
+        let l0a = optimal_fiber_length_at(self.optimal_fiber_length, a, c);
+        let strain = l / l0a - 1.0;
+        let (f, df) = active_force_length(strain, self.ia, c);
+        let (fp, dfp) = passive_force_length(strain, c);
+        let fm = self.f_max;
+        // d eps / d a = -l / l0(a)^2 * d l0/da, with d l0/da = -gamma l0.
+        let deps_da = l * c.gamma * self.optimal_fiber_length / (l0a * l0a);
+        let deps_dl = dl_dlmt / l0a;
+        // d cos(alpha) / d L_MT = sin^2(alpha) / l (0 without pennation or when slack).
+        let dcos_dl = if l > 0.0 { (1.0 - cos * cos) / l } else { 0.0 };
+        let fiber = a * f + fp;
+        let d_fiber_d_strain = a * df + dfp;
+        MuscleState {
+            force: fm * fiber * cos,
+            d_force_d_activation: fm * cos * (f + d_fiber_d_strain * deps_da),
+            d_force_d_length: fm * (d_fiber_d_strain * deps_dl * cos + fiber * dcos_dl),
+            d_force_d_activation_at_strain: fm * f * cos,
+            d_force_d_strain: fm * d_fiber_d_strain * cos,
+            strain,
+            fiber_length: l,
+            cos_pennation: cos,
+            active_force: fm * a * f * cos,
+            passive_force: fm * fp * cos,
+        }
+    }
+
+    /// Whether F(a) is non-decreasing in a at length `l_mt`: true for ia >= [`MONOTONE_IA`]
+    /// while the strain at a = 1 is inside the operating range.
+    fn monotone_in_activation(&self, l_mt: f64, c: &MuscleConstants) -> bool {
+        self.ia >= MONOTONE_IA && self.state(1.0, l_mt, c).strain <= c.strain_max
+    }
+
+    /// Force range at length `l_mt`: (passive floor at a = 0, the largest force any activation
+    /// gives) [N]. The largest is F(a = 1) wherever F is monotone in a; for narrow curves
+    /// (ia < 0.5) or beyond the operating range it is found by a scan over a and a
+    /// golden-section refinement.
+    pub fn capacity(&self, l_mt: f64, c: &MuscleConstants) -> (f64, f64) {
+        let floor = self.state(0.0, l_mt, c).force;
+        if self.monotone_in_activation(l_mt, c) {
+            return (floor, self.state(1.0, l_mt, c).force);
+        }
+        (floor, self.peak(l_mt, c).1)
+    }
+
+    /// (activation, force) of the largest force over a in [0, 1] at `l_mt`.
+    fn peak(&self, l_mt: f64, c: &MuscleConstants) -> (f64, f64) {
+        let force = |a: f64| self.state(a, l_mt, c).force;
+        let (mut best_a, mut best_f) = (0.0, force(0.0));
+        for k in 1..=SCAN_POINTS {
+            let a = k as f64 / SCAN_POINTS as f64;
+            let f = force(a);
+            if f > best_f {
+                (best_a, best_f) = (a, f);
+            }
+        }
+        // Golden section around the best grid point (the force is unimodal at that scale).
+        let step = 1.0 / SCAN_POINTS as f64;
+        let (mut lo, mut hi) = ((best_a - step).max(0.0), (best_a + step).min(1.0));
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..40 {
+            let (x1, x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+            if force(x1) >= force(x2) {
+                hi = x2;
+            } else {
+                lo = x1;
+            }
+        }
+        let a = 0.5 * (lo + hi);
+        let f = force(a);
+        if f > best_f {
+            (a, f)
+        } else {
+            (best_a, best_f)
+        }
+    }
+
+    /// The activation that produces tendon force `force` at length `l_mt`, or the bound that
+    /// stops it. Never NaN, and a bounded number of force evaluations.
+    ///
+    /// Between F(0) and F(1) the root is bracketed by [0, 1]; a safeguarded Newton iteration
+    /// (Newton steps with the analytic dF/da, bisection whenever a step leaves the current
+    /// bracket) converges on it. Where F(a) is monotone (ia >= 0.5, strain inside the operating
+    /// range) this is the only solution. Otherwise (narrow curves, ia < 0.5, where lowering a
+    /// lengthens l0(a) and moves the peak; or a strain beyond the operating range at high a) a
+    /// force above F(1) may still be reachable at a lower activation: a scan over a finds the
+    /// first bracket, so the smallest such activation (to the scan's resolution) is returned.
+    /// Where the strain crosses the end of the operating range as a changes, F jumps (the active
+    /// force stops): a force inside the jump has no exact solution, and the status says so.
+    pub fn activation_for(&self, force: f64, l_mt: f64, c: &MuscleConstants) -> InverseStatus {
+        if !force.is_finite() || !l_mt.is_finite() {
+            return InverseStatus::InvalidInput;
+        }
+        // Forces within this of a target are equal (N; rounding of F_max-sized sums).
+        let tol = 1e-12 * self.f_max.max(1.0);
+        let at = |a: f64| self.state(a, l_mt, c).force;
+        let floor = at(0.0);
+        if force < floor - tol {
+            return InverseStatus::BelowPassiveFloor { floor };
+        }
+        if force <= floor + tol {
+            return InverseStatus::Solved {
+                activation: 0.0,
+                iterations: 1,
+            };
+        }
+        let top = at(1.0);
+        if force <= top + tol {
+            return self.solve_bracketed(force, l_mt, c, 0.0, 1.0, 2);
+        }
+        if self.monotone_in_activation(l_mt, c) {
+            return InverseStatus::AboveMaximum { ceiling: top };
+        }
+        // Not monotone: the first grid interval where F reaches the force brackets it.
+        let mut prev = 0.0;
+        for k in 1..=SCAN_POINTS {
+            let a = k as f64 / SCAN_POINTS as f64;
+            if at(a) >= force {
+                return self.solve_bracketed(force, l_mt, c, prev, a, 2 + k);
+            }
+            prev = a;
+        }
+        let (a_peak, ceiling) = self.peak(l_mt, c);
+        if ceiling >= force {
+            let lo = (a_peak - 1.0 / SCAN_POINTS as f64).max(0.0);
+            return self.solve_bracketed(force, l_mt, c, lo, a_peak, 2 + SCAN_POINTS);
+        }
+        InverseStatus::AboveMaximum { ceiling }
+    }
+
+    /// Safeguarded Newton for F(a) = force on [lo, hi] with F(lo) <= force <= F(hi).
+    fn solve_bracketed(
+        &self,
+        force: f64,
+        l_mt: f64,
+        c: &MuscleConstants,
+        mut lo: f64,
+        mut hi: f64,
+        used: usize,
+    ) -> InverseStatus {
+        let tol = 1e-12 * self.f_max.max(1.0);
+        let mut a = 0.5 * (lo + hi);
+        let (f_lo, f_hi) = (self.state(lo, l_mt, c).force, self.state(hi, l_mt, c).force);
+        if f_hi > f_lo {
+            // Start from the linear interpolation between the bracket's ends.
+            a = (lo + (hi - lo) * (force - f_lo) / (f_hi - f_lo)).clamp(lo, hi);
+        }
+        let mut r = f64::NAN;
+        for k in 1..=INVERSE_MAX_ITER {
+            let s = self.state(a, l_mt, c);
+            r = s.force - force;
+            if r.abs() <= tol {
+                return InverseStatus::Solved {
+                    activation: a,
+                    iterations: used + k,
+                };
+            }
+            if r < 0.0 {
+                lo = a;
+            } else {
+                hi = a;
+            }
+            if hi - lo <= 1e-15 {
+                break;
+            }
+            let newton = a - r / s.d_force_d_activation;
+            a = if s.d_force_d_activation > 0.0 && newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+        }
+        InverseStatus::NoExactSolution {
+            activation: a,
+            residual: r,
+        }
+    }
+}
+
+/// Walter's ia at and above which F(a) is non-decreasing in a at every length whose strain at
+/// a = 1 is inside the operating range. Checked on a 400 x 400 grid of (strain at a = 1 in
+/// [-0.9, 0.5], a in [0, 1]): the least slope is 0 for ia >= 0.48 and negative (-0.027 F_max)
+/// at ia = 0.45. The property tests check it on random muscles.
+pub const MONOTONE_IA: f64 = 0.5;
+
+/// Grid points of the activation scan for muscles that are not monotone in activation.
+const SCAN_POINTS: usize = 64;
+
+/// Most iterations of the bracketed solve in [`MuscleParams::activation_for`] (bisection alone
+/// halves the bracket to 1e-15 in 50); a scan adds at most 65 + 82 force evaluations.
+pub const INVERSE_MAX_ITER: usize = 64;
+
+/// Outcome of [`MuscleParams::activation_for`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InverseStatus {
+    /// F(activation) equals the force within 1e-12 F_max.
+    Solved { activation: f64, iterations: usize },
+    /// The force is below the passive force at a = 0 (the muscle is stretched): a = 0 is the
+    /// closest, and `floor` is the least force the muscle can have at this length [N].
+    BelowPassiveFloor { floor: f64 },
+    /// The force is above F(a = 1) at this length [N].
+    AboveMaximum { ceiling: f64 },
+    /// The force lies in a jump of F(a) (the strain leaves the operating range as a changes):
+    /// `activation` is at the jump, `residual` = F(activation) - force [N].
+    NoExactSolution { activation: f64, residual: f64 },
+    /// The force or the length is not a finite number.
+    InvalidInput,
+}

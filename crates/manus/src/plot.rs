@@ -1,0 +1,150 @@
+//! Figures as SVG (plotters).
+
+use plotters::prelude::*;
+
+use crate::muscle::{active_force_length, passive_force_length, MuscleConstants};
+
+/// A figure that could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw {what}: {message}")]
+pub struct PlotError {
+    pub what: &'static str,
+    pub message: String,
+}
+
+fn plot_err<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> PlotError {
+    move |e| PlotError {
+        what,
+        message: format!("{e:?}"),
+    }
+}
+
+/// The paper's Fig. 9: normalised total force F/F_max = a f(eps) + f_p(eps) against fibre
+/// strain eps in [-0.5, 0.5], for a = 0, 0.25, 0.5, 0.75 and 1, with the passive part
+/// (dashed) and the active parts (dotted) drawn apart from the totals (solid). `ia` is the
+/// Walter constant of the curve shown (the paper does not give the one of its figure).
+pub fn muscle_curves_svg(ia: f64, c: &MuscleConstants) -> Result<String, PlotError> {
+    const WHAT: &str = "the muscle curves";
+    let activations = [0.0, 0.25, 0.5, 0.75, 1.0];
+    let n = 400;
+    let strains: Vec<f64> = (0..=n)
+        .map(|k| c.strain_min + (c.strain_max - c.strain_min) * k as f64 / n as f64)
+        .collect();
+    let total = |a: f64, e: f64| a * active_force_length(e, ia, c).0 + passive_force_length(e, c).0;
+    let y_max = strains
+        .iter()
+        .map(|&e| total(1.0, e))
+        .fold(1.0f64, f64::max)
+        * 1.05;
+
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err(WHAT))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("Normalised muscle force (paper Fig. 9; Walter ia = {ia})"),
+                ("sans-serif", 22),
+            )
+            .margin(20)
+            .x_label_area_size(50)
+            .y_label_area_size(60)
+            .build_cartesian_2d(c.strain_min..c.strain_max, 0.0..y_max)
+            .map_err(plot_err(WHAT))?;
+        chart
+            .configure_mesh()
+            .x_desc("fibre strain eps = (l - l0(a)) / l0(a)")
+            .y_desc("F / F_max")
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(plot_err(WHAT))?;
+        let colours = [
+            RGBColor(120, 120, 120),
+            RGBColor(44, 123, 182),
+            RGBColor(0, 158, 115),
+            RGBColor(230, 159, 0),
+            RGBColor(213, 94, 0),
+        ];
+        for (&a, colour) in activations.iter().zip(colours) {
+            // The active force stops at the ends of the operating range: draw each curve only
+            // where it is defined so the jump is not drawn as a vertical line.
+            chart
+                .draw_series(LineSeries::new(
+                    strains.iter().map(|&e| (e, total(a, e))),
+                    colour.stroke_width(3),
+                ))
+                .map_err(plot_err(WHAT))?
+                .label(format!("total, a = {a}"))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+                });
+            if a > 0.0 {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        strains
+                            .iter()
+                            .map(|&e| (e, a * active_force_length(e, ia, c).0)),
+                        2,
+                        4,
+                        colour.stroke_width(1),
+                    ))
+                    .map_err(plot_err(WHAT))?;
+            }
+        }
+        chart
+            .draw_series(DashedLineSeries::new(
+                strains.iter().map(|&e| (e, passive_force_length(e, c).0)),
+                8,
+                5,
+                BLACK.stroke_width(2),
+            ))
+            .map_err(plot_err(WHAT))?
+            .label("passive f_p (eq. 7)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(200, 200, 200))
+            .label_font(("sans-serif", 15))
+            .draw()
+            .map_err(plot_err(WHAT))?;
+        root.draw(&Text::new(
+            "thin dashed: active part a f(eps) (eq. 5)",
+            (80, 575),
+            ("sans-serif", 14),
+        ))
+        .map_err(plot_err(WHAT))?;
+        root.present().map_err(plot_err(WHAT))?;
+    }
+    Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fig9_has_a_curve_per_activation_and_labelled_axes() {
+        let svg = muscle_curves_svg(1.0, &MuscleConstants::PAPER).unwrap();
+        assert!(svg.starts_with("<svg"));
+        for label in [
+            "a = 0",
+            "a = 0.25",
+            "a = 0.5",
+            "a = 0.75",
+            "a = 1",
+            "F / F_max",
+            "fibre strain",
+            "passive",
+        ] {
+            assert!(svg.contains(label), "no `{label}` in the figure");
+        }
+        // Five totals, four active parts and the passive curve.
+        assert!(
+            svg.matches("<polyline").count() >= 6,
+            "{}",
+            svg.matches("<polyline").count()
+        );
+    }
+}
