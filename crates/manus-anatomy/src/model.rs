@@ -265,27 +265,27 @@ impl Model {
         &self.path_node[adr..adr + self.branch_node_num[k.index()]]
     }
 
-    pub fn body_ids(&self) -> impl ExactSizeIterator<Item = BodyId> {
+    pub fn body_ids(&self) -> impl ExactSizeIterator<Item = BodyId> + DoubleEndedIterator {
         (0..self.n_bodies()).map(BodyId::from_usize)
     }
 
-    pub fn joint_ids(&self) -> impl ExactSizeIterator<Item = JointId> {
+    pub fn joint_ids(&self) -> impl ExactSizeIterator<Item = JointId> + DoubleEndedIterator {
         (0..self.n_dof()).map(JointId::from_usize)
     }
 
-    pub fn site_ids(&self) -> impl ExactSizeIterator<Item = SiteId> {
+    pub fn site_ids(&self) -> impl ExactSizeIterator<Item = SiteId> + DoubleEndedIterator {
         (0..self.n_sites()).map(SiteId::from_usize)
     }
 
-    pub fn surface_ids(&self) -> impl ExactSizeIterator<Item = SurfaceId> {
+    pub fn surface_ids(&self) -> impl ExactSizeIterator<Item = SurfaceId> + DoubleEndedIterator {
         (0..self.n_surfaces()).map(SurfaceId::from_usize)
     }
 
-    pub fn muscle_ids(&self) -> impl ExactSizeIterator<Item = MuscleId> {
+    pub fn muscle_ids(&self) -> impl ExactSizeIterator<Item = MuscleId> + DoubleEndedIterator {
         (0..self.n_muscles()).map(MuscleId::from_usize)
     }
 
-    pub fn branch_ids(&self) -> impl ExactSizeIterator<Item = BranchId> {
+    pub fn branch_ids(&self) -> impl ExactSizeIterator<Item = BranchId> + DoubleEndedIterator {
         (0..self.n_branches()).map(BranchId::from_usize)
     }
 

@@ -5,16 +5,20 @@
 //! - [`forward`]: world poses of bodies, joint axes, sites and wrapping surfaces for a posture.
 //! - [`muscle_paths`]: musculotendon lengths L and the moment-arm matrix R = -dL/dq
 //!   (`n_dof x n_muscles`), analytic from the path geometry.
+//! - [`inverse_dynamics`]: joint torques by recursive Newton-Euler, with gravity, damping and
+//!   external loads.
 //!
 //! Neither allocates: all storage is made once by [`KinematicsData::new`].
 //! This crate knows nothing about muscle mechanics, solvers or files.
 
+pub mod dynamics;
 mod path;
 pub mod wrap;
 
 use manus_anatomy::Model;
 use nalgebra::{DMatrix, Matrix3, Rotation3, Unit, Vector3};
 
+pub use dynamics::{inverse_dynamics, DynamicsData, ExternalLoad, LoadFrame, DEFAULT_GRAVITY};
 pub use path::muscle_paths;
 
 /// A posture that cannot be evaluated.

@@ -1,0 +1,281 @@
+//! Inverse dynamics of the body tree: recursive Newton-Euler (Featherstone 2008, ch. 5), with
+//! spatial vectors in world coordinates.
+//!
+//! tau = M(q) qdd + c(q, qd) + g(q) + D qd - J^T f_ext: the joint torques that produce the
+//! accelerations `qdd` at velocities `qd` against gravity, joint damping D (from the model) and
+//! external loads. Spatial motion vectors are [angular; linear velocity of the body point at the
+//! world origin], force vectors [moment about the world origin; force]. A hinge j with world
+//! axis s through anchor p has the motion subspace S = [s; p x s]. Gravity enters as an
+//! acceleration -g of the fixed root, which adds m g to every body's force exactly as its
+//! weight would.
+//!
+//! Uses the poses of the last [`crate::forward`] call; allocates nothing.
+
+use manus_anatomy::{BodyId, Model, SiteId};
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use crate::KinematicsData;
+
+/// Standard gravity [m/s^2], pointing along -z of the model's world frame (MuJoCo's
+/// convention, docs/conventions.md).
+pub const DEFAULT_GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
+
+/// An external load on a body: what the environment applies to it (a contact force on a
+/// fingertip, a pen's reaction, a razor's weight).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ExternalLoad {
+    /// Force [N] at a site, in world coordinates, or in the site body's frame.
+    SiteForce {
+        site: SiteId,
+        force: Vector3<f64>,
+        frame: LoadFrame,
+    },
+    /// Force [N] at a point of a body (given in the body frame [m]).
+    PointForce {
+        body: BodyId,
+        point: Vector3<f64>,
+        force: Vector3<f64>,
+        frame: LoadFrame,
+    },
+    /// Moment [N m] and force [N] acting at the body's origin.
+    Wrench {
+        body: BodyId,
+        moment: Vector3<f64>,
+        force: Vector3<f64>,
+        frame: LoadFrame,
+    },
+}
+
+/// The coordinates a load's vectors are given in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadFrame {
+    World,
+    Body,
+}
+
+/// Scratch and results of [`inverse_dynamics`], sized once for a model.
+#[derive(Debug, Clone)]
+pub struct DynamicsData {
+    body_velocity: Vec<Vector6<f64>>,
+    body_acceleration: Vec<Vector6<f64>>,
+    body_force: Vec<Vector6<f64>>,
+    body_external: Vec<Vector6<f64>>,
+    torque: Vec<f64>,
+}
+
+impl DynamicsData {
+    pub fn new(model: &Model) -> Self {
+        DynamicsData {
+            body_velocity: vec![Vector6::zeros(); model.n_bodies()],
+            body_acceleration: vec![Vector6::zeros(); model.n_bodies()],
+            body_force: vec![Vector6::zeros(); model.n_bodies()],
+            body_external: vec![Vector6::zeros(); model.n_bodies()],
+            torque: vec![0.0; model.n_dof()],
+        }
+    }
+
+    /// Joint torques of the last [`inverse_dynamics`] call [N m], `n_dof`.
+    pub fn torque(&self) -> &[f64] {
+        &self.torque
+    }
+
+    /// Spatial velocity of each body [angular; linear at the world origin], `n_bodies`.
+    pub fn body_velocity(&self) -> &[Vector6<f64>] {
+        &self.body_velocity
+    }
+}
+
+/// A velocity or acceleration input that does not fit the model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DynamicsError {
+    #[error("{what} has {got} entries but the model has {expected} DoF")]
+    WrongLength {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("{what} of joint `{joint}` is {value}, which is not a finite number")]
+    NonFinite {
+        what: &'static str,
+        joint: String,
+        value: f64,
+    },
+    #[error("an external load's vectors are not finite")]
+    NonFiniteLoad,
+}
+
+fn cross_motion(v: &Vector6<f64>, m: &Vector6<f64>) -> Vector6<f64> {
+    let (w, vl) = (v.fixed_rows::<3>(0), v.fixed_rows::<3>(3));
+    let (mw, ml) = (m.fixed_rows::<3>(0), m.fixed_rows::<3>(3));
+    let a = w.cross(&mw);
+    let b = w.cross(&ml) + vl.cross(&mw);
+    Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+}
+
+fn cross_force(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
+    let (w, vl) = (v.fixed_rows::<3>(0), v.fixed_rows::<3>(3));
+    let (n, fl) = (f.fixed_rows::<3>(0), f.fixed_rows::<3>(3));
+    let a = w.cross(&n) + vl.cross(&fl);
+    let b = w.cross(&fl);
+    Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+}
+
+fn join(a: Vector3<f64>, b: Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+}
+
+/// Motion subspace of joint j in world coordinates.
+fn subspace(kin: &KinematicsData, j: usize) -> Vector6<f64> {
+    let s = kin.joint_xaxis[j];
+    join(s, kin.joint_xanchor[j].cross(&s))
+}
+
+/// I v for body b's spatial inertia about the world origin: with mass m, world centre of mass
+/// c and world inertia Ic about c, I [w; v] = [Ic w + m c x (v + w x c); m (v + w x c)].
+fn inertia_times(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>, x: &Vector6<f64>) -> Vector6<f64> {
+    let (w, v) = (x.fixed_rows::<3>(0).into_owned(), x.fixed_rows::<3>(3).into_owned());
+    // Linear velocity of the centre of mass.
+    let vc = v + w.cross(c);
+    let p = vc * m;
+    join(ic * w + c.cross(&p), p)
+}
+
+/// Inverse dynamics at the posture of the last [`crate::forward`] call (which `kin` holds),
+/// with joint velocities `qd` [rad/s] and accelerations `qdd` [rad/s^2], gravity `gravity`
+/// [m/s^2, world] and external `loads`. The torques are in [`DynamicsData::torque`].
+pub fn inverse_dynamics(
+    model: &Model,
+    kin: &KinematicsData,
+    dyn_data: &mut DynamicsData,
+    qd: &[f64],
+    qdd: &[f64],
+    gravity: &Vector3<f64>,
+    loads: &[ExternalLoad],
+) -> Result<(), DynamicsError> {
+    for (what, v) in [("velocity", qd), ("acceleration", qdd)] {
+        if v.len() != model.n_dof() {
+            return Err(DynamicsError::WrongLength {
+                what,
+                expected: model.n_dof(),
+                got: v.len(),
+            });
+        }
+        if let Some((j, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(DynamicsError::NonFinite {
+                what,
+                joint: model.joint_name()[j].clone(),
+                value,
+            });
+        }
+    }
+
+    // External loads as spatial forces on their bodies.
+    for f in dyn_data.body_external.iter_mut() {
+        *f = Vector6::zeros();
+    }
+    for load in loads {
+        let (body, point, moment, force, frame) = match *load {
+            ExternalLoad::SiteForce { site, force, frame } => (
+                model.site_body()[site.index()],
+                model.site_pos()[site.index()],
+                Vector3::zeros(),
+                force,
+                frame,
+            ),
+            ExternalLoad::PointForce {
+                body,
+                point,
+                force,
+                frame,
+            } => (body, point, Vector3::zeros(), force, frame),
+            ExternalLoad::Wrench {
+                body,
+                moment,
+                force,
+                frame,
+            } => (body, Vector3::zeros(), moment, force, frame),
+        };
+        let b = body.index();
+        let rot = kin.body_xrot[b];
+        let (moment, force) = match frame {
+            LoadFrame::World => (moment, force),
+            LoadFrame::Body => (rot * moment, rot * force),
+        };
+        if !(moment.iter().chain(force.iter()).all(|x| x.is_finite())) {
+            return Err(DynamicsError::NonFiniteLoad);
+        }
+        let at = kin.body_xpos[b] + rot * point;
+        dyn_data.body_external[b] += join(moment + at.cross(&force), force);
+    }
+
+    // Forward pass: velocities, accelerations, and each body's net force.
+    let root_acc = join(Vector3::zeros(), -gravity);
+    for b in model.body_ids() {
+        let i = b.index();
+        let (mut v, mut a) = match model.body_parent()[i] {
+            Some(p) => (
+                dyn_data.body_velocity[p.index()],
+                dyn_data.body_acceleration[p.index()],
+            ),
+            None => (Vector6::zeros(), root_acc),
+        };
+        for &j in model.body_joints(b) {
+            let s = subspace(kin, j.index());
+            let vj = s * qd[j.index()];
+            a += s * qdd[j.index()] + cross_motion(&v, &vj);
+            v += vj;
+        }
+        dyn_data.body_velocity[i] = v;
+        dyn_data.body_acceleration[i] = a;
+        let m = model.body_mass()[i];
+        let f = if m > 0.0 {
+            let rot = kin.body_xrot[i];
+            let c = kin.body_xpos[i] + rot * model.body_com()[i];
+            let ic = rot * model.body_inertia()[i] * rot.transpose();
+            inertia_times(m, &c, &ic, &a) + cross_force(&v, &inertia_times(m, &c, &ic, &v))
+        } else {
+            Vector6::zeros()
+        };
+        dyn_data.body_force[i] = f - dyn_data.body_external[i];
+    }
+
+    // Backward pass: torques from subtree forces; children before parents.
+    for b in model.body_ids().rev() {
+        let i = b.index();
+        let f = dyn_data.body_force[i];
+        for &j in model.body_joints(b) {
+            let jj = j.index();
+            dyn_data.torque[jj] = subspace(kin, jj).dot(&f) + model.joint_damping()[jj] * qd[jj];
+        }
+        if let Some(p) = model.body_parent()[i] {
+            dyn_data.body_force[p.index()] += f;
+        }
+    }
+    Ok(())
+}
+
+/// Kinetic and potential energy [J] of the bodies at the last [`inverse_dynamics`] call's
+/// velocities, with potential -sum m g . c (zero at the world origin).
+pub fn energy(
+    model: &Model,
+    kin: &KinematicsData,
+    dyn_data: &DynamicsData,
+    gravity: &Vector3<f64>,
+) -> (f64, f64) {
+    let (mut kinetic, mut potential) = (0.0, 0.0);
+    for b in model.body_ids() {
+        let i = b.index();
+        let m = model.body_mass()[i];
+        if m == 0.0 {
+            continue;
+        }
+        let rot = kin.body_xrot[i];
+        let c = kin.body_xpos[i] + rot * model.body_com()[i];
+        let ic = rot * model.body_inertia()[i] * rot.transpose();
+        let v = dyn_data.body_velocity[i];
+        kinetic += 0.5 * v.dot(&inertia_times(m, &c, &ic, &v));
+        potential -= m * gravity.dot(&c);
+    }
+    (kinetic, potential)
+}
