@@ -37,6 +37,9 @@ pub enum ExternalLoad {
         force: Vector3<f64>,
         frame: LoadFrame,
     },
+    /// A contact between two sites (fingertips in a pinch): equal and opposite forces of
+    /// magnitude `force` [N] along the line between the sites, pushing them apart.
+    Contact { a: SiteId, b: SiteId, force: f64 },
     /// Moment [N m] and force [N] acting at the body's origin.
     Wrench {
         body: BodyId,
@@ -134,7 +137,10 @@ fn subspace(kin: &KinematicsData, j: usize) -> Vector6<f64> {
 /// I v for body b's spatial inertia about the world origin: with mass m, world centre of mass
 /// c and world inertia Ic about c, I [w; v] = [Ic w + m c x (v + w x c); m (v + w x c)].
 fn inertia_times(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>, x: &Vector6<f64>) -> Vector6<f64> {
-    let (w, v) = (x.fixed_rows::<3>(0).into_owned(), x.fixed_rows::<3>(3).into_owned());
+    let (w, v) = (
+        x.fixed_rows::<3>(0).into_owned(),
+        x.fixed_rows::<3>(3).into_owned(),
+    );
     // Linear velocity of the centre of mass.
     let vc = v + w.cross(c);
     let p = vc * m;
@@ -195,6 +201,19 @@ pub fn inverse_dynamics(
                 force,
                 frame,
             } => (body, Vector3::zeros(), moment, force, frame),
+            ExternalLoad::Contact { a, b, force } => {
+                if !force.is_finite() {
+                    return Err(DynamicsError::NonFiniteLoad);
+                }
+                let (pa, pb) = (kin.site_xpos[a.index()], kin.site_xpos[b.index()]);
+                // Coincident sites give no direction: no force.
+                let dir = (pa - pb).try_normalize(1e-12).unwrap_or_default();
+                for (site, p, f) in [(a, pa, dir * force), (b, pb, -dir * force)] {
+                    let body = model.site_body()[site.index()].index();
+                    dyn_data.body_external[body] += join(p.cross(&f), f);
+                }
+                continue;
+            }
         };
         let b = body.index();
         let rot = kin.body_xrot[b];

@@ -12,6 +12,7 @@
 //! This crate knows nothing about muscle mechanics, solvers or files.
 
 pub mod dynamics;
+pub mod motion;
 mod path;
 pub mod wrap;
 

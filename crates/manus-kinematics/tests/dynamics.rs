@@ -12,7 +12,14 @@ use proptest::prelude::*;
 use support::{random_model, random_posture, Rng};
 
 /// Torques of `model` at (q, qd, qdd) under `gravity` with `loads`.
-fn torques(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], gravity: Vector3<f64>, loads: &[ExternalLoad]) -> Vec<f64> {
+fn torques(
+    model: &Model,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    gravity: Vector3<f64>,
+    loads: &[ExternalLoad],
+) -> Vec<f64> {
     let mut kin = KinematicsData::new(model);
     let mut dy = DynamicsData::new(model);
     forward(model, &mut kin, q).unwrap();
@@ -98,7 +105,14 @@ fn planar_two_link_finger_matches_its_closed_form() {
     let mut rng = Rng::new(3);
     for _ in 0..20 {
         let [q1, q2, v1, v2, a1, a2] = [0; 6].map(|_| rng.uniform(-2.0, 2.0));
-        let tau = torques(&model, &[q1, q2], &[v1, v2], &[a1, a2], Vector3::new(0.0, -g, 0.0), &[]);
+        let tau = torques(
+            &model,
+            &[q1, q2],
+            &[v1, v2],
+            &[a1, a2],
+            Vector3::new(0.0, -g, 0.0),
+            &[],
+        );
         let c = q2.cos();
         let h = m2 * l1 * c2 * q2.sin();
         let m11 = i1 + i2 + m1 * c1 * c1 + m2 * (l1 * l1 + c2 * c2 + 2.0 * l1 * c2 * c);
@@ -108,7 +122,10 @@ fn planar_two_link_finger_matches_its_closed_form() {
         let g2 = m2 * c2 * g * (q1 + q2).cos();
         let t1 = m11 * a1 + m12 * a2 - h * (2.0 * v1 * v2 + v2 * v2) + g1;
         let t2 = m12 * a1 + m22 * a2 + h * v1 * v1 + g2;
-        assert!((tau[0] - t1).abs() < 1e-12 && (tau[1] - t2).abs() < 1e-12, "{tau:?} vs [{t1}, {t2}]");
+        assert!(
+            (tau[0] - t1).abs() < 1e-12 && (tau[1] - t2).abs() < 1e-12,
+            "{tau:?} vs [{t1}, {t2}]"
+        );
     }
 }
 
@@ -264,7 +281,16 @@ fn bad_velocities_are_errors_naming_the_joint() {
     let mut dy = DynamicsData::new(&model);
     forward(&model, &mut kin, &[0.0, 0.0]).unwrap();
     let g = Vector3::zeros();
-    let err = inverse_dynamics(&model, &kin, &mut dy, &[0.0, f64::NAN], &[0.0, 0.0], &g, &[]).unwrap_err();
+    let err = inverse_dynamics(
+        &model,
+        &kin,
+        &mut dy,
+        &[0.0, f64::NAN],
+        &[0.0, 0.0],
+        &g,
+        &[],
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("pip_flexion"), "{err}");
     assert!(inverse_dynamics(&model, &kin, &mut dy, &[0.0], &[0.0, 0.0], &g, &[]).is_err());
 }

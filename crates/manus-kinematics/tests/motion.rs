@@ -1,0 +1,182 @@
+//! Motions: the fixtures against imported MyoArm (hand38's DoF), the minimum-jerk sampling,
+//! and errors that name what is wrong.
+
+use std::path::Path;
+
+use manus_anatomy::mjcf::{import_file, MjcfOptions};
+use manus_anatomy::{compile, Model};
+use manus_kinematics::motion::{Motion, MotionFault, MotionSpec};
+use manus_kinematics::{forward, inverse_dynamics, DynamicsData, ExternalLoad, KinematicsData};
+use nalgebra::Vector3;
+
+const DOFS: [&str; 24] = [
+    "elbow_flexion",
+    "pro_sup",
+    "deviation",
+    "flexion",
+    "cmc_abduction",
+    "cmc_flexion",
+    "mp_flexion",
+    "ip_flexion",
+    "mcp2_flexion",
+    "mcp2_abduction",
+    "pm2_flexion",
+    "md2_flexion",
+    "mcp3_flexion",
+    "mcp3_abduction",
+    "pm3_flexion",
+    "md3_flexion",
+    "mcp4_flexion",
+    "mcp4_abduction",
+    "pm4_flexion",
+    "md4_flexion",
+    "mcp5_flexion",
+    "mcp5_abduction",
+    "pm5_flexion",
+    "md5_flexion",
+];
+
+fn repo() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn myoarm() -> Model {
+    let options = MjcfOptions {
+        keep_joints: Some(DOFS.iter().map(|s| s.to_string()).collect()),
+        ..MjcfOptions::default()
+    };
+    let path = repo().join("fixtures/mjcf/myoarm/myoarm_manus.xml");
+    compile(&import_file(&path, &options).unwrap().spec).unwrap()
+}
+
+fn spec(name: &str) -> MotionSpec {
+    let text = std::fs::read_to_string(repo().join("fixtures/motions").join(format!("{name}.ron")))
+        .unwrap();
+    MotionSpec::from_ron(&text).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+#[test]
+fn the_fixtures_fit_the_24_dof_and_have_their_durations() {
+    let model = myoarm();
+    for (name, duration, frames) in [
+        ("open-close", 2.0, 201),
+        ("pinch", 2.0, 201),
+        ("writing", 3.0, 301),
+        ("shaving", 4.5, 451),
+    ] {
+        let motion = Motion::compile(&spec(name), &model).unwrap_or_else(|e| panic!("{e}"));
+        assert!((motion.duration() - duration).abs() < 1e-12, "{name}");
+        assert_eq!(motion.n_frames(), frames, "{name}");
+        assert_eq!(motion.dt(), 0.01);
+        // Base posture: elbow at 90 deg, forearm mid-prone, wrist neutral (open-close, pinch).
+        let mut s = motion.new_sample();
+        motion.sample_frame(0, &mut s);
+        let j = |n: &str| model.joint_id(n).unwrap().index();
+        assert!(
+            (s.q[j("elbow_flexion")] - std::f64::consts::FRAC_PI_2).abs() < 1e-12,
+            "{name}"
+        );
+        assert_eq!(s.q[j("pro_sup")], 0.0);
+    }
+    // The paper's phases: closed at the end of the closing, open again at the end.
+    let motion = Motion::compile(&spec("open-close"), &model).unwrap();
+    let mut s = motion.new_sample();
+    motion.sample(1.0, &mut s);
+    let mcp2 = model.joint_id("mcp2_flexion").unwrap().index();
+    assert!((s.q[mcp2] - 80f64.to_radians()).abs() < 1e-12);
+    motion.sample(2.0, &mut s);
+    assert_eq!(s.q[mcp2], 0.0);
+}
+
+#[test]
+fn samples_are_smooth_and_their_derivatives_are_exact() {
+    let model = myoarm();
+    for name in ["open-close", "pinch", "writing", "shaving"] {
+        let motion = Motion::compile(&spec(name), &model).unwrap();
+        let (mut a, mut b, mut c) = (
+            motion.new_sample(),
+            motion.new_sample(),
+            motion.new_sample(),
+        );
+        let h = 1e-6;
+        let mut t = 0.013;
+        while t < motion.duration() - 0.01 {
+            motion.sample(t - h, &mut a);
+            motion.sample(t, &mut b);
+            motion.sample(t + h, &mut c);
+            for j in 0..model.n_dof() {
+                let qd = (c.q[j] - a.q[j]) / (2.0 * h);
+                let qdd = (c.qd[j] - a.qd[j]) / (2.0 * h);
+                // Central differences of a quintic: error O(h^2 q''') <~ 1e-8 here.
+                assert!(
+                    (qd - b.qd[j]).abs() < 1e-6,
+                    "{name} t {t} dof {j}: {qd} vs {}",
+                    b.qd[j]
+                );
+                assert!(
+                    (qdd - b.qdd[j]).abs() < 1e-4 * (1.0 + b.qdd[j].abs()),
+                    "{name} t {t} dof {j}"
+                );
+            }
+            t += 0.0371;
+        }
+        // At every phase boundary velocity and acceleration vanish (minimum jerk).
+        for &t in &motion.phase_starts()[1..] {
+            motion.sample(t, &mut b);
+            assert!(
+                b.qd.iter().chain(&b.qdd).all(|v| v.abs() < 1e-9),
+                "{name} at {t}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_pinch_contact_ramps_on_and_inverse_dynamics_runs_every_frame() {
+    let model = myoarm();
+    let motion = Motion::compile(&spec("pinch"), &model).unwrap();
+    let mut s = motion.new_sample();
+    let mut kin = KinematicsData::new(&model);
+    let mut dy = DynamicsData::new(&model);
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    let mut peak = 0.0f64;
+    for k in 0..motion.n_frames() {
+        motion.sample_frame(k, &mut s);
+        let ExternalLoad::Contact { force, .. } = s.loads[0] else {
+            panic!("expected the contact load")
+        };
+        peak = peak.max(force);
+        forward(&model, &mut kin, &s.q).unwrap();
+        inverse_dynamics(&model, &kin, &mut dy, &s.qd, &s.qdd, &g, &s.loads).unwrap();
+        assert!(dy.torque().iter().all(|t| t.is_finite()));
+    }
+    assert!((peak - 5.0).abs() < 1e-9, "{peak}");
+}
+
+#[test]
+fn a_motion_that_does_not_fit_reports_every_fault() {
+    let model = myoarm();
+    let mut bad = spec("open-close");
+    bad.postures
+        .get_mut("close_1")
+        .unwrap()
+        .insert("wrist_bend".into(), 10.0);
+    bad.postures
+        .get_mut("close_2")
+        .unwrap()
+        .insert("mcp2_flexion".into(), 120.0);
+    bad.phases[1].to = "clenched".into();
+    bad.phases[2].duration = 0.0;
+    let err = Motion::compile(&bad, &model).unwrap_err();
+    assert_eq!(err.faults.len(), 4, "{err}");
+    assert!(
+        matches!(err.faults[0], MotionFault::UnknownDof { ref dof, .. } if dof == "wrist_bend")
+    );
+    let text = err.to_string();
+    for needle in ["wrist_bend", "mcp2_flexion = 120", "clenched", "duration"] {
+        assert!(text.contains(needle), "no `{needle}` in: {text}");
+    }
+    // The test model has none of the hand's DoF.
+    let err = Motion::compile(&spec("open-close"), &manus_anatomy::default_model()).unwrap_err();
+    assert!(err.to_string().contains("elbow_flexion"));
+}
