@@ -132,13 +132,51 @@ pub enum MotionFault {
 }
 
 /// Every fault of a motion spec against a model.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("motion `{motion}` does not fit model `{model}`:{}", .faults.iter().map(|f| format!("\n  - {f}")).collect::<String>())]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MotionError {
     pub motion: String,
     pub model: String,
     pub faults: Vec<MotionFault>,
 }
+
+impl std::fmt::Display for MotionError {
+    /// Unknown DoF are listed once each (a motion written for another model names many);
+    /// every other fault on its own line.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "motion `{}` does not fit model `{}`:",
+            self.motion, self.model
+        )?;
+        let mut unknown: Vec<&str> = self
+            .faults
+            .iter()
+            .filter_map(|x| match x {
+                MotionFault::UnknownDof { dof, .. } => Some(dof.as_str()),
+                _ => None,
+            })
+            .collect();
+        unknown.sort();
+        unknown.dedup();
+        if !unknown.is_empty() {
+            write!(
+                f,
+                "\n  - it sets {} DoF that model `{}` does not have: {}",
+                unknown.len(),
+                self.model,
+                unknown.join(", ")
+            )?;
+        }
+        for fault in &self.faults {
+            if !matches!(fault, MotionFault::UnknownDof { .. }) {
+                write!(f, "\n  - {fault}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for MotionError {}
 
 /// A motion checked against a model.
 #[derive(Debug, Clone)]

@@ -9,7 +9,10 @@ pub use manus_kinematics as kinematics;
 pub use manus_muscle as muscle;
 
 pub mod moment_arms;
+pub mod motions;
 pub mod output;
 pub mod plot;
 pub mod posture;
 pub mod report;
+pub mod sto;
+pub mod trajectory;

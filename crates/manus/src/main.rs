@@ -8,10 +8,15 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use manus::anatomy::mjcf::{import_file, MjcfError, MjcfOptions};
 use manus::anatomy::{self, LoadError, Model};
-use manus::kinematics::KinematicsData;
+use manus::kinematics::motion::MotionSpec;
+use manus::kinematics::{forward, inverse_dynamics, DynamicsData, KinematicsData};
+use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::output::write_atomic;
+use manus::sto::StoTable;
+use manus::trajectory::Trajectory;
 use manus::{moment_arms, plot, posture, report};
+use nalgebra::Vector3;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -36,6 +41,22 @@ enum Command {
     /// Figures as SVG files.
     #[command(subcommand)]
     Plot(PlotCommand),
+    /// The built-in movements and motion files.
+    #[command(subcommand)]
+    Motion(MotionCommand),
+    /// Joint torques of a movement by inverse dynamics, written as an OpenSim .sto file.
+    InverseDynamics {
+        #[command(flatten)]
+        motion: MotionArgs,
+        #[command(flatten)]
+        source: ModelSource,
+        /// Gravity [m/s^2] in the model's world frame.
+        #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3, default_values_t = [0.0, 0.0, -9.81])]
+        gravity: Vec<f64>,
+        /// The .sto file to write.
+        #[arg(long, value_name = "FILE.sto")]
+        out: PathBuf,
+    },
     /// Musculotendon lengths and moment arms r = -dL/dq at a posture, or over a DoF's range.
     MomentArms {
         #[command(flatten)]
@@ -60,6 +81,50 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
+}
+
+#[derive(Debug, Subcommand)]
+enum MotionCommand {
+    /// The built-in motions.
+    List,
+    /// Phases, postures and loads of a motion.
+    Show {
+        /// A built-in motion name or a .ron motion file.
+        name: String,
+    },
+    /// A motion's joint angles, frame by frame, as an OpenSim .mot file (degrees).
+    Export {
+        #[command(flatten)]
+        motion: MotionArgs,
+        #[command(flatten)]
+        source: ModelSource,
+        #[arg(long, value_name = "FILE.mot")]
+        out: PathBuf,
+    },
+    /// SVG plots of a motion's joint angles and inverse-dynamics torques.
+    Plot {
+        #[command(flatten)]
+        motion: MotionArgs,
+        #[command(flatten)]
+        source: ModelSource,
+        /// Folder to write angles.svg and torques.svg into.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+}
+
+/// Which movement, and how to read a table of angles.
+#[derive(Debug, Args)]
+struct MotionArgs {
+    /// A built-in motion (see `manus motion list`), a .ron motion, or a .mot/.sto/.csv table.
+    #[arg(long, value_name = "NAME|FILE")]
+    motion: String,
+    /// CSV angles are in degrees (default radians; .mot/.sto files say so in their header).
+    #[arg(long)]
+    csv_degrees: bool,
+    /// Clamp angles outside a DoF's range (with a warning) instead of failing.
+    #[arg(long)]
+    clamp: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -154,6 +219,128 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             let model = load_ron(&file)?;
             println!("{}: ok: {}", file.display(), report::model_summary(&model));
         }
+        Command::Motion(MotionCommand::List) => {
+            for (name, _) in motions::BUILTIN {
+                let spec = motions::builtin(name).expect("built-in");
+                println!(
+                    "{name:<12} {:>5.2} s  {}",
+                    spec.duration(),
+                    spec.description
+                );
+            }
+        }
+        Command::Motion(MotionCommand::Show { name }) => {
+            let spec = match motions::builtin(&name) {
+                Some(s) => s,
+                None => {
+                    let text = std::fs::read_to_string(&name).map_err(|e| {
+                        invalid(format!(
+                            "`{name}` is not a built-in motion and cannot be read: {e}"
+                        ))
+                    })?;
+                    MotionSpec::from_ron(&text).map_err(|e| invalid(format!("{name}: {e}")))?
+                }
+            };
+            print!("{}", report::motion_summary(&spec));
+        }
+        Command::Motion(MotionCommand::Export {
+            motion,
+            source,
+            out,
+        }) => {
+            let model = source.load()?.model;
+            let t = motion.load(&model)?;
+            let table = StoTable {
+                name: t.name.clone(),
+                in_degrees: true,
+                columns: model.joint_name().to_vec(),
+                time: t.time.clone(),
+                rows: t
+                    .q
+                    .iter()
+                    .map(|q| q.iter().map(|v| v.to_degrees()).collect())
+                    .collect(),
+            };
+            write_file(&out, table.to_text().as_bytes())?;
+        }
+        Command::Motion(MotionCommand::Plot {
+            motion,
+            source,
+            out,
+        }) => {
+            let model = source.load()?.model;
+            let t = motion.load(&model)?;
+            let tau = torques_of(&model, &t, &Vector3::new(0.0, 0.0, -9.81))?;
+            let moving: Vec<usize> = (0..model.n_dof())
+                .filter(|&j| {
+                    let (lo, hi) =
+                        t.q.iter()
+                            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+                                (a.min(q[j]), b.max(q[j]))
+                            });
+                    hi - lo > 0.5f64.to_radians()
+                })
+                .collect();
+            let angles: Vec<(String, Vec<f64>)> = moving
+                .iter()
+                .map(|&j| {
+                    (
+                        model.joint_name()[j].clone(),
+                        t.q.iter().map(|q| q[j].to_degrees()).collect(),
+                    )
+                })
+                .collect();
+            let torques: Vec<(String, Vec<f64>)> = (0..model.n_dof())
+                .map(|j| {
+                    (
+                        model.joint_name()[j].clone(),
+                        tau.iter().map(|r| r[j]).collect(),
+                    )
+                })
+                .collect();
+            let fail = |e: plot::PlotError| {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            };
+            let a = plot::time_series_svg(
+                &format!("{}: joint angles (DoF that move)", t.name),
+                "angle [deg]",
+                &t.time,
+                &angles,
+            )
+            .map_err(fail)?;
+            let b = plot::time_series_svg(
+                &format!("{}: joint torques (inverse dynamics, gravity -z)", t.name),
+                "torque [N m]",
+                &t.time,
+                &torques,
+            )
+            .map_err(fail)?;
+            write_file(&out.join("angles.svg"), a.as_bytes())?;
+            write_file(&out.join("torques.svg"), b.as_bytes())?;
+        }
+        Command::InverseDynamics {
+            motion,
+            source,
+            gravity,
+            out,
+        } => {
+            let model = source.load()?.model;
+            let t = motion.load(&model)?;
+            let g = Vector3::new(gravity[0], gravity[1], gravity[2]);
+            if !g.iter().all(|x| x.is_finite()) {
+                return Err(invalid("--gravity must be three finite numbers"));
+            }
+            let tau = torques_of(&model, &t, &g)?;
+            let table = StoTable {
+                name: format!("{} joint torques [N m]", t.name),
+                in_degrees: false,
+                columns: model.joint_name().to_vec(),
+                time: t.time.clone(),
+                rows: tau,
+            };
+            write_file(&out, table.to_text().as_bytes())?;
+        }
         Command::Plot(PlotCommand::MuscleCurves { out, ia }) => {
             if !(ia > 0.0 && ia <= 1.0) {
                 return Err(invalid(format!(
@@ -224,6 +411,83 @@ fn invalid(err: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(2)
 }
 
+/// The mission's 24 DoF, in MyoArm's names and order (docs/conventions.md).
+const HAND24: [&str; 24] = [
+    "elbow_flexion",
+    "pro_sup",
+    "deviation",
+    "flexion",
+    "cmc_abduction",
+    "cmc_flexion",
+    "mp_flexion",
+    "ip_flexion",
+    "mcp2_flexion",
+    "mcp2_abduction",
+    "pm2_flexion",
+    "md2_flexion",
+    "mcp3_flexion",
+    "mcp3_abduction",
+    "pm3_flexion",
+    "md3_flexion",
+    "mcp4_flexion",
+    "mcp4_abduction",
+    "pm4_flexion",
+    "md4_flexion",
+    "mcp5_flexion",
+    "mcp5_abduction",
+    "pm5_flexion",
+    "md5_flexion",
+];
+
+impl MotionArgs {
+    fn load(&self, model: &Model) -> Result<Trajectory, ExitCode> {
+        let options = TableOptions {
+            csv_in_degrees: self.csv_degrees,
+            clamp: self.clamp,
+        };
+        let t = motions::load(&self.motion, model, options).map_err(invalid)?;
+        for w in &t.warnings {
+            eprintln!("warning: {w}");
+        }
+        Ok(t)
+    }
+}
+
+/// Joint torques of every frame of `t` [frame][dof].
+fn torques_of(
+    model: &Model,
+    t: &Trajectory,
+    gravity: &Vector3<f64>,
+) -> Result<Vec<Vec<f64>>, ExitCode> {
+    let mut kin = KinematicsData::new(model);
+    let mut dy = DynamicsData::new(model);
+    let mut out = Vec::with_capacity(t.n_frames());
+    for f in 0..t.n_frames() {
+        forward(model, &mut kin, &t.q[f]).map_err(invalid)?;
+        inverse_dynamics(
+            model,
+            &kin,
+            &mut dy,
+            &t.qd[f],
+            &t.qdd[f],
+            gravity,
+            &t.loads[f],
+        )
+        .map_err(invalid)?;
+        out.push(dy.torque().to_vec());
+    }
+    Ok(out)
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ExitCode> {
+    write_atomic(path, bytes).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    })?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
 struct Loaded {
     model: Model,
     origin: String,
@@ -233,9 +497,16 @@ struct Loaded {
 impl ModelSource {
     fn load(&self) -> Result<Loaded, ExitCode> {
         if let Some(path) = &self.mjcf {
+            let keep_joints = self.dofs.as_ref().map(|d| {
+                if d.len() == 1 && d[0] == "hand24" {
+                    HAND24.iter().map(|s| s.to_string()).collect()
+                } else {
+                    d.clone()
+                }
+            });
             let options = MjcfOptions {
                 root: self.root.clone(),
-                keep_joints: self.dofs.clone(),
+                keep_joints,
                 ..MjcfOptions::default()
             };
             let import = import_file(path, &options).map_err(|err| {

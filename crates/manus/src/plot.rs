@@ -120,6 +120,77 @@ pub fn muscle_curves_svg(ia: f64, c: &MuscleConstants) -> Result<String, PlotErr
     Ok(svg)
 }
 
+/// A time-series figure: one line per named series against time [s].
+pub fn time_series_svg(
+    title: &str,
+    y_label: &str,
+    time: &[f64],
+    series: &[(String, Vec<f64>)],
+) -> Result<String, PlotError> {
+    const WHAT: &str = "the time series";
+    let (t0, t1) = (
+        time.first().copied().unwrap_or(0.0),
+        time.last()
+            .copied()
+            .unwrap_or(1.0)
+            .max(time.first().copied().unwrap_or(0.0) + 1e-9),
+    );
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, v) in series {
+        for &x in v {
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    if !lo.is_finite() {
+        (lo, hi) = (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1000, 620)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err(WHAT))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(20)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .right_y_label_area_size(0)
+            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
+            .map_err(plot_err(WHAT))?;
+        chart
+            .configure_mesh()
+            .x_desc("time [s]")
+            .y_desc(y_label)
+            .light_line_style(RGBColor(238, 238, 238))
+            .draw()
+            .map_err(plot_err(WHAT))?;
+        for (k, (name, values)) in series.iter().enumerate() {
+            let colour = Palette99::pick(k).to_rgba();
+            chart
+                .draw_series(LineSeries::new(
+                    time.iter().copied().zip(values.iter().copied()),
+                    colour.stroke_width(2),
+                ))
+                .map_err(plot_err(WHAT))?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(200, 200, 200))
+            .label_font(("sans-serif", 12))
+            .draw()
+            .map_err(plot_err(WHAT))?;
+        root.present().map_err(plot_err(WHAT))?;
+    }
+    Ok(svg)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

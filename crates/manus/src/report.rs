@@ -131,6 +131,74 @@ pub fn csv_field(s: &str) -> String {
     }
 }
 
+/// Phases, postures and loads of a motion spec, for `manus motion show`.
+pub fn motion_summary(spec: &crate::kinematics::motion::MotionSpec) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "motion `{}`: {:.2} s, {} phases, dt = {} s",
+        spec.name,
+        spec.duration(),
+        spec.phases.len(),
+        spec.dt
+    );
+    if !spec.description.is_empty() {
+        let _ = writeln!(out, "{}", spec.description);
+    }
+    let _ = writeln!(out, "\nbase posture [deg]: {}", angles(&spec.base));
+    let _ = writeln!(out, "\nphases:");
+    let mut t = 0.0;
+    for p in &spec.phases {
+        let loads = if p.loads.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "  loads: {}",
+                p.loads
+                    .iter()
+                    .map(|(k, v)| format!("{k} x{v}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        };
+        let _ = writeln!(
+            out,
+            "  {:>5.2}-{:>5.2} s  {:<18} -> {}{loads}",
+            t,
+            t + p.duration,
+            p.name,
+            p.to
+        );
+        t += p.duration;
+    }
+    let _ = writeln!(out, "\npostures [deg, over the base]:");
+    for (name, a) in &spec.postures {
+        let _ = writeln!(
+            out,
+            "  {name}: {}",
+            if a.is_empty() {
+                "(the base posture)".to_string()
+            } else {
+                angles(a)
+            }
+        );
+    }
+    if !spec.loads.is_empty() {
+        let _ = writeln!(out, "\nloads (at scale 1):");
+        for (name, l) in &spec.loads {
+            let _ = writeln!(out, "  {name}: {l:?}");
+        }
+    }
+    out
+}
+
+fn angles(a: &std::collections::BTreeMap<String, f64>) -> String {
+    a.iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
