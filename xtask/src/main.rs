@@ -3,6 +3,10 @@
 //! Tasks:
 //! - `ci`: what `.ci/run` runs (fmt check, clippy with warnings denied, the workspace tests),
 //!   stopping at the first failure.
+//! - `build-model`: regenerates `fixtures/models/hand38.ron` and its tables in
+//!   `fixtures/models/README.md` from the vendored MyoArm MJCF and `../shared/data`.
+
+mod build_model;
 
 use std::process::{Command, ExitCode};
 
@@ -10,8 +14,17 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("ci") => ci(),
+        Some("build-model") => match build_model::run() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Some("help") | Some("--help") | None => {
-            println!("usage: cargo xtask <task>\n\ntasks:\n  ci    fmt check, clippy -D warnings, cargo test --workspace");
+            println!(
+                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace\n  build-model  regenerate fixtures/models/hand38.ron (needs ../shared/data)"
+            );
             ExitCode::SUCCESS
         }
         Some(other) => {

@@ -20,12 +20,72 @@ fn test_models_compile() {
 }
 
 #[test]
-fn default_model_is_the_embedded_test_model() {
+fn default_model_is_hand38_with_the_missions_24_dof_and_38_muscles() {
     let model = default_model();
-    assert_eq!(model.name(), "two_link_finger");
-    assert_eq!(model.n_dof(), 2);
-    assert_eq!(model.n_muscles(), 2);
-    assert!(model.description().contains("not hand38"));
+    assert_eq!(model.name(), "hand38");
+    let dofs = [
+        "elbow_flexion",
+        "pro_sup",
+        "deviation",
+        "flexion",
+        "cmc_abduction",
+        "cmc_flexion",
+        "mp_flexion",
+        "ip_flexion",
+        "mcp2_flexion",
+        "mcp2_abduction",
+        "pm2_flexion",
+        "md2_flexion",
+        "mcp3_flexion",
+        "mcp3_abduction",
+        "pm3_flexion",
+        "md3_flexion",
+        "mcp4_flexion",
+        "mcp4_abduction",
+        "pm4_flexion",
+        "md4_flexion",
+        "mcp5_flexion",
+        "mcp5_abduction",
+        "pm5_flexion",
+        "md5_flexion",
+    ];
+    assert_eq!(model.joint_name(), dofs);
+    let roster = [
+        "BRD", "ANC", "PT", "PQ", "SUP", "FCR", "PL", "FCU", "ECRL", "ECRB", "ECU", "FDS2", "FDS3",
+        "FDS4", "FDS5", "FDP2", "FDP3", "FDP4", "FDP5", "EDC", "EDM", "EIP", "FPL", "APL", "EPB",
+        "EPL", "APB", "FPB", "OPP", "ADP", "ADM", "DI1", "DI2", "DI3", "DI4", "PI1", "PI2", "PI3",
+    ];
+    assert_eq!(model.muscle_name(), roster);
+    // EDC: four slips, shares in proportion to Holzbaur's bellies (48.8, 94.4, 109.2, 39.4 N).
+    let edc = model.muscle_id("EDC").unwrap();
+    let shares: Vec<f64> = model
+        .muscle_branches(edc)
+        .map(|k| model.branch_share()[k.index()])
+        .collect();
+    assert_eq!(shares.len(), 4);
+    for (s, f) in shares.iter().zip([48.8, 94.4, 109.2, 39.4]) {
+        assert!((s - f / 291.8).abs() < 1e-12);
+    }
+    assert!((model.muscle_f_max()[edc.index()] - 291.8).abs() < 1e-9);
+    // Every moving body has de Leva mass; none keeps MyoArm's placeholder 1e-4 kg m^2 inertia.
+    for j in model.joint_ids() {
+        let b = model.joint_body()[j.index()].index();
+        assert!(model.body_mass()[b] > 0.0, "{}", model.body_name()[b]);
+        assert!(
+            model.body_inertia()[b].max() < 5e-3,
+            "{}",
+            model.body_name()[b]
+        );
+    }
+    let hand: f64 = model
+        .body_ids()
+        .filter(|b| !["ulna", "radius", "humerus"].contains(&model.body_name()[b.index()].as_str()))
+        .map(|b| model.body_mass()[b.index()])
+        .sum();
+    assert!((hand - 0.0061 * 75.0).abs() < 1e-9, "hand mass {hand}");
+    for m in model.muscle_ids() {
+        assert!(!model.muscle_source()[m.index()].is_empty());
+    }
 }
 
 #[test]

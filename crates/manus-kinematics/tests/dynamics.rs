@@ -49,6 +49,13 @@ fn hinge(name: &str, body: &str, axis: [f64; 3]) -> JointSpec {
     }
 }
 
+/// The planar two-link finger test model's spec.
+fn two_link_spec() -> AnatomySpec {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures/models/test/two_link_finger.ron");
+    manus_anatomy::parse(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 fn spec(bodies: Vec<BodySpec>, joints: Vec<JointSpec>) -> AnatomySpec {
     AnatomySpec {
         name: "dynamics_test".into(),
@@ -94,7 +101,7 @@ fn single_pendulum_matches_its_closed_form() {
 #[test]
 fn planar_two_link_finger_matches_its_closed_form() {
     // The two-link finger fixture without damping, gravity along -y in its plane.
-    let mut s = manus_anatomy::default_spec();
+    let mut s = two_link_spec();
     for j in &mut s.joints {
         j.damping = None;
     }
@@ -131,12 +138,12 @@ fn planar_two_link_finger_matches_its_closed_form() {
 
 #[test]
 fn damping_adds_d_times_velocity() {
-    let model = manus_anatomy::default_model();
+    let model = compile(&two_link_spec()).unwrap();
     let q = [0.3, 0.4];
     let zero = Vector3::zeros();
     let a = torques(&model, &q, &[0.0, 0.0], &[0.0, 0.0], zero, &[]);
     let b = torques(&model, &q, &[2.0, 0.0], &[0.0, 0.0], zero, &[]);
-    let mut s = manus_anatomy::default_spec();
+    let mut s = two_link_spec();
     s.joints[0].damping = None;
     let undamped = compile(&s).unwrap();
     let c = torques(&undamped, &q, &[2.0, 0.0], &[0.0, 0.0], zero, &[]);
@@ -276,7 +283,7 @@ proptest! {
 
 #[test]
 fn bad_velocities_are_errors_naming_the_joint() {
-    let model = manus_anatomy::default_model();
+    let model = compile(&two_link_spec()).unwrap();
     let mut kin = KinematicsData::new(&model);
     let mut dy = DynamicsData::new(&model);
     forward(&model, &mut kin, &[0.0, 0.0]).unwrap();

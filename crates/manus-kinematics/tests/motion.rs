@@ -176,7 +176,10 @@ fn a_motion_that_does_not_fit_reports_every_fault() {
     for needle in ["wrist_bend", "mcp2_flexion = 120", "clenched", "duration"] {
         assert!(text.contains(needle), "no `{needle}` in: {text}");
     }
-    // The test model has none of the hand's DoF.
-    let err = Motion::compile(&spec("open-close"), &manus_anatomy::default_model()).unwrap_err();
+    // The two-link test model has none of the hand's DoF.
+    let two_link = manus_anatomy::load(&repo().join("fixtures/models/test/two_link_finger.ron"))
+        .unwrap()
+        .1;
+    let err = Motion::compile(&spec("open-close"), &two_link).unwrap_err();
     assert!(err.to_string().contains("elbow_flexion"));
 }

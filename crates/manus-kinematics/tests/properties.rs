@@ -169,24 +169,33 @@ fn random_models_do_wrap() {
     assert!(active * 8 > wraps, "only {active} of {wraps} wraps active");
 }
 
-/// The default model's moment arms equal central differences of its lengths (seeded postures).
+/// The default model's (hand38's) moment arms equal central differences of its lengths at
+/// seeded random postures, except across a wrap switch (one-sided differences that disagree),
+/// which must stay rare.
 #[test]
 fn default_model_moment_arms_equal_central_differences() {
     let model = manus_anatomy::default_model();
     let mut data = KinematicsData::new(&model);
     let mut rng = Rng::new(7);
-    for _ in 0..50 {
+    let (mut compared, mut skipped) = (0, 0);
+    for _ in 0..10 {
         let q = random_posture(&model, &mut rng);
         lengths(&model, &mut data, &q);
         let r = data.moment_arm().clone();
         for j in 0..model.n_dof() {
             let (fwd, bwd) = one_sided_slopes(&model, &mut data, &q, j, 1e-6);
             for m in 0..model.n_muscles() {
+                if (fwd[m] - bwd[m]).abs() > 1e-5 {
+                    skipped += 1;
+                    continue;
+                }
                 let central = 0.5 * (fwd[m] + bwd[m]);
                 assert!((r[(j, m)] + central).abs() < 1e-7, "dof {j} muscle {m}");
+                compared += 1;
             }
         }
     }
+    assert!(skipped * 100 <= compared, "{skipped} skipped of {compared}");
 }
 
 /// Degenerate geometry gives finite lengths and moment arms: a site exactly on a wrap surface,

@@ -544,13 +544,7 @@ impl ModelSource {
 }
 
 fn default_origin() -> String {
-    if anatomy::DEFAULT_MODEL_IS_TEST_MODEL {
-        "embedded default model; NOTE: this is a small test model standing in for the \
-         hand38 model, which has not landed yet"
-            .to_string()
-    } else {
-        "embedded default model".to_string()
-    }
+    "embedded default model (hand38, fixtures/models/hand38.ron)".to_string()
 }
 
 /// Loads a RON model, printing the error to stderr and choosing the exit code on failure.

@@ -99,7 +99,7 @@ fn compile(spec: &MotionSpec, model: &Model) -> Result<Trajectory, MotionLoadErr
             .any(|f| matches!(f, MotionFault::UnknownDof { .. }))
         {
             "\nThe built-in motions are written for the 24-DoF hand and forearm (MyoArm's DoF \
-             names). Until the hand38 default model lands, run them on imported MyoArm: \
+             names): run them on the default model (hand38), or on imported MyoArm with \
              --mjcf fixtures/mjcf/myoarm/myoarm_manus.xml --dofs hand24"
         } else {
             ""

@@ -69,23 +69,24 @@ mod tests {
     #[test]
     fn assignments_override_neutral_and_are_checked() {
         let model = crate::anatomy::default_model();
-        let q = parse_assignments(&model, "pip_flexion=30").unwrap();
+        let j = model.joint_id("pm2_flexion").unwrap().index();
+        let q = parse_assignments(&model, "pm2_flexion=30").unwrap();
         assert_eq!(q[0], 0.0);
-        assert!((q[1] - 30f64.to_radians()).abs() < 1e-15);
+        assert!((q[j] - 30f64.to_radians()).abs() < 1e-15);
         assert!(matches!(
             parse_assignments(&model, "pip=30"),
             Err(PostureSpecError::UnknownDof { .. })
         ));
         assert!(matches!(
-            parse_assignments(&model, "pip_flexion=300"),
+            parse_assignments(&model, "pm2_flexion=300"),
             Err(PostureSpecError::OutOfRange { .. })
         ));
         assert!(matches!(
-            parse_assignments(&model, "pip_flexion"),
+            parse_assignments(&model, "pm2_flexion"),
             Err(PostureSpecError::Syntax { .. })
         ));
         assert!(matches!(
-            parse_assignments(&model, "pip_flexion=NaN"),
+            parse_assignments(&model, "pm2_flexion=NaN"),
             Err(PostureSpecError::Syntax { .. })
         ));
     }

@@ -19,13 +19,28 @@ fn text(bytes: &[u8]) -> String {
 }
 
 #[test]
-fn info_on_the_default_model_says_it_is_a_test_model() {
+fn info_on_the_default_model_shows_hand38() {
     let out = manus(&["model", "info"]);
     assert!(out.status.success());
     let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("model `hand38`: 30 bodies, 24 DoF, 38 muscles (8 tendon slips)"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("mcp2_flexion") && stdout.contains("Holzbaur"),
+        "{stdout}"
+    );
+    // MyoArm's elbow range 0..2.269 rad is printed in degrees.
+    assert!(stdout.contains("130.0"), "{stdout}");
+}
+
+#[test]
+fn info_on_a_test_model_file() {
+    let path = fixtures().join("test/two_link_finger.ron");
+    let out = manus(&["model", "info", "--model", path.to_str().unwrap()]);
+    let stdout = text(&out.stdout);
     assert!(stdout.contains("2 DoF, 2 muscles"), "{stdout}");
-    assert!(stdout.contains("test model"), "{stdout}");
-    assert!(stdout.contains("mcp_flexion"), "{stdout}");
     // The MCP range -0.35..1.57 rad is printed in degrees.
     assert!(
         stdout.contains("-20.1") && stdout.contains("90.0"),
@@ -124,7 +139,14 @@ fn every_subcommand_has_help() {
 
 #[test]
 fn moment_arms_of_the_default_model_match_the_closed_form() {
-    let out = manus(&["moment-arms", "--format", "csv"]);
+    let path = fixtures().join("test/two_link_finger.ron");
+    let out = manus(&[
+        "moment-arms",
+        "--model",
+        path.to_str().unwrap(),
+        "--format",
+        "csv",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
     let flexor = stdout.lines().find(|l| l.starts_with("flexor,")).unwrap();
@@ -140,10 +162,10 @@ fn moment_arms_of_the_default_model_match_the_closed_form() {
 
 #[test]
 fn moment_arms_reject_postures_that_do_not_fit() {
-    let out = manus(&["moment-arms", "--q", "pip_flexion=170"]);
+    let out = manus(&["moment-arms", "--q", "pm2_flexion=170"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
-        text(&out.stderr).contains("pip_flexion"),
+        text(&out.stderr).contains("pm2_flexion"),
         "{}",
         text(&out.stderr)
     );

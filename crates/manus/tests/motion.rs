@@ -142,7 +142,7 @@ fn inverse_dynamics_writes_a_torque_file_per_frame() {
         .position(|c| c == "elbow_flexion")
         .unwrap();
     assert!(table.rows[0][elbow] > 1.0, "{}", table.rows[0][elbow]);
-    // Without a motion that fits, exit 2 and a hint.
+    // The default model is hand38, which the built-in motions are written for.
     let run = manus(&[
         "inverse-dynamics",
         "--motion",
@@ -150,9 +150,21 @@ fn inverse_dynamics_writes_a_torque_file_per_frame() {
         "--out",
         out.to_str().unwrap(),
     ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    // A model without those DoF: exit 2 and a hint.
+    let two_link = repo().join("fixtures/models/test/two_link_finger.ron");
+    let run = manus(&[
+        "inverse-dynamics",
+        "--motion",
+        "open-close",
+        "--model",
+        two_link.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(run.status.code(), Some(2));
     assert!(
-        text(&run.stderr).contains("--dofs hand24"),
+        text(&run.stderr).contains("24-DoF"),
         "{}",
         text(&run.stderr)
     );

@@ -1,0 +1,178 @@
+//! The default model, hand38, behaves like the hand it is built from: its extrinsic moment arms
+//! are MyoArm's (MuJoCo's reference numbers), every DoF can be driven both ways over its whole
+//! range, and fibre strains stay in the operating range except where the model README says.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use manus_anatomy::{default_model, Model};
+use manus_kinematics::{forward, muscle_paths, KinematicsData};
+
+fn repo() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn csv(name: &str) -> Vec<Vec<String>> {
+    std::fs::read_to_string(repo().join("fixtures/reference").join(name))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+fn neutral(model: &Model) -> Vec<f64> {
+    model
+        .joint_range()
+        .iter()
+        .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
+        .collect()
+}
+
+fn at(model: &Model, data: &mut KinematicsData, q: &[f64]) {
+    forward(model, data, q).unwrap();
+    muscle_paths(model, data);
+}
+
+/// hand38 muscle -> [(MyoArm muscle, share)]: the same name, or EDC's four bellies.
+fn myoarm_parts(model: &Model, m: usize) -> Vec<(String, f64)> {
+    let name = &model.muscle_name()[m];
+    if name == "EDC" {
+        let id = model.muscle_id("EDC").unwrap();
+        return model
+            .muscle_branches(id)
+            .zip(["EDC2", "EDC3", "EDC4", "EDC5"])
+            .map(|(k, b)| (b.to_string(), model.branch_share()[k.index()]))
+            .collect();
+    }
+    vec![(name.clone(), 1.0)]
+}
+
+#[test]
+fn extrinsic_moment_arms_equal_myoarms_in_mujoco_within_0_1_mm() {
+    let model = default_model();
+    let mut data = KinematicsData::new(&model);
+    let neutral_rows = csv("myoarm_neutral.csv");
+    let header = &neutral_rows[0];
+    let reference: HashMap<&str, &Vec<String>> = neutral_rows[1..]
+        .iter()
+        .map(|r| (r[0].as_str(), r))
+        .collect();
+    at(&model, &mut data, &neutral(&model));
+    let mut checked = 0;
+    for m in 0..26 {
+        for (k, dof) in header[2..].iter().enumerate() {
+            let j = model.joint_id(dof).unwrap().index();
+            let expected: f64 = myoarm_parts(&model, m)
+                .iter()
+                .map(|(b, share)| share * reference[b.as_str()][2 + k].parse::<f64>().unwrap())
+                .sum();
+            let got = data.moment_arm()[(j, m)];
+            assert!(
+                (got - expected).abs() < 1e-4,
+                "{} on {dof}: {got} vs {expected}",
+                model.muscle_name()[m]
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 26 * 24);
+    // And over the single-DoF sweeps.
+    let sweeps = csv("myoarm_sweeps.csv");
+    let mut table: HashMap<(String, String, String), f64> = HashMap::new();
+    for r in &sweeps[1..] {
+        table.insert(
+            (r[0].clone(), r[1].clone(), r[2].clone()),
+            r[4].parse().unwrap(),
+        );
+    }
+    let mut angles: Vec<(String, String)> = sweeps[1..]
+        .iter()
+        .map(|r| (r[0].clone(), r[1].clone()))
+        .collect();
+    angles.dedup();
+    for (dof, angle) in angles {
+        let j = model.joint_id(&dof).unwrap().index();
+        let mut q = neutral(&model);
+        q[j] = angle.parse().unwrap();
+        at(&model, &mut data, &q);
+        for m in 0..26 {
+            let expected: f64 = myoarm_parts(&model, m)
+                .iter()
+                .map(|(b, share)| share * table[&(dof.clone(), angle.clone(), b.clone())])
+                .sum();
+            assert!(
+                (data.moment_arm()[(j, m)] - expected).abs() < 1e-4,
+                "{} {dof} {angle}",
+                model.muscle_name()[m]
+            );
+        }
+    }
+}
+
+#[test]
+fn every_dof_can_be_driven_both_ways_over_its_range() {
+    let model = default_model();
+    let mut data = KinematicsData::new(&model);
+    for j in 0..model.n_dof() {
+        let [lo, hi] = model.joint_range()[j];
+        for k in 0..9 {
+            let mut q = neutral(&model);
+            q[j] = lo + (hi - lo) * k as f64 / 8.0;
+            at(&model, &mut data, &q);
+            let (mut pos, mut neg) = (0.0, 0.0);
+            for m in 0..model.n_muscles() {
+                let r = data.moment_arm()[(j, m)];
+                let f = model.muscle_f_max()[m];
+                pos += r.max(0.0) * f;
+                neg += (-r).max(0.0) * f;
+            }
+            assert!(
+                pos > 0.0 && neg > 0.0,
+                "{} at {:.1} deg: +{pos} / -{neg} N m",
+                model.joint_name()[j],
+                q[j].to_degrees()
+            );
+        }
+    }
+}
+
+#[test]
+fn strains_outside_the_operating_range_are_the_ones_the_readme_lists() {
+    let model = default_model();
+    let readme = std::fs::read_to_string(repo().join("fixtures/models/README.md")).unwrap();
+    let listed = &readme[readme
+        .find("### Fibre strain over the single-DoF sweeps")
+        .unwrap()..];
+    // The section ends at the next heading.
+    let listed = &listed[..3 + listed[3..].find("###").unwrap()];
+    let mut data = KinematicsData::new(&model);
+    let n = model.n_muscles();
+    let (mut lo_s, mut hi_s) = (vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
+    for j in 0..model.n_dof() {
+        let [lo, hi] = model.joint_range()[j];
+        for k in 0..9 {
+            let mut q = neutral(&model);
+            q[j] = lo + (hi - lo) * k as f64 / 8.0;
+            at(&model, &mut data, &q);
+            for m in 0..n {
+                let eps = (data.muscle_length()[m] - model.muscle_tendon_slack_length()[m])
+                    / model.muscle_optimal_fiber_length()[m]
+                    - 1.0;
+                lo_s[m] = lo_s[m].min(eps);
+                hi_s[m] = hi_s[m].max(eps);
+            }
+        }
+    }
+    for m in 0..n {
+        let name = &model.muscle_name()[m];
+        let outside = lo_s[m] < -0.5 || hi_s[m] > 0.5;
+        let line = format!("- {name}: {:.2} to {:.2}", lo_s[m], hi_s[m]);
+        assert_eq!(outside, listed.contains(&format!("- {name}:")), "{line}");
+        if outside {
+            assert!(
+                listed.contains(&line),
+                "README lists {name} with other numbers than {line}"
+            );
+        }
+    }
+}

@@ -1,0 +1,944 @@
+//! `cargo xtask build-model`: builds the hand38 default model from cited sources.
+//!
+//! - Bodies, joints (the mission's 24 DoF, humerus fixed) and extrinsic muscle paths: MyoArm
+//!   v0.01 (fixtures/mjcf/myoarm/, MyoSuite 3.0.0), imported with the humerus as the fixed root.
+//! - Thenar, hypothenar and interosseous paths and forces: MS-Human-700 (Zuo et al. 2024;
+//!   ../shared/data/ms_human_700/), mapped onto the MyoArm bones in bone-local coordinates.
+//! - Extrinsic parameters: Holzbaur et al. 2005 (../shared/data/params/).
+//! - Segment inertia: de Leva 1996 (../shared/data/anthropometry/), 75 kg male.
+//! - Intrinsic optimal fibre and tendon slack lengths: one calibration rule (below).
+//!
+//! Writes fixtures/models/hand38.ron and the hand38 section of fixtures/models/README.md.
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use manus_anatomy::mjcf::{import_file, MjcfOptions};
+use manus_anatomy::{
+    compile, AnatomySpec, Inertial, Model, MuscleSpec, PathElement, SiteSpec, SlipSpec, SurfaceSpec,
+};
+use manus_kinematics::{forward, muscle_paths, KinematicsData};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+/// The mission's 24 DoF, MyoArm names, in order.
+pub const HAND24: [&str; 24] = [
+    "elbow_flexion",
+    "pro_sup",
+    "deviation",
+    "flexion",
+    "cmc_abduction",
+    "cmc_flexion",
+    "mp_flexion",
+    "ip_flexion",
+    "mcp2_flexion",
+    "mcp2_abduction",
+    "pm2_flexion",
+    "md2_flexion",
+    "mcp3_flexion",
+    "mcp3_abduction",
+    "pm3_flexion",
+    "md3_flexion",
+    "mcp4_flexion",
+    "mcp4_abduction",
+    "pm4_flexion",
+    "md4_flexion",
+    "mcp5_flexion",
+    "mcp5_abduction",
+    "pm5_flexion",
+    "md5_flexion",
+];
+
+/// Forearm muscles taken from MyoArm with Holzbaur 2005 parameters (EDC is built from its four
+/// bellies separately).
+const EXTRINSIC: [(&str, &str); 25] = [
+    ("BRD", "elbow flexor"),
+    ("ANC", "elbow extensor"),
+    ("PT", "pronator"),
+    ("PQ", "pronator"),
+    ("SUP", "supinator"),
+    ("FCR", "wrist flexor"),
+    ("PL", "wrist flexor"),
+    ("FCU", "wrist flexor"),
+    ("ECRL", "wrist extensor"),
+    ("ECRB", "wrist extensor"),
+    ("ECU", "wrist extensor"),
+    ("FDS2", "finger flexor"),
+    ("FDS3", "finger flexor"),
+    ("FDS4", "finger flexor"),
+    ("FDS5", "finger flexor"),
+    ("FDP2", "finger flexor"),
+    ("FDP3", "finger flexor"),
+    ("FDP4", "finger flexor"),
+    ("FDP5", "finger flexor"),
+    ("EDM", "little finger extensor"),
+    ("EIP", "index extensor"),
+    ("FPL", "thumb flexor"),
+    ("APL", "thumb abductor"),
+    ("EPB", "thumb extensor"),
+    ("EPL", "thumb extensor"),
+];
+
+/// (slip name, MS-Human-700 actuator) of an intrinsic muscle.
+type Parts = &'static [(&'static str, &'static str)];
+
+/// Intrinsic muscles: (name, role, MS-Human-700 actuators as slips).
+const INTRINSIC: [(&str, &str, Parts); 12] = [
+    ("APB", "thenar", &[("APB", "APB")]),
+    ("FPB", "thenar", &[("FPB", "FPB")]),
+    ("OPP", "thenar", &[("OPP", "OPP")]),
+    (
+        "ADP",
+        "thenar",
+        &[("transverse head", "ADPt"), ("oblique head", "ADPo")],
+    ),
+    ("ADM", "hypothenar", &[("ADM", "ADM")]),
+    (
+        "DI1",
+        "dorsal interosseous",
+        &[
+            ("first metacarpal head", "1stDI_MC1"),
+            ("second metacarpal head", "1stDI_MC2"),
+        ],
+    ),
+    ("DI2", "dorsal interosseous", &[("DI2", "2ndDI")]),
+    ("DI3", "dorsal interosseous", &[("DI3", "3rdDI")]),
+    ("DI4", "dorsal interosseous", &[("DI4", "4thDI")]),
+    ("PI1", "palmar interosseous", &[("PI1", "1stPI")]),
+    ("PI2", "palmar interosseous", &[("PI2", "2ndPI")]),
+    ("PI3", "palmar interosseous", &[("PI3", "3rdPI")]),
+];
+
+/// MyoArm sites that motions use (fingertips, the palm grasp site).
+const KEEP_SITES: [&str; 6] = ["THtip", "IFtip", "MFtip", "RFtip", "LFtip", "S_grasp"];
+
+/// Reference subject for de Leva's fractions: a 75 kg male.
+const BODY_MASS_KG: f64 = 75.0;
+
+/// Strain bound the intrinsic calibration aims for over the single-DoF sweeps (a margin inside
+/// the paper's operating range of +-0.5).
+const CALIBRATION_STRAIN: f64 = 0.4;
+/// Shortest tendon the calibration allows, as a fraction of the musculotendon length at neutral.
+const MIN_TENDON_FRACTION: f64 = 0.1;
+/// Shortest fibre the calibration allows, as a fraction of the musculotendon length at neutral:
+/// intrinsic hand muscles are mostly muscle belly (short tendons), so a small excursion must not
+/// produce a stub of a fibre on a long tendon.
+const MIN_FIBER_FRACTION: f64 = 0.5;
+
+type Result<T> = std::result::Result<T, String>;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+pub fn run() -> Result<()> {
+    let repo = repo();
+    let shared = repo.join("../shared/data");
+    if !shared.is_dir() {
+        return Err(format!(
+            "{} is not there: build-model reads MS-Human-700, Holzbaur 2005 and de Leva 1996 from \
+             ../shared/data beside the checkout. The committed fixtures/models/hand38.ron needs no rebuild.",
+            shared.display()
+        ));
+    }
+    let myo_opts = MjcfOptions {
+        root: Some("humerus".into()),
+        keep_joints: Some(HAND24.iter().map(|s| s.to_string()).collect()),
+        ..MjcfOptions::default()
+    };
+    let myo = import_file(
+        &repo.join("fixtures/mjcf/myoarm/myoarm_manus.xml"),
+        &myo_opts,
+    )
+    .map_err(|e| e.to_string())?
+    .spec;
+    let ms = import_ms_human(&repo, &shared)?;
+    let holzbaur = read_holzbaur(&shared.join("params/holzbaur2005_extrinsic.csv"))?;
+
+    let mut notes = Vec::new();
+    let mut spec = AnatomySpec {
+        name: "hand38".into(),
+        description: "hand38: the mission's 24-DoF hand and forearm (humerus fixed) with 38 muscles. \
+             Bones, joints and extrinsic paths from MyoArm (MyoSuite); intrinsic paths and forces from \
+             MS-Human-700; extrinsic parameters from Holzbaur 2005; segment inertia from de Leva 1996 \
+             (75 kg male). Generated by `cargo xtask build-model`; see fixtures/models/README.md."
+            .into(),
+        bodies: myo.bodies.clone(),
+        joints: myo.joints.clone(),
+        sites: Vec::new(),
+        surfaces: Vec::new(),
+        muscles: Vec::new(),
+    };
+    let mut roles = BTreeMap::new();
+
+    // Extrinsic muscles.
+    for (name, role) in EXTRINSIC {
+        let m = find(&myo.muscles, name)?;
+        let p = holzbaur
+            .get(name)
+            .ok_or(format!("Holzbaur 2005 has no {name}"))?;
+        spec.muscles.push(MuscleSpec {
+            name: name.into(),
+            f_max: p.0,
+            optimal_fiber_length: p.1,
+            tendon_slack_length: p.2,
+            pennation: p.3.to_radians(),
+            ia: 1.0,
+            path: m.path.clone(),
+            slips: Vec::new(),
+            source: "path: MyoArm v0.01 (MyoSuite 3.0.0); f_max, l0, lts, pennation: Holzbaur et al. 2005 \
+                     (MoBL-ARMS); ia = 1 (no source gives Walter's constant)"
+                .into(),
+        });
+        roles.insert(name.to_string(), role.to_string());
+    }
+    // EDC: one muscle, four slips with shares in proportion to the belly forces.
+    let bellies = ["EDC2", "EDC3", "EDC4", "EDC5"];
+    let forces: Vec<f64> = bellies.iter().map(|b| holzbaur[*b].0).collect();
+    let total: f64 = forces.iter().sum();
+    let mut slips = Vec::new();
+    let (mut l0, mut lts, mut pen) = (0.0, 0.0, 0.0);
+    for (b, f) in bellies.iter().zip(&forces) {
+        let share = f / total;
+        let p = holzbaur[*b];
+        l0 += share * p.1;
+        lts += share * p.2;
+        pen += share * p.3.to_radians();
+        slips.push(SlipSpec {
+            name: format!("to finger {}", &b[3..]),
+            share,
+            path: find(&myo.muscles, b)?.path.clone(),
+        });
+    }
+    spec.muscles.push(MuscleSpec {
+        name: "EDC".into(),
+        f_max: total,
+        optimal_fiber_length: l0,
+        tendon_slack_length: lts,
+        pennation: pen,
+        ia: 1.0,
+        path: Vec::new(),
+        slips,
+        source: "paths: MyoArm v0.01 EDC2-EDC5 as four slips; f_max = sum of the four Holzbaur 2005 bellies; \
+                 shares in proportion to the belly forces; l0, lts, pennation: share-weighted Holzbaur 2005 values"
+            .into(),
+    });
+    roles.insert("EDC".into(), "finger extensor (4 slips)".into());
+    fix_edc_order(&mut spec);
+
+    // Intrinsic muscles from MS-Human-700, sites in bone-local coordinates on MyoArm's bones.
+    let myo_site_names: HashSet<&str> = myo.sites.iter().map(|s| s.name.as_str()).collect();
+    let mut ms_sites: Vec<SiteSpec> = Vec::new();
+    let mut ms_surfaces: Vec<SurfaceSpec> = Vec::new();
+    for (name, role, parts) in INTRINSIC {
+        let mut slips = Vec::new();
+        let mut f_total = 0.0;
+        for (slip, actuator) in parts.iter() {
+            let m = find(&ms.muscles, actuator)?;
+            f_total += m.f_max;
+            let mut path = Vec::new();
+            for e in &m.path {
+                path.push(match e {
+                    PathElement::Site(s) => {
+                        PathElement::Site(map_site(&ms, s, &myo_site_names, &mut ms_sites)?)
+                    }
+                    PathElement::Wrap { surface, side } => {
+                        let sf = ms
+                            .surfaces
+                            .iter()
+                            .find(|x| &x.name == surface)
+                            .ok_or(format!("no surface {surface}"))?;
+                        if !ms_surfaces.iter().any(|x| x.name == sf.name) {
+                            let mut copy = sf.clone();
+                            copy.body = map_body(&sf.body)?;
+                            ms_surfaces.push(copy);
+                        }
+                        PathElement::Wrap {
+                            surface: surface.clone(),
+                            side: side
+                                .as_ref()
+                                .map(|s| map_site(&ms, s, &myo_site_names, &mut ms_sites))
+                                .transpose()?,
+                        }
+                    }
+                });
+            }
+            slips.push((slip.to_string(), m.f_max, path));
+        }
+        let (path, slips) = if slips.len() == 1 {
+            (slips.pop().expect("one").2, Vec::new())
+        } else {
+            (
+                Vec::new(),
+                slips
+                    .into_iter()
+                    .map(|(n, f, p)| SlipSpec {
+                        name: n,
+                        share: f / f_total,
+                        path: p,
+                    })
+                    .collect(),
+            )
+        };
+        let actuators: Vec<&str> = parts.iter().map(|p| p.1).collect();
+        spec.muscles.push(MuscleSpec {
+            name: name.into(),
+            f_max: f_total,
+            // Placeholders replaced by the calibration below (it needs the assembled paths).
+            optimal_fiber_length: 0.05,
+            tendon_slack_length: 0.05,
+            pennation: 0.0,
+            ia: 1.0,
+            path,
+            slips,
+            source: format!(
+                "path and f_max (gainprm[2]): MS-Human-700 {} (Zuo et al. 2024), sites in bone-local \
+                 coordinates on MyoArm bones; l0, lts: manus calibration rule (fixtures/models/README.md); ia = 1",
+                actuators.join(" + ")
+            ),
+        });
+        roles.insert(name.to_string(), role.to_string());
+    }
+
+    // Sites and surfaces the paths use, and the tip sites motions use.
+    let mut used_sites = HashSet::new();
+    let mut used_surfaces = HashSet::new();
+    for m in &spec.muscles {
+        for e in m
+            .path
+            .iter()
+            .chain(m.slips.iter().flat_map(|s| s.path.iter()))
+        {
+            match e {
+                PathElement::Site(s) => {
+                    used_sites.insert(s.clone());
+                }
+                PathElement::Wrap { surface, side } => {
+                    used_surfaces.insert(surface.clone());
+                    if let Some(s) = side {
+                        used_sites.insert(s.clone());
+                    }
+                }
+            }
+        }
+    }
+    spec.sites = myo
+        .sites
+        .iter()
+        .filter(|s| used_sites.contains(&s.name) || KEEP_SITES.contains(&s.name.as_str()))
+        .cloned()
+        .chain(ms_sites)
+        .collect();
+    spec.surfaces = myo
+        .surfaces
+        .iter()
+        .filter(|s| used_surfaces.contains(&s.name))
+        .cloned()
+        .chain(ms_surfaces)
+        .collect();
+
+    // Segment inertia.
+    let inertia_rows = set_inertia(&mut spec, &shared, &mut notes)?;
+
+    // Intrinsic calibration, then the strain check of every muscle over the sweeps.
+    let calibration = calibrate_intrinsics(&mut spec)?;
+    let model = compile(&spec).map_err(|e| e.to_string())?;
+    let (spans, strain_rows) = sweep_report(&model);
+
+    let header =
+        "// hand38: GENERATED by `cargo xtask build-model` (xtask/src/build_model.rs); edit the\n\
+                  // builder, not this file. Sources and tables: fixtures/models/README.md.\n";
+    let ron = format!("{header}{}\n", spec.to_ron());
+    std::fs::write(repo.join("fixtures/models/hand38.ron"), ron).map_err(|e| e.to_string())?;
+    write_readme(
+        &repo,
+        &model,
+        &roles,
+        &spans,
+        &calibration,
+        &strain_rows,
+        &inertia_rows,
+        &notes,
+    )?;
+    eprintln!(
+        "wrote fixtures/models/hand38.ron: {} bodies, {} DoF, {} muscles, {} sites, {} surfaces",
+        model.n_bodies(),
+        model.n_dof(),
+        model.n_muscles(),
+        model.n_sites(),
+        model.n_surfaces()
+    );
+    Ok(())
+}
+
+fn find<'a>(muscles: &'a [MuscleSpec], name: &str) -> Result<&'a MuscleSpec> {
+    muscles
+        .iter()
+        .find(|m| m.name == name)
+        .ok_or(format!("muscle {name} not in the source model"))
+}
+
+/// EDC sits after the other extrinsics; keep the paper-like order: EDC before EDM.
+fn fix_edc_order(spec: &mut AnatomySpec) {
+    if let (Some(edc), Some(edm)) = (
+        spec.muscles.iter().position(|m| m.name == "EDC"),
+        spec.muscles.iter().position(|m| m.name == "EDM"),
+    ) {
+        let m = spec.muscles.remove(edc);
+        spec.muscles.insert(edm, m);
+    }
+}
+
+/// MS-Human-700 body name -> MyoArm body name (the frames coincide relative to the humerus to
+/// 8 um for every bone but the 4th and 5th rays, which MS-Human places on CMC joints of its own;
+/// bone-local coordinates keep a site on the same point of the same bone either way).
+fn map_body(ms: &str) -> Result<String> {
+    let name = ms.trim_end_matches("_r");
+    if name == "proximal_row" {
+        return Ok("lunate".into());
+    }
+    for (suffix, myo) in [
+        ("proxph", "proxph"),
+        ("midph", "midph"),
+        ("distph", "distph"),
+    ] {
+        if let Some(digit) = name.strip_suffix(suffix) {
+            return Ok(format!("{myo}{digit}"));
+        }
+    }
+    match name {
+        "firstmc1" => Err("a site on MS-Human's firstmc1 has no MyoArm bone frame".into()),
+        other => Ok(other.to_string()),
+    }
+}
+
+fn map_site(
+    ms: &AnatomySpec,
+    name: &str,
+    taken: &HashSet<&str>,
+    out: &mut Vec<SiteSpec>,
+) -> Result<String> {
+    let new_name = if taken.contains(name) {
+        format!("ms_{name}")
+    } else {
+        name.to_string()
+    };
+    if !out.iter().any(|s| s.name == new_name) {
+        let s = ms
+            .sites
+            .iter()
+            .find(|s| s.name == name)
+            .ok_or(format!("MS-Human site {name} missing"))?;
+        out.push(SiteSpec {
+            name: new_name.clone(),
+            body: map_body(&s.body)?,
+            pos: s.pos,
+        });
+    }
+    Ok(new_name)
+}
+
+/// Imports MS-Human-700's arm and hand (body, tendon and muscle files) with the humerus fixed.
+/// The files are fragments of a larger model whose `muscle` default class is not shipped; the
+/// wrapper defines the one attribute the import needs from it (gaintype muscle).
+fn import_ms_human(repo: &Path, shared: &Path) -> Result<AnatomySpec> {
+    let dir = repo.join("target/xtask-ms-human");
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    for f in [
+        "Body_Arm_Hand_r.xml",
+        "Tendon_Arm_Hand_r.xml",
+        "Muscle_Arm_Hand_r.xml",
+    ] {
+        let text = std::fs::read_to_string(shared.join("ms_human_700").join(f))
+            .map_err(|e| format!("{f}: {e}"))?;
+        std::fs::write(dir.join(f), text.replace('\r', "")).map_err(|e| e.to_string())?;
+    }
+    let wrapper = r#"<mujoco model="ms_human_700_arm_hand">
+  <compiler angle="radian"/>
+  <default><default class="muscle"><general gaintype="muscle" biastype="muscle"/></default></default>
+  <worldbody><include file="Body_Arm_Hand_r.xml"/></worldbody>
+  <include file="Tendon_Arm_Hand_r.xml"/>
+  <include file="Muscle_Arm_Hand_r.xml"/>
+</mujoco>"#;
+    std::fs::write(dir.join("wrapper.xml"), wrapper).map_err(|e| e.to_string())?;
+    let opts = MjcfOptions {
+        root: Some("humerus_r".into()),
+        ..MjcfOptions::default()
+    };
+    Ok(import_file(&dir.join("wrapper.xml"), &opts)
+        .map_err(|e| e.to_string())?
+        .spec)
+}
+
+/// muscle -> (f_max [N], l0 [m], lts [m], pennation [deg]).
+fn read_holzbaur(path: &Path) -> Result<HashMap<String, (f64, f64, f64, f64)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut out = HashMap::new();
+    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let c: Vec<&str> = line.split(',').collect();
+        let num = |i: usize| {
+            c[i].trim()
+                .parse::<f64>()
+                .map_err(|_| format!("{}: bad number in `{line}`", path.display()))
+        };
+        out.insert(c[0].to_string(), (num(1)?, num(2)?, num(3)?, num(4)?));
+    }
+    Ok(out)
+}
+
+fn neutral(model: &Model) -> Vec<f64> {
+    model
+        .joint_range()
+        .iter()
+        .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
+        .collect()
+}
+
+/// Lengths at neutral and at both ends of each DoF's range (others neutral):
+/// (L neutral, per DoF (L at min, L at max)).
+fn length_extremes(model: &Model) -> (Vec<f64>, Vec<Vec<(f64, f64)>>) {
+    let mut data = KinematicsData::new(model);
+    let q0 = neutral(model);
+    let lengths = |data: &mut KinematicsData, q: &[f64]| {
+        forward(model, data, q).expect("posture in range");
+        muscle_paths(model, data);
+        data.muscle_length().to_vec()
+    };
+    let l0 = lengths(&mut data, &q0);
+    let mut per_dof = Vec::new();
+    for j in 0..model.n_dof() {
+        let [lo, hi] = model.joint_range()[j];
+        let mut q = q0.clone();
+        q[j] = lo;
+        let a = lengths(&mut data, &q);
+        q[j] = hi;
+        let b = lengths(&mut data, &q);
+        per_dof.push(a.into_iter().zip(b).collect());
+    }
+    (l0, per_dof)
+}
+
+/// One row per intrinsic muscle: (name, L neutral, L min, L max, l0, lts, rule branch).
+type CalibrationRow = (String, f64, f64, f64, f64, f64, &'static str);
+
+/// Intrinsic l0 and lts: the fibre is at optimal length at the neutral posture, and l0 is the
+/// shortest that keeps the strain within +-CALIBRATION_STRAIN over the muscle's length range,
+/// taken as neutral plus the sum over DoF of each single-DoF sweep's largest shortening and
+/// lengthening (an additive estimate of the combined extremes), but at least
+/// MIN_FIBER_FRACTION of the neutral length. If that leaves a tendon shorter than
+/// MIN_TENDON_FRACTION of the length, the tendon is set to that fraction and l0 to the rest.
+fn calibrate_intrinsics(spec: &mut AnatomySpec) -> Result<Vec<CalibrationRow>> {
+    let model = compile(spec).map_err(|e| e.to_string())?;
+    let (ln, per_dof) = length_extremes(&model);
+    let mut rows = Vec::new();
+    for (name, _, _) in INTRINSIC {
+        let m = model.muscle_id(name).ok_or("intrinsic missing")?.index();
+        let (mut short, mut long) = (0.0, 0.0);
+        for d in &per_dof {
+            let (a, b) = d[m];
+            short += (ln[m] - a).max(ln[m] - b).max(0.0);
+            long += (a - ln[m]).max(b - ln[m]).max(0.0);
+        }
+        let (lmin, lmax) = (ln[m] - short, ln[m] + long);
+        let mut l0 = short.max(long) / CALIBRATION_STRAIN;
+        let mut branch = "strain bound";
+        if l0 < MIN_FIBER_FRACTION * ln[m] {
+            l0 = MIN_FIBER_FRACTION * ln[m];
+            branch = "shortest fibre";
+        }
+        let mut lts = ln[m] - l0;
+        if lts < MIN_TENDON_FRACTION * ln[m] {
+            lts = MIN_TENDON_FRACTION * ln[m];
+            l0 = ln[m] - lts;
+            branch = "shortest tendon";
+        }
+        let s = spec
+            .muscles
+            .iter_mut()
+            .find(|x| x.name == *name)
+            .ok_or("intrinsic missing")?;
+        s.optimal_fiber_length = l0;
+        s.tendon_slack_length = lts;
+        rows.push((name.to_string(), ln[m], lmin, lmax, l0, lts, branch));
+    }
+    Ok(rows)
+}
+
+/// The DoF each muscle spans (nonzero moment arm at neutral or at a sweep end), and the strain
+/// range over the single-DoF sweeps (9 angles each, at full activation).
+/// (muscle, least strain, greatest strain) over the sweeps.
+type StrainRow = (String, f64, f64);
+
+fn sweep_report(model: &Model) -> (Vec<Vec<String>>, Vec<StrainRow>) {
+    let mut data = KinematicsData::new(model);
+    let q0 = neutral(model);
+    let n = model.n_muscles();
+    let mut spans = vec![Vec::new(); n];
+    let (mut lo_s, mut hi_s) = (vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
+    for j in 0..model.n_dof() {
+        let [lo, hi] = model.joint_range()[j];
+        let mut spanned = vec![false; n];
+        for k in 0..9 {
+            let mut q = q0.clone();
+            q[j] = lo + (hi - lo) * k as f64 / 8.0;
+            forward(model, &mut data, &q).expect("in range");
+            muscle_paths(model, &mut data);
+            for m in 0..n {
+                if data.moment_arm()[(j, m)].abs() > 1e-9 {
+                    spanned[m] = true;
+                }
+                let strain = (data.muscle_length()[m] - model.muscle_tendon_slack_length()[m])
+                    / model.muscle_optimal_fiber_length()[m]
+                    - 1.0;
+                lo_s[m] = lo_s[m].min(strain);
+                hi_s[m] = hi_s[m].max(strain);
+            }
+        }
+        for m in 0..n {
+            if spanned[m] {
+                spans[m].push(model.joint_name()[j].clone());
+            }
+        }
+    }
+    let rows = (0..n)
+        .map(|m| (model.muscle_name()[m].clone(), lo_s[m], hi_s[m]))
+        .collect();
+    (spans, rows)
+}
+
+/// One row per body with mass: (body, segment, mass, com in body frame, principal moments).
+type InertiaRow = (String, String, f64, [f64; 3], [f64; 3]);
+
+/// de Leva (1996) segment parameters for males (mass fraction, CoM fraction from the proximal
+/// joint, radii of gyration sagittal/transverse/longitudinal as fractions of segment length).
+fn de_leva(shared: &Path, segment: &str) -> Result<(f64, f64, [f64; 3])> {
+    let path = shared.join("anthropometry/de_leva_1996_upper_limb.tsv");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let row = text
+        .lines()
+        .find(|l| l.split('\t').next() == Some(segment))
+        .ok_or(format!("de Leva table has no {segment}"))?;
+    let c: Vec<f64> = row
+        .split('\t')
+        .skip(3)
+        .map(|v| v.parse().unwrap_or(f64::NAN))
+        .collect();
+    // Columns: Mass F, Mass M, CM F, CM M, Rg Sag F, M, Rg Trans F, M, Rg Long F, M (percent).
+    Ok((
+        c[1] / 100.0,
+        c[3] / 100.0,
+        [c[5] / 100.0, c[7] / 100.0, c[9] / 100.0],
+    ))
+}
+
+/// Replaces every body's inertia. The forearm (de Leva) is split equally between ulna and
+/// radius; the hand's de Leva mass is split over the palm (a box on the lunate, which carries the
+/// rigid carpals and metacarpals 2-5) and 14 moving bones (the thumb metacarpal and the
+/// phalanges: cylinders of assumed diameters) in proportion to volume.
+fn set_inertia(
+    spec: &mut AnatomySpec,
+    shared: &Path,
+    notes: &mut Vec<String>,
+) -> Result<Vec<InertiaRow>> {
+    let model = compile(&AnatomySpec {
+        muscles: Vec::new(),
+        ..spec.clone()
+    })
+    .map_err(|e| e.to_string())?;
+    let mut data = KinematicsData::new(&model);
+    forward(&model, &mut data, &neutral(&model)).map_err(|e| e.to_string())?;
+    let world = |b: &str| data.body_xpos()[model.body_id(b).expect("body").index()];
+    let rot = |b: &str| data.body_xrot()[model.body_id(b).expect("body").index()];
+    let site_world = |s: &str| data.site_xpos()[model.site_id(s).expect("site").index()];
+    for b in spec.bodies.iter_mut() {
+        b.inertial = None;
+    }
+    let mut rows = Vec::new();
+    let mut set = |spec: &mut AnatomySpec,
+                   body: &str,
+                   segment: &str,
+                   mass: f64,
+                   com_world: Vector3<f64>,
+                   axis_world: Vector3<f64>,
+                   moments: [f64; 3]| {
+        let r = rot(body);
+        let com = r.transpose() * (com_world - world(body));
+        let axis = r.transpose() * axis_world;
+        let orientation = UnitQuaternion::rotation_between(&Vector3::z(), &axis)
+            .unwrap_or_else(UnitQuaternion::identity);
+        let b = spec
+            .bodies
+            .iter_mut()
+            .find(|x| x.name == body)
+            .expect("body");
+        b.inertial = Some(Inertial::Principal {
+            mass,
+            com: com.into(),
+            moments,
+            orientation: [orientation.w, orientation.i, orientation.j, orientation.k],
+        });
+        rows.push((
+            body.to_string(),
+            segment.to_string(),
+            mass,
+            com.into(),
+            moments,
+        ));
+    };
+
+    // Forearm: elbow joint centre (ulna origin) to wrist joint centre (lunate origin).
+    let (ff, fcm, frg) = de_leva(shared, "Forearm")?;
+    let (ejc, wjc) = (world("ulna"), world("lunate"));
+    let fl = (wjc - ejc).norm();
+    let fm = ff * BODY_MASS_KG;
+    let fcom = ejc + (wjc - ejc) * fcm;
+    let fmom = |m: f64| {
+        [
+            m * (frg[0] * fl).powi(2),
+            m * (frg[1] * fl).powi(2),
+            m * (frg[2] * fl).powi(2),
+        ]
+    };
+    set(
+        spec,
+        "ulna",
+        "forearm (half)",
+        fm / 2.0,
+        fcom,
+        wjc - ejc,
+        fmom(fm / 2.0),
+    );
+    set(
+        spec,
+        "radius",
+        "forearm (half)",
+        fm / 2.0,
+        fcom,
+        wjc - ejc,
+        fmom(fm / 2.0),
+    );
+    notes.push(format!(
+        "forearm: de Leva male 1.62% of 75 kg = {fm:.3} kg, length EJC-WJC {:.1} mm (MyoArm), CoM at {:.2}% from the elbow, radii of gyration {:.1}/{:.1}/{:.1}% (sagittal/transverse/longitudinal); split equally between ulna and radius",
+        fl * 1e3, fcm * 100.0, frg[0] * 100.0, frg[1] * 100.0, frg[2] * 100.0
+    ));
+
+    // Hand: palm box and bone cylinders, mass by volume.
+    let (hf, _, _) = de_leva(shared, "Hand")?;
+    let hand_mass = hf * BODY_MASS_KG;
+    let mcp = |n: u32| world(&format!("proxph{n}"));
+    let palm_len = (mcp(3) - wjc).norm();
+    let palm_width = (mcp(2) - mcp(5)).norm() + PALM_WIDTH_MARGIN;
+    let palm_thick = PALM_THICKNESS;
+    // (body, segment, start, end, diameter)
+    type Bone = (String, String, Vector3<f64>, Vector3<f64>, f64);
+    let mut bones: Vec<Bone> = Vec::new();
+    bones.push((
+        "firstmc".into(),
+        "thumb metacarpal".into(),
+        world("firstmc"),
+        world("proximal_thumb"),
+        0.020,
+    ));
+    bones.push((
+        "proximal_thumb".into(),
+        "thumb proximal phalanx".into(),
+        world("proximal_thumb"),
+        world("distal_thumb"),
+        0.018,
+    ));
+    bones.push((
+        "distal_thumb".into(),
+        "thumb distal phalanx".into(),
+        world("distal_thumb"),
+        site_world("THtip"),
+        0.016,
+    ));
+    let tips = ["IFtip", "MFtip", "RFtip", "LFtip"];
+    for n in 2..=5u32 {
+        let scale = if n == 5 { 0.85 } else { 1.0 };
+        bones.push((
+            format!("proxph{n}"),
+            format!("finger {n} proximal phalanx"),
+            world(&format!("proxph{n}")),
+            world(&format!("midph{n}")),
+            0.018 * scale,
+        ));
+        bones.push((
+            format!("midph{n}"),
+            format!("finger {n} middle phalanx"),
+            world(&format!("midph{n}")),
+            world(&format!("distph{n}")),
+            0.016 * scale,
+        ));
+        bones.push((
+            format!("distph{n}"),
+            format!("finger {n} distal phalanx"),
+            world(&format!("distph{n}")),
+            site_world(tips[n as usize - 2]),
+            0.014 * scale,
+        ));
+    }
+    let palm_volume = palm_len * palm_width * palm_thick;
+    let volumes: Vec<f64> = bones
+        .iter()
+        .map(|(_, _, a, b, d)| std::f64::consts::PI * (d / 2.0).powi(2) * (b - a).norm())
+        .collect();
+    let total_volume = palm_volume + volumes.iter().sum::<f64>();
+    let palm_mass = hand_mass * palm_volume / total_volume;
+    let long = mcp(3) - wjc;
+    let across = (mcp(2) - mcp(5)) - long.normalize() * (mcp(2) - mcp(5)).dot(&long.normalize());
+    // Box moments about its centre: axes (across, thickness, along); the cylinder helper below
+    // uses z along the bone, so build the palm's principal frame explicitly.
+    let ex = across.normalize();
+    let ez = long.normalize();
+    let ey = ez.cross(&ex);
+    let r_lunate = rot("lunate");
+    let palm_rot = Matrix3::from_columns(&[ex, ey, ez]);
+    let q_local = UnitQuaternion::from_matrix(&(r_lunate.transpose() * palm_rot));
+    let palm_com = r_lunate.transpose() * (wjc + long * 0.5 - wjc);
+    let m = palm_mass;
+    let palm_moments = [
+        m * (palm_thick.powi(2) + palm_len.powi(2)) / 12.0,
+        m * (palm_width.powi(2) + palm_len.powi(2)) / 12.0,
+        m * (palm_width.powi(2) + palm_thick.powi(2)) / 12.0,
+    ];
+    if let Some(b) = spec.bodies.iter_mut().find(|x| x.name == "lunate") {
+        b.inertial = Some(Inertial::Principal {
+            mass: m,
+            com: palm_com.into(),
+            moments: palm_moments,
+            orientation: [q_local.w, q_local.i, q_local.j, q_local.k],
+        });
+    }
+    let palm_row: InertiaRow = (
+        "lunate".into(),
+        "palm (carpals, metacarpals 2-5)".into(),
+        m,
+        palm_com.into(),
+        palm_moments,
+    );
+    for ((body, segment, a, b, d), v) in bones.iter().zip(&volumes) {
+        let mass = hand_mass * v / total_volume;
+        let len = (b - a).norm();
+        let r = d / 2.0;
+        let transverse = mass * (3.0 * r * r + len * len) / 12.0;
+        set(
+            spec,
+            body,
+            segment,
+            mass,
+            (a + b) * 0.5,
+            b - a,
+            [transverse, transverse, mass * r * r / 2.0],
+        );
+    }
+    rows.insert(2, palm_row);
+    notes.push(format!(
+        "hand: de Leva male 0.61% of 75 kg = {hand_mass:.4} kg, split by volume over the palm (a box {:.0} x {:.0} x {:.0} mm: wrist centre to 3rd MCP, 2nd-5th MCP distance + {:.0} mm, an assumed {:.0} mm thickness) and 14 cylinders (thumb metacarpal and phalanges, joint to joint or to the tip site; assumed diameters: thumb 20/18/16 mm, fingers 18/16/14 mm, little finger 85% of those)",
+        palm_len * 1e3, palm_width * 1e3, palm_thick * 1e3, PALM_WIDTH_MARGIN * 1e3, palm_thick * 1e3
+    ));
+    Ok(rows)
+}
+
+/// Added to the 2nd-5th MCP distance for the palm's width [m] (the metacarpal heads' own half
+/// widths at either side).
+const PALM_WIDTH_MARGIN: f64 = 0.02;
+/// Assumed palm thickness [m].
+const PALM_THICKNESS: f64 = 0.03;
+
+#[allow(clippy::too_many_arguments)]
+fn write_readme(
+    repo: &Path,
+    model: &Model,
+    roles: &BTreeMap<String, String>,
+    spans: &[Vec<String>],
+    calibration: &[CalibrationRow],
+    strains: &[StrainRow],
+    inertia: &[InertiaRow],
+    notes: &[String],
+) -> Result<()> {
+    let path = repo.join("fixtures/models/README.md");
+    let old = std::fs::read_to_string(&path).map_err(|e| e.to_string())?;
+    let (begin, end) = (
+        "<!-- hand38:begin (generated by cargo xtask build-model) -->",
+        "<!-- hand38:end -->",
+    );
+    let mut s = String::new();
+    let _ = writeln!(s, "{begin}");
+    let _ = writeln!(s, "\n### Muscles ({})\n", model.n_muscles());
+    let _ = writeln!(s, "| muscle | role | DoF spanned | f_max [N] | l0 [mm] | lts [mm] | pennation [deg] | source |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for m in model.muscle_ids() {
+        let i = m.index();
+        let name = &model.muscle_name()[i];
+        let _ = writeln!(
+            s,
+            "| {name} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {} |",
+            roles.get(name).map(String::as_str).unwrap_or(""),
+            spans[i].join(", "),
+            model.muscle_f_max()[i],
+            model.muscle_optimal_fiber_length()[i] * 1e3,
+            model.muscle_tendon_slack_length()[i] * 1e3,
+            model.muscle_pennation()[i].to_degrees(),
+            model.muscle_source()[i]
+        );
+    }
+    let _ = writeln!(s, "\n### Intrinsic calibration\n");
+    let _ = writeln!(s, "Rule: the fibre is at optimal length at the neutral posture; l0 is the shortest that keeps the strain within +-{CALIBRATION_STRAIN} over the muscle's length range (neutral, plus the sum over DoF of each single-DoF sweep's largest shortening and lengthening), but at least {:.0}% of the neutral length (\"shortest fibre\": intrinsic hand muscles are mostly belly); if that leaves a tendon shorter than {:.0}% of the neutral length, the tendon gets that length and l0 the rest (\"shortest tendon\"). No source found here gives intrinsic fibre and tendon slack lengths in these models' geometry, so this rule stands in for Jacobson et al. 1992-style measurements.\n", MIN_FIBER_FRACTION * 100.0, MIN_TENDON_FRACTION * 100.0);
+    let _ = writeln!(
+        s,
+        "| muscle | L neutral [mm] | L range [mm] | l0 [mm] | lts [mm] | branch |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for (n, ln, lo, hi, l0, lts, b) in calibration {
+        let _ = writeln!(
+            s,
+            "| {n} | {:.1} | {:.1}-{:.1} | {:.1} | {:.1} | {b} |",
+            ln * 1e3,
+            lo * 1e3,
+            hi * 1e3,
+            l0 * 1e3,
+            lts * 1e3
+        );
+    }
+    let _ = writeln!(s, "\n### Fibre strain over the single-DoF sweeps\n");
+    let _ = writeln!(s, "Strain at full activation, (L - lts)/l0 - 1, over 9 angles of each DoF's range with the others neutral. Muscles outside [-0.5, 0.5] (the paper's operating range) are listed with the range they reach:\n");
+    let mut any = false;
+    for (n, lo, hi) in strains {
+        if *lo < -0.5 || *hi > 0.5 {
+            any = true;
+            let _ = writeln!(s, "- {n}: {lo:.2} to {hi:.2}");
+        }
+    }
+    if !any {
+        let _ = writeln!(s, "- none");
+    }
+    let _ = writeln!(s, "\n### Segment inertia (75 kg male)\n");
+    for n in notes {
+        let _ = writeln!(s, "- {n}");
+    }
+    let _ = writeln!(
+        s,
+        "\n| body | segment | mass [g] | CoM in body frame [mm] | principal moments [kg m^2] |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for (b, seg, m, c, mo) in inertia {
+        let _ = writeln!(
+            s,
+            "| {b} | {seg} | {:.2} | {:.1}, {:.1}, {:.1} | {:.2e}, {:.2e}, {:.2e} |",
+            m * 1e3,
+            c[0] * 1e3,
+            c[1] * 1e3,
+            c[2] * 1e3,
+            mo[0],
+            mo[1],
+            mo[2]
+        );
+    }
+    let _ = writeln!(s, "\n{end}");
+    let new = match (old.find(begin), old.find(end)) {
+        (Some(a), Some(b)) => format!("{}{}{}", &old[..a], s.trim_end(), &old[b + end.len()..]),
+        _ => format!("{}\n{}\n", old.trim_end(), s.trim_end()),
+    };
+    std::fs::write(&path, new).map_err(|e| e.to_string())
+}
