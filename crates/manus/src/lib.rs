@@ -13,6 +13,7 @@ pub mod motions;
 pub mod output;
 pub mod plot;
 pub mod posture;
+pub mod render;
 pub mod report;
 pub mod sto;
 pub mod trajectory;

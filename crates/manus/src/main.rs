@@ -15,7 +15,7 @@ use manus::muscle::MuscleConstants;
 use manus::output::write_atomic;
 use manus::sto::StoTable;
 use manus::trajectory::Trajectory;
-use manus::{moment_arms, plot, posture, report};
+use manus::{moment_arms, plot, posture, render, report};
 use nalgebra::Vector3;
 
 #[derive(Debug, Parser)]
@@ -150,6 +150,24 @@ enum ModelCommand {
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
+    /// Isometric torque capacity per DoF and direction at a posture (neutral by default).
+    Capacity {
+        #[command(flatten)]
+        source: ModelSource,
+        /// DoF angles in degrees over the neutral posture, e.g. "flexion=30".
+        #[arg(long, value_name = "NAME=DEG,...")]
+        q: Option<String>,
+    },
+    /// The skeleton and every muscle path from two orthographic views, as SVG.
+    Render {
+        #[command(flatten)]
+        source: ModelSource,
+        /// DoF angles in degrees over the neutral posture, e.g. "mcp2_flexion=45".
+        #[arg(long, value_name = "NAME=DEG,...")]
+        q: Option<String>,
+        #[arg(long, value_name = "FILE.svg")]
+        out: PathBuf,
+    },
     /// Checks a model file: prints a one-line summary (exit 0) or every fault (exit 2).
     Check {
         /// Model file (RON AnatomySpec).
@@ -214,6 +232,31 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 }
                 Format::Csv => print!("{}", report::muscle_csv(&loaded.model)),
             }
+        }
+        Command::Model(ModelCommand::Capacity { source, q }) => {
+            let model = source.load()?.model;
+            let q = match q {
+                Some(text) => posture::parse_assignments(&model, &text).map_err(invalid)?,
+                None => posture::neutral(&model),
+            };
+            let mut data = KinematicsData::new(&model);
+            moment_arms::at_posture(&model, &mut data, &q);
+            print!(
+                "{}",
+                report::capacity_table(&model, &data, &MuscleConstants::PAPER)
+            );
+        }
+        Command::Model(ModelCommand::Render { source, q, out }) => {
+            let model = source.load()?.model;
+            let q = match q {
+                Some(text) => posture::parse_assignments(&model, &text).map_err(invalid)?,
+                None => posture::neutral(&model),
+            };
+            let svg = render::render_svg(&model, &q).map_err(|e| {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            })?;
+            write_file(&out, svg.as_bytes())?;
         }
         Command::Model(ModelCommand::Check { file }) => {
             let model = load_ron(&file)?;

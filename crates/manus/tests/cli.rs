@@ -247,3 +247,57 @@ fn plot_muscle_curves_writes_an_svg_and_checks_ia() {
     assert_eq!(run.status.code(), Some(2));
     assert!(text(&run.stderr).contains("--ia"));
 }
+
+#[test]
+fn model_render_draws_every_muscle_of_the_default_model() {
+    let out = std::env::temp_dir().join(format!("manus-render-{}.svg", std::process::id()));
+    let run = manus(&[
+        "model",
+        "render",
+        "--q",
+        "elbow_flexion=90",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(svg.contains("palmar view") && svg.contains("lateral view"));
+    for name in ["EDC", "FDP2", "APB", "DI4", "ANC"] {
+        assert!(
+            svg.contains(&format!(">\n{name}\n</text>")),
+            "no label {name}"
+        );
+    }
+    let run = manus(&[
+        "model",
+        "render",
+        "--q",
+        "elbow_flexion=200",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+}
+
+#[test]
+fn model_capacity_lists_both_directions_of_every_dof() {
+    let out = manus(&["model", "capacity"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    let rows: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.contains("_") && !l.starts_with("dof"))
+        .collect();
+    assert_eq!(rows.len(), 24, "{stdout}");
+    for row in rows {
+        let nums: Vec<f64> = row
+            .split_whitespace()
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        assert!(
+            nums.len() >= 4 && nums[..4].iter().all(|&v| v > 0.0),
+            "{row}"
+        );
+    }
+    assert!(stdout.contains("Delp"), "{stdout}");
+}
