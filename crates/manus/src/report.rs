@@ -275,12 +275,12 @@ pub fn capacity_table(
         let name = &model.joint_name()[jj];
         let (pos_name, neg_name) = directions(name);
         let (mut pos, mut neg, mut pos_l, mut neg_l) = (0.0, 0.0, 0.0, 0.0);
-        for m in 0..n {
+        for (m, f_len) in at_length.iter().enumerate() {
             let r = data.moment_arm()[(jj, m)];
             pos += r.max(0.0) * model.muscle_f_max()[m];
             neg += (-r).max(0.0) * model.muscle_f_max()[m];
-            pos_l += r.max(0.0) * at_length[m];
-            neg_l += (-r).max(0.0) * at_length[m];
+            pos_l += r.max(0.0) * f_len;
+            neg_l += (-r).max(0.0) * f_len;
         }
         let published: Vec<String> = PUBLISHED
             .iter()
