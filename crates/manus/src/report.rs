@@ -199,18 +199,6 @@ fn angles(a: &std::collections::BTreeMap<String, f64>) -> String {
         .join(" ")
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn csv_fields_are_quoted_only_when_needed() {
-        assert_eq!(csv_field("Holzbaur 2005"), "Holzbaur 2005");
-        assert_eq!(csv_field("a, b"), "\"a, b\"");
-        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
-    }
-}
-
 /// What positive and negative angles of a DoF mean, from its name (docs/conventions.md; the
 /// thumb's MP and IP flex with negative angles in MyoArm).
 fn directions(dof: &str) -> (&'static str, &'static str) {
@@ -307,4 +295,16 @@ pub fn capacity_table(
          (biceps, brachialis, triceps), as the paper's hand-forearm roster has none."
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_fields_are_quoted_only_when_needed() {
+        assert_eq!(csv_field("Holzbaur 2005"), "Holzbaur 2005");
+        assert_eq!(csv_field("a, b"), "\"a, b\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+    }
 }

@@ -284,9 +284,15 @@ fn model_capacity_lists_both_directions_of_every_dof() {
     let out = manus(&["model", "capacity"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
+    // Table rows: the ones with the four numbers (two directions, two force choices).
     let rows: Vec<&str> = stdout
         .lines()
-        .filter(|l| l.contains("_") && !l.starts_with("dof"))
+        .filter(|l| {
+            l.split_whitespace()
+                .filter(|t| t.parse::<f64>().is_ok())
+                .count()
+                >= 4
+        })
         .collect();
     assert_eq!(rows.len(), 24, "{stdout}");
     for row in rows {
