@@ -333,3 +333,57 @@ fn motion_list_show_and_plot() {
         assert!(svg.contains("<svg") && svg.contains("time [s]"));
     }
 }
+
+/// A necessary condition for the static optimisation to need no reserve torque on the
+/// paper's movements: at every frame each DoF's inverse-dynamics torque is within the muscles'
+/// capacity in that direction at that posture (sum of max(0, +-r) F(a = 1, L)). (Whether all
+/// DoF can be served at once is the static optimisation's question, issue 6.)
+#[test]
+fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
+    use manus::kinematics::{
+        forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData,
+    };
+    use manus::muscle::{MuscleConstants, MuscleParams};
+    let model = manus::anatomy::default_model();
+    let c = MuscleConstants::PAPER;
+    let mut kin = KinematicsData::new(&model);
+    let mut dy = DynamicsData::new(&model);
+    let g = nalgebra::Vector3::new(0.0, 0.0, -9.81);
+    for name in ["open-close", "pinch"] {
+        let t = motions::load(name, &model, TableOptions::default()).unwrap();
+        let mut worst = 0.0f64;
+        let mut worst_at = String::new();
+        for f in 0..t.n_frames() {
+            forward(&model, &mut kin, &t.q[f]).unwrap();
+            muscle_paths(&model, &mut kin);
+            inverse_dynamics(&model, &kin, &mut dy, &t.qd[f], &t.qdd[f], &g, &t.loads[f]).unwrap();
+            for j in 0..model.n_dof() {
+                let tau = dy.torque()[j];
+                let mut cap = 0.0;
+                for m in 0..model.n_muscles() {
+                    let p = MuscleParams {
+                        f_max: model.muscle_f_max()[m],
+                        optimal_fiber_length: model.muscle_optimal_fiber_length()[m],
+                        tendon_slack_length: model.muscle_tendon_slack_length()[m],
+                        pennation: model.muscle_pennation()[m],
+                        ia: model.muscle_ia()[m],
+                    };
+                    let r = kin.moment_arm()[(j, m)] * tau.signum();
+                    cap += r.max(0.0) * p.state(1.0, kin.muscle_length()[m], &c).force;
+                }
+                if tau.abs() / cap > worst {
+                    worst = tau.abs() / cap;
+                    worst_at = format!("{} at frame {f}", model.joint_name()[j]);
+                }
+                assert!(
+                    tau.abs() < cap,
+                    "{name} frame {f}: {} needs {tau} N m, capacity {cap}",
+                    model.joint_name()[j]
+                );
+            }
+        }
+        eprintln!(
+            "{name}: largest torque / capacity over frames and DoF = {worst:.3} ({worst_at})"
+        );
+    }
+}
