@@ -2,9 +2,30 @@
 //! minimise sum_i w_i (F_i / Fmax_i)^2 subject to R F = tau and lower <= F <= upper.
 //!
 //! This crate knows nothing about kinematics, models or files: it takes the moment-arm matrix,
-//! the torques and the bounds as arguments, so it can be tested on textbook problems. What is
-//! here today is the problem definition, its validation, and the optimality (KKT) measure that
-//! every solver's answer is checked against; the solvers themselves are issue 6.
+//! the torques, the bounds and muscle parameters as arguments, so it can be tested on textbook
+//! problems.
+//!
+//! - [`StaticProblem`]: the problem, its validation, and the KKT measure every answer is
+//!   checked against.
+//! - [`DualSolver`] (fast): the problem's dual is a concave piecewise-quadratic function of the
+//!   n_dof multipliers, F_i(lambda) = clip(Fmax_i^2 (R^T lambda)_i / (2 w_i), lower_i, upper_i);
+//!   a semismooth Newton method with a line search maximises it, with one n_dof x n_dof Cholesky
+//!   per step, warm-started from the previous frame, allocation-free per frame.
+//! - [`ClarabelSolver`] (reference): the same QP in clarabel, kept across frames with its
+//!   data-update API.
+//! - [`activation`]: activations and strains consistent with the forces, through the Hill model
+//!   (manus-muscle), and force bounds from the muscle model.
+//!
+//! Reserve actuators (an ideal torque per DoF with a large quadratic cost) make every frame
+//! solvable; a frame that needed them, or that is infeasible without them, says so in its
+//! [`Status`] with the torques involved, never as an error.
+
+pub mod activation;
+mod fast;
+mod reference;
+
+pub use fast::DualSolver;
+pub use reference::ClarabelSolver;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -49,6 +70,82 @@ pub struct StaticProblem {
     /// Force bounds [N] (0 and Fmax in the paper), n_muscles each.
     pub lower: DVector<f64>,
     pub upper: DVector<f64>,
+    /// Cost c of the reserve actuators, c * sum_j r_j^2 with r in N m; `None` for none.
+    pub reserve_cost: Option<f64>,
+}
+
+/// Default reserve cost: 1 N m of reserve costs as much as a thousand muscles at full force, so
+/// a feasible frame uses reserve torques of order lambda / (2 c), micro-newton-metres.
+pub const DEFAULT_RESERVE_COST: f64 = 1e6;
+
+/// Reserve torques above this [N m] mean a frame needed them.
+pub const RESERVE_THRESHOLD: f64 = 1e-4;
+
+/// How a frame's solve ended. A hard frame is data, not an error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Status {
+    /// R F = tau within tolerance, bounds hold, no reserve torque above the threshold.
+    Solved,
+    /// Solved only with reserve torques; `dof` needed the largest, `torque` of it [N m].
+    SolvedWithReserves { dof: usize, torque: f64 },
+    /// No forces within the bounds produce the torques (no reserves were allowed): the forces
+    /// returned are the closest (a heavily penalised reserve solve); `dof` has the largest
+    /// residual `residual` [N m].
+    Infeasible { dof: usize, residual: f64 },
+    /// The iteration cap was reached before convergence.
+    MaxIterations,
+    /// The fast solver failed and the reference solver produced the answer.
+    FellBack,
+    /// The reference solver reported a numerical failure.
+    NumericalError,
+}
+
+/// The answer of a static solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticSolution {
+    /// Muscle forces [N], n_muscles.
+    pub force: DVector<f64>,
+    /// Multipliers of R F + r = tau, n_dof.
+    pub multiplier: DVector<f64>,
+    /// Reserve torques [N m], n_dof (zero without reserves).
+    pub reserve: DVector<f64>,
+    pub status: Status,
+    pub iterations: usize,
+    /// |R F + r - tau|_inf [N m].
+    pub torque_residual: f64,
+}
+
+impl StaticSolution {
+    pub fn zeros(n_dof: usize, n_muscles: usize) -> Self {
+        StaticSolution {
+            force: DVector::zeros(n_muscles),
+            multiplier: DVector::zeros(n_dof),
+            reserve: DVector::zeros(n_dof),
+            status: Status::Solved,
+            iterations: 0,
+            torque_residual: 0.0,
+        }
+    }
+}
+
+/// The status of a solved frame from its reserve torques.
+pub(crate) fn reserve_status(reserve: &DVector<f64>) -> Status {
+    let (dof, torque) = reserve
+        .iter()
+        .copied()
+        .enumerate()
+        .fold((0, 0.0f64), |best, (j, r)| {
+            if r.abs() > best.1.abs() {
+                (j, r)
+            } else {
+                best
+            }
+        });
+    if torque.abs() > RESERVE_THRESHOLD {
+        Status::SolvedWithReserves { dof, torque }
+    } else {
+        Status::Solved
+    }
 }
 
 impl StaticProblem {
@@ -66,9 +163,16 @@ impl StaticProblem {
             lower: DVector::zeros(n),
             upper: f_max.clone(),
             f_max,
+            reserve_cost: None,
         };
         p.validate()?;
         Ok(p)
+    }
+
+    /// The same problem with reserve actuators of cost `cost` (see [`DEFAULT_RESERVE_COST`]).
+    pub fn with_reserves(mut self, cost: f64) -> Self {
+        self.reserve_cost = Some(cost);
+        self
     }
 
     pub fn n_dof(&self) -> usize {
@@ -108,6 +212,15 @@ impl StaticProblem {
                 return Err(ProblemError::NonFinite { what, index, value });
             }
         }
+        if let Some(c) = self.reserve_cost {
+            if !(c.is_finite() && c > 0.0) {
+                return Err(ProblemError::NonFinite {
+                    what: "reserve_cost",
+                    index: 0,
+                    value: c,
+                });
+            }
+        }
         for i in 0..n {
             if self.f_max[i] <= 0.0 {
                 return Err(ProblemError::NonPositiveFmax {
@@ -115,8 +228,8 @@ impl StaticProblem {
                     value: self.f_max[i],
                 });
             }
-            // An infinite upper bound is allowed (no ceiling); NaN is not.
-            if self.upper[i].is_nan() || self.lower[i] > self.upper[i] {
+            // Bounds must be finite (the reference solver needs them as constraint rows).
+            if !self.upper[i].is_finite() || self.lower[i] > self.upper[i] {
                 return Err(ProblemError::Bounds {
                     index: i,
                     lower: self.lower[i],
@@ -139,7 +252,18 @@ impl StaticProblem {
     /// residual, in force units, of each muscle's optimality condition
     /// F_i = clip(Fmax_i^2 (R^T lambda)_i / (2 w_i), lower_i, upper_i) [N].
     pub fn kkt_residual(&self, force: &DVector<f64>, multiplier: &DVector<f64>) -> KktResidual {
-        let torque = (&self.moment_arm * force - &self.torque).amax();
+        self.kkt_residual_with_reserve(force, &DVector::zeros(self.n_dof()), multiplier)
+    }
+
+    /// [`StaticProblem::kkt_residual`] with reserve torques r in the equality R F + r = tau (and
+    /// their own stationarity, 2 c r = lambda, in the stationarity part [N m]).
+    pub fn kkt_residual_with_reserve(
+        &self,
+        force: &DVector<f64>,
+        reserve: &DVector<f64>,
+        multiplier: &DVector<f64>,
+    ) -> KktResidual {
+        let torque = (&self.moment_arm * force + reserve - &self.torque).amax();
         let rt_lambda = self.moment_arm.transpose() * multiplier;
         let mut bounds = 0.0f64;
         let mut stationarity = 0.0f64;
@@ -149,6 +273,11 @@ impl StaticProblem {
             let unconstrained = self.f_max[i].powi(2) * rt_lambda[i] / (2.0 * self.weight[i]);
             let optimal = unconstrained.clamp(self.lower[i], self.upper[i]);
             stationarity = stationarity.max((f - optimal).abs());
+        }
+        if let Some(c) = self.reserve_cost {
+            for j in 0..self.n_dof() {
+                stationarity = stationarity.max((reserve[j] - multiplier[j] / (2.0 * c)).abs());
+            }
         }
         KktResidual {
             torque,

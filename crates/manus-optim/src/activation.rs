@@ -1,0 +1,64 @@
+//! The activation/strain stage (the paper's section 4) in strain mode `Kinematic`: the fibre
+//! strain of each muscle is fixed by the posture (its musculotendon length) and by l0(a), so the
+//! only free variable per muscle is its activation a_i, and F_i(a_i) maps [0, 1] monotonically
+//! onto [passive floor, ceiling] for the muscles whose curves are monotone (manus-muscle). The
+//! paper's problem, min sum (F_i(a_i)/Fmax_i)^2 s.t. R F(a) = tau, is then the static problem
+//! with those force bounds: its Lagrange conditions give the same forces, and each activation
+//! is the inverse of its force. So the stage solves the static problem with bounds from the
+//! muscle model (see [`muscle_bounds`]) and inverts each force with a safeguarded Newton
+//! iteration ([`manus_muscle::MuscleParams::activation_for`]); the forces it returns are the
+//! static forces to the inversion's tolerance (1e-12 Fmax).
+//!
+//! Strain mode `Free` (the paper's own formulation, eps free within [-0.5, 0.5]) is not built:
+//! its (a, eps) pairs are not unique, and with the tie-break "nearest to the kinematic strain"
+//! it returns the kinematic answer wherever that is feasible.
+
+use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
+
+/// Activation and strain of one muscle, and how they were found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MuscleActivation {
+    pub activation: f64,
+    pub strain: f64,
+    pub status: InverseStatus,
+}
+
+/// Force bounds from the muscle model at musculotendon lengths `lengths` [m]: the passive
+/// floor F(a = 0) and the largest force any activation gives (usually F(a = 1)).
+pub fn muscle_bounds(
+    params: &[MuscleParams],
+    lengths: &[f64],
+    c: &MuscleConstants,
+    lower: &mut [f64],
+    upper: &mut [f64],
+) {
+    for (i, p) in params.iter().enumerate() {
+        let (lo, hi) = p.capacity(lengths[i], c);
+        lower[i] = lo;
+        upper[i] = hi.max(lo);
+    }
+}
+
+/// Activations and strains that produce `forces` [N] at `lengths` [m], into `out`.
+pub fn activation_strain(
+    params: &[MuscleParams],
+    lengths: &[f64],
+    forces: &[f64],
+    c: &MuscleConstants,
+    out: &mut [MuscleActivation],
+) {
+    for (i, p) in params.iter().enumerate() {
+        let status = p.activation_for(forces[i], lengths[i], c);
+        let activation = match status {
+            InverseStatus::Solved { activation, .. }
+            | InverseStatus::NoExactSolution { activation, .. } => activation,
+            InverseStatus::BelowPassiveFloor { .. } | InverseStatus::InvalidInput => 0.0,
+            InverseStatus::AboveMaximum { .. } => 1.0,
+        };
+        out[i] = MuscleActivation {
+            activation,
+            strain: p.state(activation, lengths[i], c).strain,
+            status,
+        };
+    }
+}

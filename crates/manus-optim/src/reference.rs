@@ -1,0 +1,224 @@
+//! The reference solver: the same quadratic program in clarabel (an interior-point conic
+//! solver), kept across frames with clarabel's data-update API (presolve off, structural zeros
+//! kept, so every frame has the same sparsity and only numbers change).
+//!
+//! Variables are scaled for conditioning: x = [F / Fmax; sqrt(c) r] (the second part only with
+//! reserves); minimise 1/2 x^T P x with P = diag(2 w_i, 2), subject to
+//! R diag(Fmax) x_F + x_r / sqrt(c) = tau (zero cone), x_F <= upper / Fmax and
+//! -x_F <= -lower / Fmax (nonnegative cone). clarabel's equality duals z satisfy
+//! P x + A^T z = 0, so the multipliers of R F + r = tau are lambda = -z.
+
+use crate::{reserve_status, StaticProblem, StaticSolution, Status};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+/// clarabel kept across frames for problems of one shape.
+pub struct ClarabelSolver {
+    n_dof: usize,
+    n_muscles: usize,
+    reserves: bool,
+    solver: Option<DefaultSolver<f64>>,
+    a_values: Vec<f64>,
+    b: Vec<f64>,
+    p_values: Vec<f64>,
+}
+
+impl std::fmt::Debug for ClarabelSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClarabelSolver")
+            .field("n_dof", &self.n_dof)
+            .field("n_muscles", &self.n_muscles)
+            .field("reserves", &self.reserves)
+            .field("built", &self.solver.is_some())
+            .finish()
+    }
+}
+
+fn settings() -> DefaultSettings<f64> {
+    // Tolerances tighter than clarabel's defaults (1e-8), so that it can serve as the
+    // reference the fast solver is held to (1e-6 of Fmax on forces).
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .max_iter(400)
+        .build()
+        .expect("valid clarabel settings")
+}
+
+impl ClarabelSolver {
+    /// A solver for `n_dof x n_muscles` problems, with or without reserve actuators.
+    pub fn new(n_dof: usize, n_muscles: usize, reserves: bool) -> Self {
+        ClarabelSolver {
+            n_dof,
+            n_muscles,
+            reserves,
+            solver: None,
+            a_values: Vec::new(),
+            b: Vec::new(),
+            p_values: Vec::new(),
+        }
+    }
+
+    fn fill(&mut self, p: &StaticProblem) {
+        let (m, n) = (self.n_dof, self.n_muscles);
+        self.a_values.clear();
+        let c = p.reserve_cost.unwrap_or(crate::DEFAULT_RESERVE_COST);
+        for i in 0..n {
+            for j in 0..m {
+                self.a_values.push(p.moment_arm[(j, i)] * p.f_max[i]);
+            }
+            self.a_values.push(1.0);
+            self.a_values.push(-1.0);
+        }
+        if self.reserves {
+            self.a_values.extend(std::iter::repeat_n(1.0 / c.sqrt(), m));
+        }
+        self.b.clear();
+        self.b.extend(p.torque.iter());
+        self.b.extend((0..n).map(|i| p.upper[i] / p.f_max[i]));
+        self.b.extend((0..n).map(|i| -p.lower[i] / p.f_max[i]));
+        self.p_values.clear();
+        self.p_values.extend((0..n).map(|i| 2.0 * p.weight[i]));
+        if self.reserves {
+            self.p_values.extend(std::iter::repeat_n(2.0, m));
+        }
+    }
+
+    fn build(&self) -> Option<DefaultSolver<f64>> {
+        let (m, n) = (self.n_dof, self.n_muscles);
+        let nvar = n + if self.reserves { m } else { 0 };
+        let mut colptr = vec![0];
+        let mut rowval = Vec::new();
+        for i in 0..n {
+            rowval.extend(0..m);
+            rowval.push(m + i);
+            rowval.push(m + n + i);
+            colptr.push(rowval.len());
+        }
+        if self.reserves {
+            for j in 0..m {
+                rowval.push(j);
+                colptr.push(rowval.len());
+            }
+        }
+        let a = CscMatrix::new(m + 2 * n, nvar, colptr, rowval, self.a_values.clone());
+        let pm = CscMatrix::new(
+            nvar,
+            nvar,
+            (0..=nvar).collect(),
+            (0..nvar).collect(),
+            self.p_values.clone(),
+        );
+        let q = vec![0.0; nvar];
+        let cones = [
+            SupportedConeT::ZeroConeT(m),
+            SupportedConeT::NonnegativeConeT(2 * n),
+        ];
+        DefaultSolver::new(&pm, &q, &a, &self.b, &cones, settings()).ok()
+    }
+
+    /// Solves `p` into `out`: updates the kept solver's numbers, or builds it on first use.
+    pub fn solve(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
+        self.fill(p);
+        let updated = match self.solver.as_mut() {
+            Some(s) => {
+                s.update_A(&self.a_values).is_ok()
+                    && s.update_b(&self.b).is_ok()
+                    && s.update_P(&self.p_values).is_ok()
+            }
+            None => false,
+        };
+        if !updated {
+            self.solver = self.build();
+        }
+        self.run(p, out);
+    }
+
+    /// Solves `p` with a solver built for this frame alone (the cost of not keeping one).
+    pub fn solve_rebuilt(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
+        self.fill(p);
+        self.solver = self.build();
+        self.run(p, out);
+    }
+
+    fn run(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
+        let (m, n) = (self.n_dof, self.n_muscles);
+        let Some(solver) = self.solver.as_mut() else {
+            out.status = Status::NumericalError;
+            return;
+        };
+        solver.solve();
+        let sol = &solver.solution;
+        out.iterations = sol.iterations as usize;
+        let c = p.reserve_cost.unwrap_or(crate::DEFAULT_RESERVE_COST);
+        for i in 0..n {
+            out.force[i] = (sol.x[i] * p.f_max[i]).clamp(p.lower[i], p.upper[i]);
+        }
+        for j in 0..m {
+            out.multiplier[j] = -sol.z[j];
+            out.reserve[j] = if self.reserves {
+                sol.x[n + j] / c.sqrt()
+            } else {
+                0.0
+            };
+        }
+        let residual = &p.moment_arm * &out.force + &out.reserve - &p.torque;
+        out.torque_residual = residual.amax();
+        // clarabel can stop short of its tolerances on the badly scaled frames where expensive
+        // reserves carry large torques; a solution that meets R F + r = tau to 1e-6 is used.
+        let meets = out.torque_residual <= 1e-6 * p.torque.amax().max(1.0);
+        let stopped_short = matches!(
+            sol.status,
+            SolverStatus::InsufficientProgress
+                | SolverStatus::MaxIterations
+                | SolverStatus::NumericalError
+        );
+        out.status =
+            match sol.status {
+                _ if stopped_short && meets && self.reserves => reserve_status(&out.reserve),
+                SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                    if self.reserves {
+                        reserve_status(&out.reserve)
+                    } else {
+                        Status::Solved
+                    }
+                }
+                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+                    if !self.reserves =>
+                {
+                    // Measure how far with penalised reserves (1e6: a heavier penalty than this
+                    // is beyond clarabel's accuracy on these scales).
+                    let mut with = ClarabelSolver::new(m, n, true);
+                    let penalised = p.clone().with_reserves(1e6);
+                    let mut tmp = StaticSolution::zeros(m, n);
+                    with.solve(&penalised, &mut tmp);
+                    if matches!(
+                        tmp.status,
+                        Status::Solved | Status::SolvedWithReserves { .. }
+                    ) {
+                        out.force.copy_from(&tmp.force);
+                        let (dof, r) = tmp.reserve.iter().copied().enumerate().fold(
+                            (0, 0.0f64),
+                            |b, (j, r)| if r.abs() > b.1.abs() { (j, r) } else { b },
+                        );
+                        out.torque_residual = r.abs();
+                        Status::Infeasible { dof, residual: -r }
+                    } else {
+                        Status::NumericalError
+                    }
+                }
+                SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
+                _ => Status::NumericalError,
+            };
+        if !out.force.iter().all(|v| v.is_finite()) {
+            out.force.fill(0.0);
+            out.status = Status::NumericalError;
+        }
+    }
+}
