@@ -18,6 +18,8 @@ use crate::{reserve_status, StaticProblem, StaticSolution, Status};
 
 /// Newton iterations allowed per solve.
 pub const MAX_NEWTON: usize = 60;
+/// Newton iterations a warm start gets before the solve starts cold.
+pub const WARM_ITERATIONS: usize = 12;
 /// Torque residual accepted, relative to max(1, |tau|_inf) [N m / N m].
 pub const TORQUE_TOLERANCE: f64 = 1e-10;
 /// Cost of the internal reserves that measure how infeasible a frame without reserves is.
@@ -78,7 +80,20 @@ impl DualSolver {
             self.lambda.fill(0.0);
         }
         let cost = p.reserve_cost;
-        let (mut iterations, mut converged) = self.newton(p, cost);
+        // A warm start gets a few iterations; if the previous frame's multipliers are far from
+        // this frame's, a cold start is cheaper than persisting.
+        let first_cap = if self.warm {
+            WARM_ITERATIONS
+        } else {
+            MAX_NEWTON
+        };
+        let (mut iterations, mut converged) = self.newton(p, cost, first_cap);
+        if !converged && self.warm {
+            self.lambda.fill(0.0);
+            let (more, ok) = self.newton(p, cost, MAX_NEWTON);
+            iterations += more;
+            converged = ok;
+        }
         if !converged && cost.is_some() {
             // A warm start far from this frame's answer, or reserves so expensive that the
             // multipliers must grow by orders of magnitude: start again from lambda = 0 and
@@ -101,7 +116,7 @@ impl DualSolver {
             // No solution within the bounds (or none found): measure the infeasibility with
             // heavily penalised reserves, which always have a solution.
             self.lambda.fill(0.0);
-            let (mut more, mut ok) = self.newton(p, Some(PENALTY_RESERVE_COST));
+            let (mut more, mut ok) = self.newton(p, Some(PENALTY_RESERVE_COST), MAX_NEWTON);
             if !ok {
                 self.lambda.fill(0.0);
                 let (again, fine) = self.continuation(p, Some(PENALTY_RESERVE_COST));
@@ -138,12 +153,12 @@ impl DualSolver {
     /// reserves), each starting from the last one's multipliers.
     fn continuation(&mut self, p: &StaticProblem, cost: Option<f64>) -> (usize, bool) {
         let Some(target) = cost else {
-            return self.newton(p, None);
+            return self.newton(p, None, MAX_NEWTON);
         };
         let mut total = 0;
         let mut c = 1.0f64.min(target);
         loop {
-            let (it, ok) = self.newton(p, Some(c));
+            let (it, ok) = self.newton(p, Some(c), MAX_NEWTON);
             total += it;
             if c >= target {
                 return (total, ok);
@@ -215,7 +230,7 @@ impl DualSolver {
     }
 
     /// Newton iterations from `self.lambda`; (iterations, converged).
-    fn newton(&mut self, p: &StaticProblem, cost: Option<f64>) -> (usize, bool) {
+    fn newton(&mut self, p: &StaticProblem, cost: Option<f64>, max_iter: usize) -> (usize, bool) {
         let tol = TORQUE_TOLERANCE * p.torque.amax().max(1.0);
         let scale = p.f_max.amax().powi(2) * p.moment_arm.amax().powi(2).max(1e-30);
         // With reserves, the torque residual cannot be resolved below the rounding of lambda
@@ -232,7 +247,7 @@ impl DualSolver {
             .fold(0.0, f64::max)
             * if cost.is_some() { 1.0 } else { 0.0 };
         let mut dual = self.evaluate(p, false, cost);
-        for it in 0..MAX_NEWTON {
+        for it in 0..max_iter {
             self.torque_residual(p, cost);
             let floor = 64.0 * f64::EPSILON * self.lambda.amax() * stiffest;
             if self.residual.amax() <= tol.max(floor) {
@@ -323,7 +338,7 @@ impl DualSolver {
         self.evaluate(p, false, cost);
         self.torque_residual(p, cost);
         let floor = 64.0 * f64::EPSILON * self.lambda.amax() * stiffest;
-        (MAX_NEWTON, self.residual.amax() <= tol.max(floor))
+        (max_iter, self.residual.amax() <= tol.max(floor))
     }
 
     fn finish(
