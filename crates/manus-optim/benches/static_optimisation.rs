@@ -96,7 +96,7 @@ fn random() -> Trajectory {
         }
     }
     let f_max = DVector::from_fn(n, |_, _| 20.0 + 980.0 * next());
-    let phase: Vec<f64> = (0..n).map(|_| 6.28 * next()).collect();
+    let phase: Vec<f64> = (0..n).map(|_| std::f64::consts::TAU * next()).collect();
     let frames = (0..2000)
         .map(|k| {
             let t = k as f64 * 0.01;
