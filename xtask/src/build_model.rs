@@ -21,33 +21,7 @@ use manus_anatomy::{
 use manus_kinematics::{forward, muscle_paths, KinematicsData};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-/// The mission's 24 DoF, MyoArm names, in order.
-pub const HAND24: [&str; 24] = [
-    "elbow_flexion",
-    "pro_sup",
-    "deviation",
-    "flexion",
-    "cmc_abduction",
-    "cmc_flexion",
-    "mp_flexion",
-    "ip_flexion",
-    "mcp2_flexion",
-    "mcp2_abduction",
-    "pm2_flexion",
-    "md2_flexion",
-    "mcp3_flexion",
-    "mcp3_abduction",
-    "pm3_flexion",
-    "md3_flexion",
-    "mcp4_flexion",
-    "mcp4_abduction",
-    "pm4_flexion",
-    "md4_flexion",
-    "mcp5_flexion",
-    "mcp5_abduction",
-    "pm5_flexion",
-    "md5_flexion",
-];
+pub const HAND24: [&str; 24] = manus_anatomy::HAND24_DOFS;
 
 /// Forearm muscles taken from MyoArm with Holzbaur 2005 parameters (EDC is built from its four
 /// bellies separately).

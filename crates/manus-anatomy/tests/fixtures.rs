@@ -23,32 +23,7 @@ fn test_models_compile() {
 fn default_model_is_hand38_with_the_missions_24_dof_and_38_muscles() {
     let model = default_model();
     assert_eq!(model.name(), "hand38");
-    let dofs = [
-        "elbow_flexion",
-        "pro_sup",
-        "deviation",
-        "flexion",
-        "cmc_abduction",
-        "cmc_flexion",
-        "mp_flexion",
-        "ip_flexion",
-        "mcp2_flexion",
-        "mcp2_abduction",
-        "pm2_flexion",
-        "md2_flexion",
-        "mcp3_flexion",
-        "mcp3_abduction",
-        "pm3_flexion",
-        "md3_flexion",
-        "mcp4_flexion",
-        "mcp4_abduction",
-        "pm4_flexion",
-        "md4_flexion",
-        "mcp5_flexion",
-        "mcp5_abduction",
-        "pm5_flexion",
-        "md5_flexion",
-    ];
+    let dofs = manus_anatomy::HAND24_DOFS;
     assert_eq!(model.joint_name(), dofs);
     let roster = [
         "BRD", "ANC", "PT", "PQ", "SUP", "FCR", "PL", "FCU", "ECRL", "ECRB", "ECU", "FDS2", "FDS3",

@@ -13,32 +13,7 @@ use manus_kinematics::{forward, inverse_dynamics, DynamicsData, KinematicsData, 
 use nalgebra::Vector3;
 
 fn myoarm24() -> Model {
-    let keep = [
-        "elbow_flexion",
-        "pro_sup",
-        "deviation",
-        "flexion",
-        "cmc_abduction",
-        "cmc_flexion",
-        "mp_flexion",
-        "ip_flexion",
-        "mcp2_flexion",
-        "mcp2_abduction",
-        "pm2_flexion",
-        "md2_flexion",
-        "mcp3_flexion",
-        "mcp3_abduction",
-        "pm3_flexion",
-        "md3_flexion",
-        "mcp4_flexion",
-        "mcp4_abduction",
-        "pm4_flexion",
-        "md4_flexion",
-        "mcp5_flexion",
-        "mcp5_abduction",
-        "pm5_flexion",
-        "md5_flexion",
-    ];
+    let keep = manus_anatomy::HAND24_DOFS;
     let path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/mjcf/myoarm/myoarm_manus.xml");
     let options = MjcfOptions {

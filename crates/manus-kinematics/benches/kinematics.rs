@@ -10,32 +10,7 @@ use manus_anatomy::mjcf::{import_file, MjcfOptions};
 use manus_anatomy::{compile, Model};
 use manus_kinematics::{forward, muscle_paths, KinematicsData};
 
-const MYOARM_DOFS: [&str; 24] = [
-    "elbow_flexion",
-    "pro_sup",
-    "deviation",
-    "flexion",
-    "cmc_abduction",
-    "cmc_flexion",
-    "mp_flexion",
-    "ip_flexion",
-    "mcp2_flexion",
-    "mcp2_abduction",
-    "pm2_flexion",
-    "md2_flexion",
-    "mcp3_flexion",
-    "mcp3_abduction",
-    "pm3_flexion",
-    "md3_flexion",
-    "mcp4_flexion",
-    "mcp4_abduction",
-    "pm4_flexion",
-    "md4_flexion",
-    "mcp5_flexion",
-    "mcp5_abduction",
-    "pm5_flexion",
-    "md5_flexion",
-];
+const MYOARM_DOFS: [&str; 24] = manus_anatomy::HAND24_DOFS;
 
 fn import(file: &str, keep: Option<&[&str]>) -> Model {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))

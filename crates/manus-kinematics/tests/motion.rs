@@ -9,32 +9,7 @@ use manus_kinematics::motion::{Motion, MotionFault, MotionSpec};
 use manus_kinematics::{forward, inverse_dynamics, DynamicsData, ExternalLoad, KinematicsData};
 use nalgebra::Vector3;
 
-const DOFS: [&str; 24] = [
-    "elbow_flexion",
-    "pro_sup",
-    "deviation",
-    "flexion",
-    "cmc_abduction",
-    "cmc_flexion",
-    "mp_flexion",
-    "ip_flexion",
-    "mcp2_flexion",
-    "mcp2_abduction",
-    "pm2_flexion",
-    "md2_flexion",
-    "mcp3_flexion",
-    "mcp3_abduction",
-    "pm3_flexion",
-    "md3_flexion",
-    "mcp4_flexion",
-    "mcp4_abduction",
-    "pm4_flexion",
-    "md4_flexion",
-    "mcp5_flexion",
-    "mcp5_abduction",
-    "pm5_flexion",
-    "md5_flexion",
-];
+const DOFS: [&str; 24] = manus_anatomy::HAND24_DOFS;
 
 fn repo() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")

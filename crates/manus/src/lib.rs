@@ -9,6 +9,24 @@ pub use manus_kinematics as kinematics;
 pub use manus_muscle as muscle;
 
 pub mod moment_arms;
+
+/// Each muscle's Hill-model parameters, as manus-muscle takes them, from a compiled model.
+pub fn muscle_params(model: &anatomy::Model) -> Vec<muscle::MuscleParams> {
+    model
+        .muscle_ids()
+        .map(|m| {
+            let i = m.index();
+            muscle::MuscleParams {
+                f_max: model.muscle_f_max()[i],
+                optimal_fiber_length: model.muscle_optimal_fiber_length()[i],
+                tendon_slack_length: model.muscle_tendon_slack_length()[i],
+                pennation: model.muscle_pennation()[i],
+                ia: model.muscle_ia()[i],
+            }
+        })
+        .collect()
+}
+
 pub mod motions;
 pub mod output;
 pub mod plot;

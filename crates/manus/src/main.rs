@@ -454,33 +454,7 @@ fn invalid(err: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(2)
 }
 
-/// The mission's 24 DoF, in MyoArm's names and order (docs/conventions.md).
-const HAND24: [&str; 24] = [
-    "elbow_flexion",
-    "pro_sup",
-    "deviation",
-    "flexion",
-    "cmc_abduction",
-    "cmc_flexion",
-    "mp_flexion",
-    "ip_flexion",
-    "mcp2_flexion",
-    "mcp2_abduction",
-    "pm2_flexion",
-    "md2_flexion",
-    "mcp3_flexion",
-    "mcp3_abduction",
-    "pm3_flexion",
-    "md3_flexion",
-    "mcp4_flexion",
-    "mcp4_abduction",
-    "pm4_flexion",
-    "md4_flexion",
-    "mcp5_flexion",
-    "mcp5_abduction",
-    "pm5_flexion",
-    "md5_flexion",
-];
+const HAND24: [&str; 24] = anatomy::HAND24_DOFS;
 
 impl MotionArgs {
     fn load(&self, model: &Model) -> Result<Trajectory, ExitCode> {

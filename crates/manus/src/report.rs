@@ -233,19 +233,11 @@ pub fn capacity_table(
     data: &crate::kinematics::KinematicsData,
     c: &crate::muscle::MuscleConstants,
 ) -> String {
-    use crate::muscle::MuscleParams;
     let n = model.n_muscles();
-    let at_length: Vec<f64> = (0..n)
-        .map(|m| {
-            let p = MuscleParams {
-                f_max: model.muscle_f_max()[m],
-                optimal_fiber_length: model.muscle_optimal_fiber_length()[m],
-                tendon_slack_length: model.muscle_tendon_slack_length()[m],
-                pennation: model.muscle_pennation()[m],
-                ia: model.muscle_ia()[m],
-            };
-            p.state(1.0, data.muscle_length()[m], c).force
-        })
+    let at_length: Vec<f64> = crate::muscle_params(model)
+        .iter()
+        .enumerate()
+        .map(|(m, p)| p.state(1.0, data.muscle_length()[m], c).force)
         .collect();
     let mut out = String::from(
         "Isometric torque capacity [N m]: sum of max(0, +-r) F over the muscles, with F = f_max, and\n\

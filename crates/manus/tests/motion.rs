@@ -22,32 +22,7 @@ fn myoarm_path() -> String {
 }
 
 fn hand24() -> Model {
-    let dofs = [
-        "elbow_flexion",
-        "pro_sup",
-        "deviation",
-        "flexion",
-        "cmc_abduction",
-        "cmc_flexion",
-        "mp_flexion",
-        "ip_flexion",
-        "mcp2_flexion",
-        "mcp2_abduction",
-        "pm2_flexion",
-        "md2_flexion",
-        "mcp3_flexion",
-        "mcp3_abduction",
-        "pm3_flexion",
-        "md3_flexion",
-        "mcp4_flexion",
-        "mcp4_abduction",
-        "pm4_flexion",
-        "md4_flexion",
-        "mcp5_flexion",
-        "mcp5_abduction",
-        "pm5_flexion",
-        "md5_flexion",
-    ];
+    let dofs = manus::anatomy::HAND24_DOFS;
     let options = MjcfOptions {
         keep_joints: Some(dofs.iter().map(|s| s.to_string()).collect()),
         ..MjcfOptions::default()
@@ -343,8 +318,9 @@ fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
     use manus::kinematics::{
         forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData,
     };
-    use manus::muscle::{MuscleConstants, MuscleParams};
+    use manus::muscle::MuscleConstants;
     let model = manus::anatomy::default_model();
+    let params = manus::muscle_params(&model);
     let c = MuscleConstants::PAPER;
     let mut kin = KinematicsData::new(&model);
     let mut dy = DynamicsData::new(&model);
@@ -360,14 +336,7 @@ fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
             for j in 0..model.n_dof() {
                 let tau = dy.torque()[j];
                 let mut cap = 0.0;
-                for m in 0..model.n_muscles() {
-                    let p = MuscleParams {
-                        f_max: model.muscle_f_max()[m],
-                        optimal_fiber_length: model.muscle_optimal_fiber_length()[m],
-                        tendon_slack_length: model.muscle_tendon_slack_length()[m],
-                        pennation: model.muscle_pennation()[m],
-                        ia: model.muscle_ia()[m],
-                    };
+                for (m, p) in params.iter().enumerate() {
                     let r = kin.moment_arm()[(j, m)] * tau.signum();
                     cap += r.max(0.0) * p.state(1.0, kin.muscle_length()[m], &c).force;
                 }
