@@ -233,7 +233,6 @@ pub fn capacity_table(
     data: &crate::kinematics::KinematicsData,
     c: &crate::muscle::MuscleConstants,
 ) -> String {
-    let n = model.n_muscles();
     let at_length: Vec<f64> = crate::muscle_params(model)
         .iter()
         .enumerate()
