@@ -1,12 +1,13 @@
 //! manus: real-time musculoskeletal simulation of the human hand and forearm.
 //!
 //! This is the facade (layer L3): it re-exports the layers below so that `manus::anatomy`,
-//! `manus::kinematics` etc. can be used directly, and holds what a user runs (reports, and
-//! later the simulator, file output and plots). Nothing below this crate depends on it.
+//! `manus::kinematics` etc. can be used directly, and holds what a user runs (reports, the
+//! simulator, file output and plots). Nothing below this crate depends on it.
 
 pub use manus_anatomy as anatomy;
 pub use manus_kinematics as kinematics;
 pub use manus_muscle as muscle;
+pub use manus_optim as optim;
 
 pub mod moment_arms;
 
@@ -33,5 +34,7 @@ pub mod plot;
 pub mod posture;
 pub mod render;
 pub mod report;
+pub mod results;
+pub mod simulate;
 pub mod sto;
 pub mod trajectory;

@@ -13,6 +13,8 @@ use manus::kinematics::{forward, inverse_dynamics, DynamicsData, KinematicsData}
 use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::output::write_atomic;
+use manus::results::{result_files, write_files, ResultError, ResultOptions};
+use manus::simulate::{BoundsMode, SimConfig, Simulator, SolverKind};
 use manus::sto::StoTable;
 use manus::trajectory::Trajectory;
 use manus::{moment_arms, plot, posture, render, report};
@@ -44,6 +46,38 @@ enum Command {
     /// The built-in movements and motion files.
     #[command(subcommand)]
     Motion(MotionCommand),
+    /// Simulate a movement: muscle forces, activations and strains of every frame, written as
+    /// OpenSim .sto files, summary.json and SVG plots.
+    Simulate {
+        #[command(flatten)]
+        motion: MotionArgs,
+        #[command(flatten)]
+        source: ModelSource,
+        /// A RON simulation config (gravity, solver, bounds, reserve_cost); flags override it.
+        #[arg(long, value_name = "FILE.ron")]
+        config: Option<PathBuf>,
+        /// Folder to write the results into.
+        #[arg(long, value_name = "DIR", default_value = "out")]
+        out: PathBuf,
+        /// Static-optimisation solver.
+        #[arg(long, value_enum)]
+        solver: Option<SolverArg>,
+        /// Force bounds: 0..Fmax (the paper, default) or from the muscle model at each frame's lengths.
+        #[arg(long, value_enum)]
+        bounds: Option<BoundsArg>,
+        /// No reserve torque generators: infeasible frames are reported with their residual.
+        #[arg(long, conflicts_with = "reserve_cost")]
+        no_reserves: bool,
+        /// Cost of the reserve torque generators (default 1e6).
+        #[arg(long, value_name = "COST")]
+        reserve_cost: Option<f64>,
+        /// Also write moment_arms.csv (time, dof, muscle, r_m).
+        #[arg(long)]
+        write_moment_arms: bool,
+        /// Muscles to plot (default: the index finger's).
+        #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
+        muscles: Vec<String>,
+    },
     /// Joint torques of a movement by inverse dynamics, written as an OpenSim .sto file.
     InverseDynamics {
         #[command(flatten)]
@@ -195,6 +229,18 @@ struct ModelSource {
         value_delimiter = ','
     )]
     dofs: Option<Vec<String>>,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum SolverArg {
+    Fast,
+    Clarabel,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum BoundsArg {
+    Muscle,
+    Fmax,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -362,6 +408,70 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             write_file(&out.join("angles.svg"), a.as_bytes())?;
             write_file(&out.join("torques.svg"), b.as_bytes())?;
         }
+        Command::Simulate {
+            motion,
+            source,
+            config,
+            out,
+            solver,
+            bounds,
+            no_reserves,
+            reserve_cost,
+            write_moment_arms,
+            muscles,
+        } => {
+            let loaded = source.load()?;
+            let model = &loaded.model;
+            let mut config = match config {
+                Some(path) => {
+                    let text = std::fs::read_to_string(&path).map_err(|e| {
+                        eprintln!("error: cannot read {}: {e}", path.display());
+                        ExitCode::from(1)
+                    })?;
+                    SimConfig::from_ron(&text)
+                        .map_err(|e| invalid(format!("{}: {e}", path.display())))?
+                }
+                None => SimConfig::default(),
+            };
+            if let Some(s) = solver {
+                config.solver = match s {
+                    SolverArg::Fast => SolverKind::Fast,
+                    SolverArg::Clarabel => SolverKind::Clarabel,
+                };
+            }
+            if let Some(b) = bounds {
+                config.bounds = match b {
+                    BoundsArg::Muscle => BoundsMode::Muscle,
+                    BoundsArg::Fmax => BoundsMode::Fmax,
+                };
+            }
+            if no_reserves {
+                config.reserve_cost = None;
+            }
+            if let Some(c) = reserve_cost {
+                config.reserve_cost = Some(c);
+            }
+            let t = motion.load(model)?;
+            let mut sim = Simulator::new(model, config.clone()).map_err(invalid)?;
+            let trial = sim.run(&t).map_err(invalid)?;
+            let options = ResultOptions {
+                moment_arms: write_moment_arms,
+                muscles,
+                model_origin: loaded.origin.clone(),
+            };
+            let files = result_files(model, &config, &trial, &options).map_err(|e| match e {
+                ResultError::UnknownMuscle(..) => invalid(e),
+                _ => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            })?;
+            let written = write_files(&out, &files).map_err(|e| {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            })?;
+            print!("{}", simulation_report(model, &trial, &written));
+        }
         Command::InverseDynamics {
             motion,
             source,
@@ -446,6 +556,54 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
         }
     }
     Ok(())
+}
+
+/// What a simulation produced, for the terminal.
+fn simulation_report(model: &Model, trial: &manus::simulate::Trial, written: &[PathBuf]) -> String {
+    use manus::optim::Status;
+    use manus::results::{median_p99, status_name};
+    use std::fmt::Write as _;
+    let frames = &trial.frames;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "simulated `{}`: {} frames on `{}` ({} DoF, {} muscles)",
+        trial.name,
+        frames.len(),
+        model.name(),
+        model.n_dof(),
+        model.n_muscles()
+    );
+    let mut counts = std::collections::BTreeMap::<&str, usize>::new();
+    for f in frames {
+        *counts.entry(status_name(&f.status)).or_default() += 1;
+    }
+    let list: Vec<String> = counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    let _ = writeln!(s, "static solve: {}", list.join(", "));
+    let worst = frames
+        .iter()
+        .filter_map(|f| match f.status {
+            Status::SolvedWithReserves { dof, torque } => Some((f.time, dof, torque)),
+            _ => None,
+        })
+        .max_by(|a, b| a.2.abs().total_cmp(&b.2.abs()));
+    if let Some((time, dof, torque)) = worst {
+        let _ = writeln!(
+            s,
+            "largest reserve torque: {torque:.3e} N m at {} (t = {time:.2} s); see reserves.sto",
+            model.joint_name()[dof]
+        );
+    }
+    let (median, p99) = median_p99(frames.iter().map(|f| f.times.total()));
+    let _ = writeln!(
+        s,
+        "per frame: median {median:.1} us, p99 {p99:.1} us ({:.0}x real time at 100 Hz)",
+        if median > 0.0 { 1e4 / median } else { 0.0 }
+    );
+    for p in written {
+        let _ = writeln!(s, "wrote {}", p.display());
+    }
+    s
 }
 
 /// Prints an input error and gives exit code 2.

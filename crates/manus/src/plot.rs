@@ -191,6 +191,122 @@ pub fn time_series_svg(
     Ok(svg)
 }
 
+/// A heat map of values in [0, 1] (e.g. activations): one row per name, time along x,
+/// averaged into at most `max_columns` time bins so the SVG stays small.
+pub fn heat_map_svg(
+    title: &str,
+    time: &[f64],
+    names: &[String],
+    // values[frame][row]
+    values: &[Vec<f64>],
+    max_columns: usize,
+) -> Result<String, PlotError> {
+    const WHAT: &str = "the heat map";
+    let n_frames = time.len().min(values.len());
+    let n_rows = names.len();
+    let (t0, t1) = match (time.first(), time.get(n_frames.max(1) - 1)) {
+        (Some(&a), Some(&b)) if b > a => (a, b),
+        (Some(&a), _) => (a, a + 1.0),
+        _ => (0.0, 1.0),
+    };
+    let columns = n_frames.clamp(1, max_columns.max(1));
+    let mut svg = String::new();
+    {
+        let height = (90 + 16 * n_rows as u32).max(300);
+        let root = SVGBackend::with_string(&mut svg, (1000, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err(WHAT))?;
+        let (map, legend) = root.split_horizontally(900);
+        let mut chart = ChartBuilder::on(&map)
+            .caption(title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(t0..t1, -0.5..(n_rows as f64 - 0.5))
+            .map_err(plot_err(WHAT))?;
+        let label = |y: &f64| {
+            let k = y.round();
+            if (y - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < n_rows {
+                names[k as usize].clone()
+            } else {
+                String::new()
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("time [s]")
+            .y_labels(n_rows.max(1))
+            .y_label_formatter(&label)
+            .y_label_style(("sans-serif", 11))
+            .draw()
+            .map_err(plot_err(WHAT))?;
+        let width = (t1 - t0) / columns as f64;
+        let mut cells = Vec::with_capacity(columns * n_rows);
+        for c in 0..columns {
+            let (a, b) = (
+                c * n_frames / columns,
+                ((c + 1) * n_frames / columns).max(c * n_frames / columns + 1),
+            );
+            for r in 0..n_rows {
+                let mean = (a..b.min(n_frames))
+                    .map(|f| values[f].get(r).copied().unwrap_or(0.0))
+                    .sum::<f64>()
+                    / (b.min(n_frames) - a).max(1) as f64;
+                let x = t0 + c as f64 * width;
+                cells.push(Rectangle::new(
+                    [(x, r as f64 - 0.5), (x + width, r as f64 + 0.5)],
+                    heat_colour(mean).filled(),
+                ));
+            }
+        }
+        chart.draw_series(cells).map_err(plot_err(WHAT))?;
+        // Colour scale.
+        let mut bar = ChartBuilder::on(&legend)
+            .margin_top(60)
+            .margin_bottom(55)
+            .margin_right(25)
+            .y_label_area_size(45)
+            .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+            .map_err(plot_err(WHAT))?;
+        bar.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_labels(6)
+            .y_label_style(("sans-serif", 12))
+            .draw()
+            .map_err(plot_err(WHAT))?;
+        bar.draw_series((0..50).map(|k| {
+            let v = k as f64 / 50.0;
+            Rectangle::new([(0.0, v), (1.0, v + 0.02)], heat_colour(v + 0.01).filled())
+        }))
+        .map_err(plot_err(WHAT))?;
+        root.present().map_err(plot_err(WHAT))?;
+    }
+    Ok(svg)
+}
+
+/// A sequential colour scale, white at 0 through yellow and orange to dark red at 1, with
+/// more contrast at the low end where most activations lie; values outside [0, 1] are clipped.
+fn heat_colour(v: f64) -> RGBColor {
+    const STOPS: [(f64, [f64; 3]); 5] = [
+        (0.0, [255.0, 255.0, 255.0]),
+        (0.1, [254.0, 224.0, 144.0]),
+        (0.3, [253.0, 141.0, 60.0]),
+        (0.6, [215.0, 48.0, 39.0]),
+        (1.0, [103.0, 0.0, 13.0]),
+    ];
+    let v = if v.is_finite() {
+        v.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let k = STOPS.iter().position(|s| v <= s.0).unwrap_or(4).max(1);
+    let ((v0, a), (v1, b)) = (STOPS[k - 1], STOPS[k]);
+    let t = (v - v0) / (v1 - v0);
+    let c = |i: usize| (a[i] + (b[i] - a[i]) * t).round() as u8;
+    RGBColor(c(0), c(1), c(2))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

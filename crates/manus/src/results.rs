@@ -1,0 +1,359 @@
+//! A simulated trial as files: OpenSim `.sto` tables, `summary.json`, SVG plots and optionally
+//! the moment arms in long format. Every file's bytes are made before the first is written, and
+//! each is written atomically, so a failure leaves no half-written result.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use manus_muscle::InverseStatus;
+use manus_optim::Status;
+
+use crate::anatomy::Model;
+use crate::output::{write_atomic, WriteError};
+use crate::plot::{self, PlotError};
+use crate::simulate::{SimConfig, Trial};
+use crate::sto::StoTable;
+
+/// The index finger's muscles, plotted by default (the paper's figures show the index finger).
+pub const INDEX_FINGER_MUSCLES: [&str; 7] = ["FDS2", "FDP2", "EDC", "EIP", "DI1", "DI2", "PI1"];
+/// The index finger's DoF, plotted by default.
+pub const INDEX_FINGER_DOFS: [&str; 4] = [
+    "mcp2_flexion",
+    "mcp2_abduction",
+    "pm2_flexion",
+    "md2_flexion",
+];
+
+/// What to write beside the standard files.
+#[derive(Debug, Clone, Default)]
+pub struct ResultOptions {
+    /// Also write `moment_arms.csv` (time, dof, muscle, r_m; nonzero entries).
+    pub moment_arms: bool,
+    /// Muscles to plot (default [`INDEX_FINGER_MUSCLES`] that the model has).
+    pub muscles: Vec<String>,
+    /// Where the model came from, for `summary.json`.
+    pub model_origin: String,
+}
+
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ResultError {
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error("no muscle named `{0}` to plot; the model's muscles are: {1}")]
+    UnknownMuscle(String, String),
+}
+
+/// Median and 99th percentile of `durations` [us].
+pub fn median_p99(durations: impl Iterator<Item = Duration>) -> (f64, f64) {
+    let mut v: Vec<f64> = durations.map(|d| d.as_secs_f64() * 1e6).collect();
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], v[((v.len() * 99) / 100).min(v.len() - 1)])
+}
+
+/// A short name of a frame's static status, for tables and JSON.
+pub fn status_name(s: &Status) -> &'static str {
+    match s {
+        Status::Solved => "Solved",
+        Status::SolvedWithReserves { .. } => "SolvedWithReserves",
+        Status::Infeasible { .. } => "Infeasible",
+        Status::MaxIterations => "MaxIterations",
+        Status::FellBack => "FellBack",
+        Status::NumericalError => "NumericalError",
+    }
+}
+
+/// A short name of how an activation was found.
+pub fn inverse_status_name(s: &InverseStatus) -> &'static str {
+    match s {
+        InverseStatus::Solved { .. } => "Solved",
+        InverseStatus::BelowPassiveFloor { .. } => "BelowPassiveFloor",
+        InverseStatus::AboveMaximum { .. } => "AboveMaximum",
+        InverseStatus::NoExactSolution { .. } => "NoExactSolution",
+        InverseStatus::InvalidInput => "InvalidInput",
+    }
+}
+
+/// The files of `trial` as (file name, bytes), in the order they are written.
+pub fn result_files(
+    model: &Model,
+    config: &SimConfig,
+    trial: &Trial,
+    options: &ResultOptions,
+) -> Result<Vec<(String, Vec<u8>)>, ResultError> {
+    let frames = &trial.frames;
+    let time: Vec<f64> = frames.iter().map(|f| f.time).collect();
+    let dofs = model.joint_name().to_vec();
+    let muscles = model.muscle_name().to_vec();
+    let table = |what: &str, columns: &[String], rows: Vec<Vec<f64>>| StoTable {
+        name: format!("{} {what}", trial.name),
+        in_degrees: false,
+        columns: columns.to_vec(),
+        time: time.clone(),
+        rows,
+    };
+    let per = |get: &dyn Fn(&crate::simulate::Frame) -> Vec<f64>| -> Vec<Vec<f64>> {
+        frames.iter().map(get).collect()
+    };
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut sto = |name: &str, t: StoTable| files.push((name.to_string(), t.to_text().into()));
+    sto(
+        "kinematics.sto",
+        table("joint angles [rad]", &dofs, per(&|f| f.q.clone())),
+    );
+    sto(
+        "torques.sto",
+        table(
+            "inverse-dynamics joint torques [N m]",
+            &dofs,
+            per(&|f| f.torque.clone()),
+        ),
+    );
+    sto(
+        "forces.sto",
+        table("muscle forces [N]", &muscles, per(&|f| f.force.clone())),
+    );
+    sto(
+        "activations.sto",
+        table(
+            "muscle activations [0-1]",
+            &muscles,
+            per(&|f| f.activation.clone()),
+        ),
+    );
+    sto(
+        "strains.sto",
+        table("fibre strains [-]", &muscles, per(&|f| f.strain.clone())),
+    );
+    sto(
+        "reserves.sto",
+        table("reserve torques [N m]", &dofs, per(&|f| f.reserve.clone())),
+    );
+    if options.moment_arms {
+        let mut csv = String::from("time,dof,muscle,r_m\n");
+        for f in frames {
+            for (i, m) in muscles.iter().enumerate() {
+                for (j, d) in dofs.iter().enumerate() {
+                    let r = f.moment_arm[(j, i)];
+                    if r != 0.0 {
+                        let _ = writeln!(csv, "{:.6},{d},{m},{r:.9e}", f.time);
+                    }
+                }
+            }
+        }
+        files.push(("moment_arms.csv".into(), csv.into()));
+    }
+    files.push((
+        "summary.json".into(),
+        summary(model, config, trial, options).into(),
+    ));
+
+    // Plots.
+    let chosen: Vec<String> = if options.muscles.is_empty() {
+        INDEX_FINGER_MUSCLES
+            .iter()
+            .filter(|m| model.muscle_id(m).is_some())
+            .map(|m| m.to_string())
+            .collect()
+    } else {
+        options.muscles.clone()
+    };
+    let mut muscle_index = Vec::new();
+    for name in &chosen {
+        let id = model
+            .muscle_id(name)
+            .ok_or_else(|| ResultError::UnknownMuscle(name.clone(), muscles.join(", ")))?;
+        muscle_index.push(id.index());
+    }
+    let dof_index: Vec<usize> = {
+        let index: Vec<usize> = INDEX_FINGER_DOFS
+            .iter()
+            .filter_map(|d| model.joint_id(d))
+            .map(|j| j.index())
+            .collect();
+        if index.is_empty() {
+            (0..dofs.len().min(6)).collect()
+        } else {
+            index
+        }
+    };
+    let series = |index: &[usize], names: &[String], get: &dyn Fn(usize, usize) -> f64| {
+        index
+            .iter()
+            .map(|&i| {
+                (
+                    names[i].clone(),
+                    (0..frames.len()).map(|k| get(k, i)).collect(),
+                )
+            })
+            .collect::<Vec<(String, Vec<f64>)>>()
+    };
+    let deg = 180.0 / std::f64::consts::PI;
+    let plots = [
+        (
+            "angles.svg",
+            plot::time_series_svg(
+                &format!("{}: joint angles", trial.name),
+                "angle [deg]",
+                &time,
+                &series(&dof_index, &dofs, &|k, j| frames[k].q[j] * deg),
+            )?,
+        ),
+        (
+            "torques.svg",
+            plot::time_series_svg(
+                &format!("{}: joint torques (inverse dynamics)", trial.name),
+                "torque [N m]",
+                &time,
+                &series(&dof_index, &dofs, &|k, j| frames[k].torque[j]),
+            )?,
+        ),
+        (
+            "forces.svg",
+            plot::time_series_svg(
+                &format!("{}: muscle forces", trial.name),
+                "force [N]",
+                &time,
+                &series(&muscle_index, &muscles, &|k, i| frames[k].force[i]),
+            )?,
+        ),
+        (
+            "activations.svg",
+            plot::time_series_svg(
+                &format!("{}: muscle activations", trial.name),
+                "activation [0-1]",
+                &time,
+                &series(&muscle_index, &muscles, &|k, i| frames[k].activation[i]),
+            )?,
+        ),
+        (
+            "activation_heatmap.svg",
+            plot::heat_map_svg(
+                &format!(
+                    "{}: activations of all {} muscles",
+                    trial.name,
+                    muscles.len()
+                ),
+                &time,
+                &muscles,
+                &frames
+                    .iter()
+                    .map(|f| f.activation.clone())
+                    .collect::<Vec<_>>(),
+                100,
+            )?,
+        ),
+    ];
+    for (name, svg) in plots {
+        files.push((name.into(), svg.into()));
+    }
+    Ok(files)
+}
+
+/// Writes `files` into `dir` (created if needed), each atomically; returns the paths.
+pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> Result<Vec<PathBuf>, WriteError> {
+    let mut written = Vec::with_capacity(files.len());
+    for (name, bytes) in files {
+        let path = dir.join(name);
+        write_atomic(&path, bytes)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+fn summary(model: &Model, config: &SimConfig, trial: &Trial, options: &ResultOptions) -> String {
+    let frames = &trial.frames;
+    let dofs = model.joint_name();
+    let mut counts = std::collections::BTreeMap::<&str, usize>::new();
+    for f in frames {
+        *counts.entry(status_name(&f.status)).or_default() += 1;
+    }
+    // Frames that needed reserves, as [first, last] runs.
+    let mut reserve_runs: Vec<[usize; 2]> = Vec::new();
+    for (k, f) in frames.iter().enumerate() {
+        if matches!(f.status, Status::SolvedWithReserves { .. }) {
+            match reserve_runs.last_mut() {
+                Some(run) if run[1] + 1 == k => run[1] = k,
+                _ => reserve_runs.push([k, k]),
+            }
+        }
+    }
+    let n_reserve_frames: usize = reserve_runs.iter().map(|r| r[1] - r[0] + 1).sum();
+    let mut activation_counts = std::collections::BTreeMap::<&str, usize>::new();
+    for f in frames {
+        for s in &f.activation_status {
+            *activation_counts.entry(inverse_status_name(s)).or_default() += 1;
+        }
+    }
+    let largest_reserve: serde_json::Map<String, serde_json::Value> = dofs
+        .iter()
+        .enumerate()
+        .filter_map(|(j, d)| {
+            let worst = frames.iter().map(|f| f.reserve[j]).fold(0.0f64, |a, r| {
+                if r.abs() > a.abs() {
+                    r
+                } else {
+                    a
+                }
+            });
+            (worst.abs() > manus_optim::RESERVE_THRESHOLD)
+                .then(|| (d.clone(), serde_json::json!(worst)))
+        })
+        .collect();
+    let stage = |get: &dyn Fn(&crate::simulate::Frame) -> Duration| {
+        let (median, p99) = median_p99(frames.iter().map(get));
+        serde_json::json!({ "median_us": median, "p99_us": p99 })
+    };
+    let (total_median, _) = median_p99(frames.iter().map(|f| f.times.total()));
+    let dt = if frames.len() > 1 {
+        (frames[frames.len() - 1].time - frames[0].time) / (frames.len() - 1) as f64
+    } else {
+        0.0
+    };
+    let worst_residual = frames
+        .iter()
+        .map(|f| f.torque_residual)
+        .fold(0.0f64, f64::max);
+    let value = serde_json::json!({
+        "model": {
+            "name": model.name(),
+            "origin": options.model_origin,
+            "n_dof": model.n_dof(),
+            "n_muscles": model.n_muscles(),
+        },
+        "motion": { "name": trial.name, "frames": frames.len(), "dt_s": dt },
+        "config": {
+            "solver": format!("{:?}", config.solver),
+            "bounds": format!("{:?}", config.bounds),
+            "reserve_cost": config.reserve_cost,
+            "gravity": config.gravity,
+            "criterion": "quadratic (p = 2)",
+            "strain_mode": "Kinematic",
+        },
+        "statuses": counts,
+        "frames_with_reserves": n_reserve_frames,
+        "reserve_frame_runs": reserve_runs,
+        "activation_statuses": activation_counts,
+        "largest_reserve_torque_nm": largest_reserve,
+        "worst_torque_residual_nm": worst_residual,
+        "mean_static_iterations": frames.iter().map(|f| f.iterations).sum::<usize>() as f64
+            / frames.len().max(1) as f64,
+        "latency": {
+            "kinematics": stage(&|f| f.times.kinematics),
+            "inverse_dynamics": stage(&|f| f.times.inverse_dynamics),
+            "static_optimisation": stage(&|f| f.times.static_optimisation),
+            "activation": stage(&|f| f.times.activation),
+            "frame": stage(&|f| f.times.total()),
+            "real_time_factor": if total_median > 0.0 { dt * 1e6 / total_median } else { 0.0 },
+        },
+    });
+    let mut text = serde_json::to_string_pretty(&value).unwrap_or_default();
+    text.push('\n');
+    text
+}

@@ -1,0 +1,416 @@
+//! The simulator: one frame of a movement in, every muscle's force, activation and strain out.
+//!
+//! Per frame: forward kinematics -> muscle paths and moment arms R -> inverse dynamics tau ->
+//! static forces (min sum (F_i/Fmax_i)^2 s.t. R F (+ reserves) = tau, the paper's eq. 1-2) ->
+//! activations and strains (the paper's section 4, strain mode `Kinematic`, see
+//! [`manus_optim::activation`]). [`Simulator`] owns every buffer, so [`Simulator::step`]
+//! allocates nothing; the fast solver is warm-started from the previous step.
+//!
+//! Only the quadratic criterion (p = 2) is built; p = 3 and min/max are not (issue #6).
+
+use std::time::{Duration, Instant};
+
+use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
+use manus_optim::activation::{activation_strain, muscle_bounds, MuscleActivation};
+use manus_optim::{ClarabelSolver, DualSolver, StaticProblem, StaticSolution, Status};
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::anatomy::Model;
+use crate::kinematics::dynamics::DynamicsError;
+use crate::kinematics::{
+    forward, inverse_dynamics, muscle_paths, DynamicsData, ExternalLoad, KinematicsData,
+    PostureError,
+};
+use crate::trajectory::Trajectory;
+
+/// Which static-optimisation solver answers each frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum SolverKind {
+    /// Semismooth Newton on the dual ([`DualSolver`]); if it does not converge, the frame is
+    /// solved again by clarabel and its status says `FellBack`.
+    #[default]
+    Fast,
+    /// clarabel, kept across frames ([`ClarabelSolver`]).
+    Clarabel,
+}
+
+/// Force bounds of the static problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum BoundsMode {
+    /// 0 <= F <= Fmax, the paper's eq. 2 (the default). A force below a stretched muscle's
+    /// passive floor then gets a = 0 and activation status `BelowPassiveFloor`.
+    #[default]
+    Fmax,
+    /// From the muscle model at the frame's lengths: the passive floor F(a = 0) to the largest
+    /// force at a = 1, so that every force has an activation (posture-dependent bounds).
+    Muscle,
+}
+
+/// Everything that configures a simulation; RON-loadable (`manus simulate --config FILE`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// Gravity in the model's world frame [m/s^2].
+    pub gravity: [f64; 3],
+    pub solver: SolverKind,
+    pub bounds: BoundsMode,
+    /// Cost of the per-DoF reserve torque generators (`None`: no reserves; infeasible frames are
+    /// then reported with their residual). Default [`manus_optim::DEFAULT_RESERVE_COST`].
+    pub reserve_cost: Option<f64>,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            gravity: [0.0, 0.0, -9.81],
+            solver: SolverKind::Fast,
+            bounds: BoundsMode::Fmax,
+            reserve_cost: Some(manus_optim::DEFAULT_RESERVE_COST),
+        }
+    }
+}
+
+impl SimConfig {
+    /// Parses a RON configuration; missing fields take their defaults.
+    pub fn from_ron(text: &str) -> Result<SimConfig, ConfigError> {
+        let c: SimConfig = ron::from_str(text).map_err(|e| ConfigError(e.to_string()))?;
+        c.check()?;
+        Ok(c)
+    }
+
+    /// Checks the numbers (finite gravity, a positive finite reserve cost).
+    pub fn check(&self) -> Result<(), ConfigError> {
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(ConfigError(format!(
+                "gravity {:?} must be three finite numbers",
+                self.gravity
+            )));
+        }
+        if let Some(c) = self.reserve_cost {
+            if !(c.is_finite() && c > 0.0) {
+                return Err(ConfigError(format!(
+                    "reserve_cost {c} must be a positive number (or None for no reserves)"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A configuration that cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("simulation config: {0}")]
+pub struct ConfigError(pub String);
+
+/// A frame that cannot be simulated, naming the frame.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    #[error("frame {frame} (t = {time} s): {source}")]
+    Posture {
+        frame: usize,
+        time: f64,
+        source: PostureError,
+    },
+    #[error("frame {frame} (t = {time} s): {source}")]
+    Dynamics {
+        frame: usize,
+        time: f64,
+        source: DynamicsError,
+    },
+    #[error("frame {frame} (t = {time} s): the static problem is invalid: {message}")]
+    Problem {
+        frame: usize,
+        time: f64,
+        message: String,
+    },
+}
+
+/// Wall time of each stage of one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StageTimes {
+    /// Forward kinematics, muscle paths and moment arms.
+    pub kinematics: Duration,
+    pub inverse_dynamics: Duration,
+    pub static_optimisation: Duration,
+    pub activation: Duration,
+}
+
+impl StageTimes {
+    pub fn total(&self) -> Duration {
+        self.kinematics + self.inverse_dynamics + self.static_optimisation + self.activation
+    }
+}
+
+/// The result of one frame. Vectors are per DoF (q, tau, reserve) or per muscle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// [s]
+    pub time: f64,
+    /// [rad]
+    pub q: Vec<f64>,
+    /// Inverse-dynamics torques [N m].
+    pub torque: Vec<f64>,
+    /// Musculotendon lengths [m].
+    pub length: Vec<f64>,
+    /// Moment arms r = -dL/dq [m], n_dof x n_muscles.
+    pub moment_arm: DMatrix<f64>,
+    /// Muscle forces [N].
+    pub force: Vec<f64>,
+    /// Activations in [0, 1].
+    pub activation: Vec<f64>,
+    /// Fibre strains.
+    pub strain: Vec<f64>,
+    /// How each activation was found.
+    pub activation_status: Vec<InverseStatus>,
+    /// Reserve torques [N m].
+    pub reserve: Vec<f64>,
+    /// The static solve's status, iterations and |R F + r - tau|_inf [N m].
+    pub status: Status,
+    pub iterations: usize,
+    pub torque_residual: f64,
+    pub times: StageTimes,
+}
+
+impl Frame {
+    fn new(n_dof: usize, n_muscles: usize) -> Frame {
+        Frame {
+            time: 0.0,
+            q: vec![0.0; n_dof],
+            torque: vec![0.0; n_dof],
+            length: vec![0.0; n_muscles],
+            moment_arm: DMatrix::zeros(n_dof, n_muscles),
+            force: vec![0.0; n_muscles],
+            activation: vec![0.0; n_muscles],
+            strain: vec![0.0; n_muscles],
+            activation_status: vec![InverseStatus::InvalidInput; n_muscles],
+            reserve: vec![0.0; n_dof],
+            status: Status::Solved,
+            iterations: 0,
+            torque_residual: 0.0,
+            times: StageTimes::default(),
+        }
+    }
+}
+
+/// A simulated movement: its frames in order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trial {
+    pub name: String,
+    pub frames: Vec<Frame>,
+}
+
+/// Runs the pipeline frame by frame for one model; see the module docs.
+#[derive(Debug)]
+pub struct Simulator<'m> {
+    model: &'m Model,
+    config: SimConfig,
+    gravity: Vector3<f64>,
+    constants: MuscleConstants,
+    params: Vec<MuscleParams>,
+    kin: KinematicsData,
+    dynamics: DynamicsData,
+    problem: StaticProblem,
+    solution: StaticSolution,
+    fast: DualSolver,
+    /// Built on first use (the reference solver, or the fast solver's fallback).
+    clarabel: Option<ClarabelSolver>,
+    activations: Vec<MuscleActivation>,
+    frame: Frame,
+    index: usize,
+}
+
+impl<'m> Simulator<'m> {
+    pub fn new(model: &'m Model, config: SimConfig) -> Result<Self, ConfigError> {
+        config.check()?;
+        let (m, n) = (model.n_dof(), model.n_muscles());
+        let f_max = DVector::from_column_slice(model.muscle_f_max());
+        let problem = StaticProblem {
+            moment_arm: DMatrix::zeros(m, n),
+            torque: DVector::zeros(m),
+            weight: DVector::from_element(n, 1.0),
+            lower: DVector::zeros(n),
+            upper: f_max.clone(),
+            f_max,
+            reserve_cost: config.reserve_cost,
+        };
+        let g = config.gravity;
+        Ok(Simulator {
+            model,
+            gravity: Vector3::new(g[0], g[1], g[2]),
+            config,
+            constants: MuscleConstants::PAPER,
+            params: crate::muscle_params(model),
+            kin: KinematicsData::new(model),
+            dynamics: DynamicsData::new(model),
+            problem,
+            solution: StaticSolution::zeros(m, n),
+            fast: DualSolver::new(m, n),
+            clarabel: None,
+            activations: vec![
+                MuscleActivation {
+                    activation: 0.0,
+                    strain: 0.0,
+                    status: InverseStatus::InvalidInput,
+                };
+                n
+            ],
+            frame: Frame::new(m, n),
+            index: 0,
+        })
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Forgets the previous frame (warm starts), as for the start of a new movement.
+    pub fn reset(&mut self) {
+        self.fast.reset();
+        self.index = 0;
+    }
+
+    /// Simulates one frame: posture `q` [rad], `qd` [rad/s], `qdd` [rad/s^2] and external loads
+    /// at `time` [s]. Allocates nothing (the first call with the clarabel solver builds it).
+    pub fn step(
+        &mut self,
+        time: f64,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        loads: &[ExternalLoad],
+    ) -> Result<&Frame, SimError> {
+        let frame = self.index;
+        let t0 = Instant::now();
+        forward(self.model, &mut self.kin, q).map_err(|source| SimError::Posture {
+            frame,
+            time,
+            source,
+        })?;
+        muscle_paths(self.model, &mut self.kin);
+        let t1 = Instant::now();
+        inverse_dynamics(
+            self.model,
+            &self.kin,
+            &mut self.dynamics,
+            qd,
+            qdd,
+            &self.gravity,
+            loads,
+        )
+        .map_err(|source| SimError::Dynamics {
+            frame,
+            time,
+            source,
+        })?;
+        let t2 = Instant::now();
+
+        let p = &mut self.problem;
+        p.moment_arm.copy_from(self.kin.moment_arm());
+        p.torque.copy_from_slice(self.dynamics.torque());
+        let lengths = self.kin.muscle_length();
+        match self.config.bounds {
+            BoundsMode::Muscle => muscle_bounds(
+                &self.params,
+                lengths,
+                &self.constants,
+                p.lower.as_mut_slice(),
+                p.upper.as_mut_slice(),
+            ),
+            BoundsMode::Fmax => {
+                p.lower.fill(0.0);
+                p.upper.copy_from(&p.f_max);
+            }
+        }
+        p.validate().map_err(|e| SimError::Problem {
+            frame,
+            time,
+            message: e.to_string(),
+        })?;
+        match self.config.solver {
+            SolverKind::Fast => {
+                self.fast.solve(p, &mut self.solution);
+                if matches!(
+                    self.solution.status,
+                    Status::MaxIterations | Status::NumericalError
+                ) {
+                    let c = self.clarabel.get_or_insert_with(|| {
+                        ClarabelSolver::new(p.n_dof(), p.n_muscles(), p.reserve_cost.is_some())
+                    });
+                    c.solve(p, &mut self.solution);
+                    if !matches!(self.solution.status, Status::NumericalError) {
+                        self.solution.status = Status::FellBack;
+                    }
+                    // The fast solver's multipliers are not this frame's: start it cold next.
+                    self.fast.reset();
+                }
+            }
+            SolverKind::Clarabel => {
+                let c = self.clarabel.get_or_insert_with(|| {
+                    ClarabelSolver::new(p.n_dof(), p.n_muscles(), p.reserve_cost.is_some())
+                });
+                c.solve(p, &mut self.solution);
+            }
+        }
+        let s = &mut self.solution;
+        if s.force
+            .iter()
+            .chain(s.reserve.iter())
+            .any(|x| !x.is_finite())
+        {
+            // Never let a failed solve put NaN into results: zero forces, say so.
+            s.force.fill(0.0);
+            s.reserve.fill(0.0);
+            s.status = Status::NumericalError;
+        }
+        let t3 = Instant::now();
+        activation_strain(
+            &self.params,
+            lengths,
+            s.force.as_slice(),
+            &self.constants,
+            &mut self.activations,
+        );
+        let t4 = Instant::now();
+
+        let out = &mut self.frame;
+        out.time = time;
+        out.q.copy_from_slice(q);
+        out.torque.copy_from_slice(self.dynamics.torque());
+        out.length.copy_from_slice(lengths);
+        out.moment_arm.copy_from(self.kin.moment_arm());
+        out.force.copy_from_slice(s.force.as_slice());
+        out.reserve.copy_from_slice(s.reserve.as_slice());
+        for (i, a) in self.activations.iter().enumerate() {
+            out.activation[i] = a.activation;
+            out.strain[i] = a.strain;
+            out.activation_status[i] = a.status;
+        }
+        out.status = s.status;
+        out.iterations = s.iterations;
+        out.torque_residual = s.torque_residual;
+        out.times = StageTimes {
+            kinematics: t1 - t0,
+            inverse_dynamics: t2 - t1,
+            static_optimisation: t3 - t2,
+            activation: t4 - t3,
+        };
+        self.index += 1;
+        Ok(&self.frame)
+    }
+
+    /// Simulates every frame of `t` from a cold start.
+    pub fn run(&mut self, t: &Trajectory) -> Result<Trial, SimError> {
+        self.reset();
+        let mut frames = Vec::with_capacity(t.n_frames());
+        for k in 0..t.n_frames() {
+            let f = self.step(t.time[k], &t.q[k], &t.qd[k], &t.qdd[k], &t.loads[k])?;
+            frames.push(f.clone());
+        }
+        Ok(Trial {
+            name: t.name.clone(),
+            frames,
+        })
+    }
+}

@@ -1,0 +1,308 @@
+//! The simulator end to end on the default model: identities every frame must satisfy, the two
+//! solvers against each other, determinism, result files that read back, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use manus::anatomy::{default_model, Model};
+use manus::motions::{self, TableOptions};
+use manus::muscle::{InverseStatus, MuscleConstants};
+use manus::optim::Status;
+use manus::results::{result_files, ResultOptions};
+use manus::simulate::{BoundsMode, SimConfig, Simulator, SolverKind, Trial};
+use manus::sto::StoTable;
+
+fn trial(model: &Model, motion: &str, config: SimConfig) -> Trial {
+    let t = motions::load(motion, model, TableOptions::default()).unwrap();
+    Simulator::new(model, config).unwrap().run(&t).unwrap()
+}
+
+fn manus(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_manus"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("manus-simulate-{}-{name}", std::process::id()))
+}
+
+/// hand38 cannot produce every finger torque of these movements with F >= 0 (one EDC for four
+/// fingers, no lumbricals: issue #10), so frames are solved with reserves. These are limits on
+/// the largest reserve torque per motion [N m], above what was measured with 0..Fmax bounds
+/// (open-close 7.0e-3 at mcp4_abduction; pinch 3.0e-2 at md2_flexion under the 5 N tip
+/// force), so that a regression in the model or the solver fails here.
+const RESERVE_LIMITS: [(&str, f64); 2] = [("open-close", 0.01), ("pinch", 0.04)];
+
+#[test]
+fn every_frame_meets_the_torques_and_the_bounds() {
+    let model = default_model();
+    let f_max = model.muscle_f_max();
+    for (motion, reserve_limit) in RESERVE_LIMITS {
+        let trial = trial(&model, motion, SimConfig::default());
+        assert_eq!(trial.frames.len(), 201, "{motion}");
+        for (k, f) in trial.frames.iter().enumerate() {
+            assert!(
+                matches!(f.status, Status::Solved | Status::SolvedWithReserves { .. }),
+                "{motion} frame {k}: {:?}",
+                f.status
+            );
+            // R F + r = tau, recomputed from the frame's own moment arms. Tolerance: on frames
+            // with reserves the fast solver accepts the rounding floor 64 eps |lambda| k |R_i|^2
+            // (lambda ~ 1e4 here; manus-optim fast.rs), measured up to 6.5e-8 relative.
+            let scale = f.torque.iter().fold(1.0f64, |a, t| a.max(t.abs()));
+            for j in 0..model.n_dof() {
+                let rf: f64 = (0..model.n_muscles())
+                    .map(|i| f.moment_arm[(j, i)] * f.force[i])
+                    .sum();
+                let err = (rf + f.reserve[j] - f.torque[j]).abs();
+                assert!(err <= 1e-7 * scale, "{motion} frame {k} dof {j}: {err}");
+                assert!(
+                    f.reserve[j].abs() <= reserve_limit,
+                    "{motion} frame {k} dof {j}"
+                );
+            }
+            for (i, &fm) in f_max.iter().enumerate() {
+                assert!(
+                    f.force[i] >= -1e-12 * fm && f.force[i] <= fm * (1.0 + 1e-12),
+                    "{motion} frame {k} muscle {i}: {}",
+                    f.force[i]
+                );
+                assert!(
+                    (0.0..=1.0).contains(&f.activation[i]),
+                    "{motion} frame {k} muscle {i}: a = {}",
+                    f.activation[i]
+                );
+                assert!(f.strain[i].is_finite());
+            }
+        }
+    }
+}
+
+#[test]
+fn activations_reproduce_the_forces_through_the_muscle_model() {
+    let model = default_model();
+    let params = manus::muscle_params(&model);
+    let c = MuscleConstants::PAPER;
+    // With bounds from the muscle model every force has an activation.
+    let config = SimConfig {
+        bounds: BoundsMode::Muscle,
+        ..SimConfig::default()
+    };
+    let trial = trial(&model, "open-close", config);
+    let mut solved = 0;
+    for (k, f) in trial.frames.iter().enumerate() {
+        for (i, p) in params.iter().enumerate() {
+            match f.activation_status[i] {
+                InverseStatus::Solved { .. } => {
+                    let back = p.state(f.activation[i], f.length[i], &c);
+                    // activation_for's tolerance is 1e-12 Fmax; the strain is the state's.
+                    assert!(
+                        (back.force - f.force[i]).abs() <= 1e-9 * p.f_max,
+                        "frame {k} muscle {i}: F(a) = {} vs {}",
+                        back.force,
+                        f.force[i]
+                    );
+                    assert_eq!(back.strain, f.strain[i]);
+                    solved += 1;
+                }
+                // A force inside a jump of F(a) (the strain leaves its range as a changes).
+                InverseStatus::NoExactSolution { .. } => {}
+                other => panic!("frame {k} muscle {i}: {other:?}"),
+            }
+        }
+    }
+    // Nearly all muscle-frames have an exact activation (a handful sit in a jump).
+    assert!(solved >= 201 * 38 * 99 / 100, "{solved}");
+}
+
+#[test]
+fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
+    let model = default_model();
+    let fast = trial(&model, "open-close", SimConfig::default());
+    let again = trial(&model, "open-close", SimConfig::default());
+    let clarabel = trial(
+        &model,
+        "open-close",
+        SimConfig {
+            solver: SolverKind::Clarabel,
+            ..SimConfig::default()
+        },
+    );
+    let f_max = model.muscle_f_max();
+    let mut worst = 0.0f64;
+    for k in 0..fast.frames.len() {
+        assert_eq!(fast.frames[k].force, again.frames[k].force, "frame {k}");
+        assert_eq!(fast.frames[k].activation, again.frames[k].activation);
+        for (i, &fm) in f_max.iter().enumerate() {
+            let d = (fast.frames[k].force[i] - clarabel.frames[k].force[i]).abs() / fm;
+            worst = worst.max(d);
+        }
+    }
+    // Every frame here needs reserves (multipliers ~1e4), which makes the dual ill-conditioned;
+    // measured worst 2.2e-6 of Fmax. On feasible problems the solvers agree to 1e-6 (manus-optim
+    // tests).
+    assert!(worst <= 1e-5, "worst force difference {worst:e} of Fmax");
+}
+
+#[test]
+fn result_files_read_back_with_the_right_columns() {
+    let model = default_model();
+    let config = SimConfig::default();
+    let trial = trial(&model, "pinch", config.clone());
+    let options = ResultOptions {
+        moment_arms: true,
+        ..ResultOptions::default()
+    };
+    let files = result_files(&model, &config, &trial, &options).unwrap();
+    let get = |name: &str| -> String {
+        let (_, bytes) = files.iter().find(|(n, _)| n == name).unwrap();
+        String::from_utf8(bytes.clone()).unwrap()
+    };
+    let muscles = model.muscle_name();
+    let dofs = model.joint_name();
+    for (name, columns, value) in [
+        ("forces.sto", muscles, 0usize),
+        ("activations.sto", muscles, 1),
+        ("strains.sto", muscles, 2),
+        ("kinematics.sto", dofs, 3),
+        ("torques.sto", dofs, 4),
+        ("reserves.sto", dofs, 5),
+    ] {
+        let table = StoTable::parse(&get(name)).unwrap();
+        assert_eq!(table.columns, columns, "{name}");
+        assert_eq!(table.rows.len(), trial.frames.len(), "{name}");
+        for (k, f) in trial.frames.iter().enumerate() {
+            assert!((table.time[k] - f.time).abs() < 1e-6);
+            let expected = match value {
+                0 => &f.force,
+                1 => &f.activation,
+                2 => &f.strain,
+                3 => &f.q,
+                4 => &f.torque,
+                _ => &f.reserve,
+            };
+            for (c, e) in expected.iter().enumerate() {
+                // Written with 9 decimals.
+                assert!(
+                    (table.rows[k][c] - e).abs() <= 1e-9 * (1.0 + e.abs()),
+                    "{name}"
+                );
+            }
+        }
+    }
+    let summary: serde_json::Value = serde_json::from_str(&get("summary.json")).unwrap();
+    assert_eq!(summary["motion"]["frames"], 201);
+    assert_eq!(summary["model"]["n_muscles"], 38);
+    let statuses = summary["statuses"].as_object().unwrap();
+    let total: u64 = statuses.values().map(|v| v.as_u64().unwrap()).sum();
+    assert_eq!(total, 201);
+    // Long-format moment arms: one row per nonzero entry per frame, values as computed.
+    let csv = get("moment_arms.csv");
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("time,dof,muscle,r_m"));
+    let nonzero: usize = trial
+        .frames
+        .iter()
+        .map(|f| f.moment_arm.iter().filter(|r| **r != 0.0).count())
+        .sum();
+    assert_eq!(lines.count(), nonzero);
+    for name in ["angles.svg", "forces.svg", "activation_heatmap.svg"] {
+        assert!(get(name).starts_with("<svg"), "{name}");
+    }
+    assert!(get("activation_heatmap.svg").contains("FDP2"));
+}
+
+#[test]
+fn the_cli_writes_every_result_and_rejects_bad_motions_without_output() {
+    let out_dir = tmp("ok");
+    let out = manus(&[
+        "simulate",
+        "--motion",
+        "open-close",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in [
+        "kinematics.sto",
+        "torques.sto",
+        "forces.sto",
+        "activations.sto",
+        "strains.sto",
+        "reserves.sto",
+        "summary.json",
+        "angles.svg",
+        "torques.svg",
+        "forces.svg",
+        "activations.svg",
+        "activation_heatmap.svg",
+    ] {
+        assert!(out_dir.join(name).is_file(), "{name}");
+    }
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("201 frames"), "{stdout}");
+
+    // A motion with an unknown DoF, and a table with a NaN: exit 2, the item named, no folder.
+    let unknown = tmp("unknown.ron");
+    std::fs::write(
+        &unknown,
+        "(name: \"bad\", dt: 0.01, postures: { \"a\": { \"mcp9_flexion\": 10.0 } }, \
+         phases: [(name: \"hold\", duration: 0.1, to: \"a\")])",
+    )
+    .unwrap();
+    let nan = tmp("nan.mot");
+    let mut body = String::from("bad\ninDegrees=yes\nendheader\ntime\tmcp2_flexion\n");
+    for k in 0..20 {
+        let v = if k == 4 { "NaN".into() } else { k.to_string() };
+        body.push_str(&format!("{:.2}\t{v}\n", k as f64 * 0.01));
+    }
+    std::fs::write(&nan, body).unwrap();
+    for (file, needle) in [(&unknown, "mcp9_flexion"), (&nan, "frame 4")] {
+        let dir = tmp("never");
+        let out = manus(&[
+            "simulate",
+            "--motion",
+            file.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(needle), "{err}");
+        assert!(!Path::new(&dir).exists(), "{} was created", dir.display());
+    }
+    // An unknown muscle to plot is an input error too, before anything is written.
+    let dir = tmp("muscle");
+    let out = manus(&[
+        "simulate",
+        "--motion",
+        "pinch",
+        "--muscles",
+        "FDP9",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("FDP9"));
+    assert!(!dir.exists());
+}
+
+#[test]
+fn config_files_are_checked() {
+    let c = SimConfig::from_ron("(solver: Clarabel, reserve_cost: Some(1e4))").unwrap();
+    assert_eq!(c.solver, SolverKind::Clarabel);
+    assert_eq!(c.bounds, BoundsMode::Fmax);
+    for bad in [
+        "(reserve_cost: Some(-1.0))",
+        "(gravity: (0.0, 0.0, inf))",
+        "(solverr: Fast)",
+    ] {
+        assert!(SimConfig::from_ron(bad).is_err(), "{bad}");
+    }
+}
