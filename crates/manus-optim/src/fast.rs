@@ -22,8 +22,9 @@ pub const MAX_NEWTON: usize = 60;
 pub const WARM_ITERATIONS: usize = 12;
 /// Torque residual accepted, relative to max(1, |tau|_inf) [N m / N m].
 pub const TORQUE_TOLERANCE: f64 = 1e-10;
-/// Cost of the internal reserves that measure how infeasible a frame without reserves is.
-const PENALTY_RESERVE_COST: f64 = crate::DEFAULT_RESERVE_COST;
+/// Cost of the internal reserves that measure how infeasible a frame without reserves is (dear,
+/// so that the forces are as close to meeting the torques as the bounds allow).
+const PENALTY_RESERVE_COST: f64 = 1e6;
 
 /// Fast solver for problems of one size (n_dof x n_muscles).
 #[derive(Debug, Clone)]

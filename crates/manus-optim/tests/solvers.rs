@@ -94,11 +94,11 @@ proptest! {
         let (fast, reference) = solve_both(&with);
         prop_assert!(matches!(fast.status, Status::SolvedWithReserves { dof, .. } if dof == j), "{:?}", fast.status);
         let kkt = with.kkt_residual_with_reserve(&fast.force, &fast.reserve, &fast.multiplier);
-        // With a 1e6 reserve cost carrying the torque, lambda = 2 c r is large and R F + r = tau
+        // With the reserve cost carrying a large torque, lambda = 2 c r is large and R F + r = tau
         // resolves to its rounding floor (fast.rs), about 1e-5 of the torque.
         prop_assert!(kkt.bounds <= 1e-12 * with.f_max.amax(), "{kkt:?}");
         prop_assert!(kkt.torque <= 1e-5 * (1.0 + with.torque.amax()), "{kkt:?}");
-        // clarabel stops short on some of these badly scaled frames (a 1e6 reserve cost
+        // clarabel may stop short on these badly scaled frames (an expensive reserve
         // carrying a large torque); where it solves, it agrees.
         match reference.status {
             Status::SolvedWithReserves { dof, .. } => {

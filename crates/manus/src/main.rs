@@ -68,7 +68,8 @@ enum Command {
         /// No reserve torque generators: infeasible frames are reported with their residual.
         #[arg(long, conflicts_with = "reserve_cost")]
         no_reserves: bool,
-        /// Cost of the reserve torque generators (default 1e6).
+        /// Cost c of the reserve torque generators, c r^2 in the criterion (default 1e6; see
+        /// manus_optim::DEFAULT_RESERVE_COST for the trade-off).
         #[arg(long, value_name = "COST")]
         reserve_cost: Option<f64>,
         /// Also write moment_arms.csv (time, dof, muscle, r_m).
@@ -77,6 +78,17 @@ enum Command {
         /// Muscles to plot (default: the index finger's).
         #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
         muscles: Vec<String>,
+    },
+    /// Latency of every stage on this machine, and the fast static solver against clarabel.
+    Bench {
+        #[command(flatten)]
+        source: ModelSource,
+        /// The movement to time (a built-in name or a motion file).
+        #[arg(long, value_name = "NAME|FILE", default_value = "open-close")]
+        motion: String,
+        /// Timed passes over the movement with the fast solver (after one warm-up pass).
+        #[arg(long, default_value_t = 10)]
+        passes: usize,
     },
     /// Joint torques of a movement by inverse dynamics, written as an OpenSim .sto file.
     InverseDynamics {
@@ -471,6 +483,17 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 ExitCode::from(1)
             })?;
             print!("{}", simulation_report(model, &trial, &written));
+        }
+        Command::Bench {
+            source,
+            motion,
+            passes,
+        } => {
+            let model = source.load()?.model;
+            let t = motions::load(&motion, &model, TableOptions::default()).map_err(invalid)?;
+            let config = SimConfig::default();
+            let report = manus::bench::run(&model, &t, &config, passes).map_err(invalid)?;
+            print!("{}", report.to_text(&model, &t.name, &config));
         }
         Command::InverseDynamics {
             motion,

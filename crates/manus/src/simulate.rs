@@ -107,6 +107,8 @@ pub struct ConfigError(pub String);
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SimError {
+    #[error("{0}")]
+    Config(String),
     #[error("frame {frame} (t = {time} s): {source}")]
     Posture {
         frame: usize,

@@ -32,7 +32,8 @@ fn tmp(name: &str) -> PathBuf {
 /// fingers, no lumbricals: issue #10), so frames are solved with reserves. These are limits on
 /// the largest reserve torque per motion [N m], above what was measured with 0..Fmax bounds
 /// (open-close 7.0e-3 at mcp4_abduction; pinch 3.0e-2 at md2_flexion under the 5 N tip
-/// force), so that a regression in the model or the solver fails here.
+/// force; default reserve cost 1e6), so that a regression in the model or the solver
+/// fails here.
 const RESERVE_LIMITS: [(&str, f64); 2] = [("open-close", 0.01), ("pinch", 0.04)];
 
 #[test]
@@ -140,9 +141,9 @@ fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
             worst = worst.max(d);
         }
     }
-    // Every frame here needs reserves (multipliers ~1e4), which makes the dual ill-conditioned;
-    // measured worst 2.2e-6 of Fmax. On feasible problems the solvers agree to 1e-6 (manus-optim
-    // tests).
+    // Every frame here needs reserves (multipliers ~1e4 at the default cost 1e6), which makes
+    // the problem ill-conditioned; measured worst 2.2e-6 of Fmax. With --reserve-cost 1e4 they
+    // agree within 1e-6, as on feasible problems (manus-optim tests).
     assert!(worst <= 1e-5, "worst force difference {worst:e} of Fmax");
 }
 
@@ -305,4 +306,29 @@ fn config_files_are_checked() {
     ] {
         assert!(SimConfig::from_ron(bad).is_err(), "{bad}");
     }
+}
+
+#[test]
+fn bench_reports_every_stage_and_the_speedup() {
+    let out = manus(&["bench", "--passes", "1"]);
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    for needle in [
+        "kinematics + R",
+        "inverse dynamics",
+        "static optimisation",
+        "activation/strain",
+        "whole frame",
+        "real-time factor at 1 kHz",
+    ] {
+        assert!(stdout.contains(needle), "{needle}: {stdout}");
+    }
+    let speedup: f64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("so_speedup_vs_clarabel: "))
+        .expect("a speedup line")
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(speedup.is_finite() && speedup > 0.0, "{speedup}");
 }

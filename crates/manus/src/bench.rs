@@ -1,0 +1,130 @@
+//! `manus bench`: per-stage latency of the simulator on this machine, and the fast static
+//! solver against clarabel (kept across frames) on the same frames, measured in the same run.
+
+use std::fmt::Write as _;
+use std::time::Duration;
+
+use crate::anatomy::Model;
+use crate::results::median_p99;
+use crate::simulate::{Frame, SimConfig, SimError, Simulator, SolverKind};
+use crate::trajectory::Trajectory;
+
+/// Latency figures of one benchmark run [us].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchReport {
+    pub frames: usize,
+    /// (stage, median, p99) for each stage and the whole frame (last).
+    pub stages: Vec<(&'static str, f64, f64)>,
+    /// Static-optimisation median with clarabel kept across frames [us].
+    pub clarabel_median: f64,
+    pub clarabel_p99: f64,
+}
+
+impl BenchReport {
+    /// Median latency of a whole frame [us].
+    pub fn frame_median(&self) -> f64 {
+        self.stages.last().map(|s| s.1).unwrap_or(0.0)
+    }
+
+    /// Fast static solve versus clarabel's, as a ratio of medians.
+    pub fn so_speedup(&self) -> f64 {
+        let fast = self
+            .stages
+            .iter()
+            .find(|s| s.0 == "static optimisation")
+            .map(|s| s.1)
+            .unwrap_or(0.0);
+        if fast > 0.0 {
+            self.clarabel_median / fast
+        } else {
+            0.0
+        }
+    }
+
+    pub fn to_text(&self, model: &Model, motion: &str, config: &SimConfig) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "manus bench: `{motion}` on `{}` ({} DoF, {} muscles), {} frames, one core, \
+             bounds {:?}, reserves {}",
+            model.name(),
+            model.n_dof(),
+            model.n_muscles(),
+            self.frames,
+            config.bounds,
+            match config.reserve_cost {
+                Some(c) => format!("cost {c:e}"),
+                None => "off".into(),
+            }
+        );
+        let _ = writeln!(
+            s,
+            "{:<24} {:>12} {:>12}",
+            "stage", "median [us]", "p99 [us]"
+        );
+        for (name, median, p99) in &self.stages {
+            let _ = writeln!(s, "{name:<24} {median:>12.2} {p99:>12.2}");
+        }
+        let _ = writeln!(
+            s,
+            "{:<24} {:>12.2} {:>12.2}",
+            "static opt. (clarabel)", self.clarabel_median, self.clarabel_p99
+        );
+        let m = self.frame_median();
+        if m > 0.0 {
+            let _ = writeln!(s, "frames per second: {:.0}", 1e6 / m);
+            let _ = writeln!(s, "real-time factor at 100 Hz: {:.1}", 1e4 / m);
+            let _ = writeln!(s, "real-time factor at 1 kHz: {:.2}", 1e3 / m);
+        }
+        let _ = writeln!(s, "so_speedup_vs_clarabel: {:.1}", self.so_speedup());
+        s
+    }
+}
+
+/// Runs `t` through the simulator `passes` times with the fast solver (after one warm-up pass)
+/// and once with clarabel, and reports the latencies.
+pub fn run(
+    model: &Model,
+    t: &Trajectory,
+    config: &SimConfig,
+    passes: usize,
+) -> Result<BenchReport, SimError> {
+    let fast_config = SimConfig {
+        solver: SolverKind::Fast,
+        ..config.clone()
+    };
+    let mut sim = Simulator::new(model, fast_config).map_err(config_error)?;
+    sim.run(t)?;
+    let mut frames: Vec<Frame> = Vec::with_capacity(passes * t.n_frames());
+    for _ in 0..passes.max(1) {
+        frames.extend(sim.run(t)?.frames);
+    }
+    let clarabel_config = SimConfig {
+        solver: SolverKind::Clarabel,
+        ..config.clone()
+    };
+    let mut reference = Simulator::new(model, clarabel_config).map_err(config_error)?;
+    let clarabel = reference.run(t)?;
+    let stage = |name: &'static str, get: fn(&Frame) -> Duration| {
+        let (median, p99) = median_p99(frames.iter().map(get));
+        (name, median, p99)
+    };
+    let (clarabel_median, clarabel_p99) =
+        median_p99(clarabel.frames.iter().map(|f| f.times.static_optimisation));
+    Ok(BenchReport {
+        frames: frames.len(),
+        stages: vec![
+            stage("kinematics + R", |f| f.times.kinematics),
+            stage("inverse dynamics", |f| f.times.inverse_dynamics),
+            stage("static optimisation", |f| f.times.static_optimisation),
+            stage("activation/strain", |f| f.times.activation),
+            stage("whole frame", |f| f.times.total()),
+        ],
+        clarabel_median,
+        clarabel_p99,
+    })
+}
+
+fn config_error(e: crate::simulate::ConfigError) -> SimError {
+    SimError::Config(e.0)
+}
