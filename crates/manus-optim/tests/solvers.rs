@@ -73,8 +73,16 @@ proptest! {
         let kkt = p.kkt_residual(&fast.force, &fast.multiplier);
         prop_assert!(kkt.bounds <= 1e-12 * p.f_max.amax());
         prop_assert!(kkt.stationarity <= 1e-6 * p.f_max.amax(), "{kkt:?}");
+        // clarabel is an interior-point method: where its own KKT stationarity residual
+        // exceeds 1e-6 of Fmax (seed 1020241999563419888: 2.1e-4 N, while the fast solution's is
+        // 0 and its objective lower), the forces may differ by that much.
+        let reference_kkt = p.kkt_residual(&reference.force, &reference.multiplier);
+        // (Objectives agree to the equality tolerances: R F = tau holds to 1e-8 relative.)
+        let (of, oc) = (p.objective(&fast.force), p.objective(&reference.force));
+        prop_assert!(of <= oc * (1.0 + 1e-8) + 1e-12, "objective fast {of:e} vs clarabel {oc:e}");
         for i in 0..p.n_muscles() {
-            prop_assert!((fast.force[i] - reference.force[i]).abs() <= 1e-6 * p.f_max[i],
+            let allowed = 1e-6 * p.f_max[i] + reference_kkt.stationarity;
+            prop_assert!((fast.force[i] - reference.force[i]).abs() <= allowed,
                 "muscle {i}: fast {} vs clarabel {}", fast.force[i], reference.force[i]);
         }
         // The optimum is no worse than the forces the torques came from.
@@ -95,9 +103,15 @@ proptest! {
         prop_assert!(matches!(fast.status, Status::SolvedWithReserves { dof, .. } if dof == j), "{:?}", fast.status);
         let kkt = with.kkt_residual_with_reserve(&fast.force, &fast.reserve, &fast.multiplier);
         // With the reserve cost carrying a large torque, lambda = 2 c r is large and R F + r = tau
-        // resolves to its rounding floor (fast.rs), about 1e-5 of the torque.
+        // resolves only to its rounding floor, 64 eps |lambda| max_i k_i |R_i|^2 (fast.rs): forces
+        // k_i R_i^T lambda carry an error eps |R_i| |lambda| k_i each. Usually about 1e-5 of the
+        // torque; up to 4.6e-4 (seed 16894920667558954893).
+        let stiffest = (0..with.n_muscles())
+            .map(|i| with.f_max[i].powi(2) / (2.0 * with.weight[i]) * with.moment_arm.column(i).norm_squared())
+            .fold(0.0, f64::max);
+        let floor = 64.0 * f64::EPSILON * fast.multiplier.amax() * stiffest;
         prop_assert!(kkt.bounds <= 1e-12 * with.f_max.amax(), "{kkt:?}");
-        prop_assert!(kkt.torque <= 1e-5 * (1.0 + with.torque.amax()), "{kkt:?}");
+        prop_assert!(kkt.torque <= (1e-5 * (1.0 + with.torque.amax())).max(floor), "{kkt:?} floor {floor:e}");
         // clarabel may stop short on these badly scaled frames (an expensive reserve
         // carrying a large torque); where it solves, it agrees.
         match reference.status {
