@@ -38,4 +38,5 @@ pub mod report;
 pub mod results;
 pub mod simulate;
 pub mod sto;
+pub mod stream;
 pub mod trajectory;

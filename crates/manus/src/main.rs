@@ -79,6 +79,18 @@ enum Command {
         #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
         muscles: Vec<String>,
     },
+    /// Read one posture per line on stdin (CSV, radians: q, or q, qd, qdd) and write one
+    /// result line per frame on stdout as soon as it is computed.
+    Stream {
+        #[command(flatten)]
+        source: ModelSource,
+        /// Frames per second of the input (for differentiating q when only q is given).
+        #[arg(long, default_value_t = 100.0)]
+        rate: f64,
+        /// A RON simulation config (gravity, solver, bounds, reserve_cost).
+        #[arg(long, value_name = "FILE.ron")]
+        config: Option<PathBuf>,
+    },
     /// Latency of every stage on this machine, and the fast static solver against clarabel.
     Bench {
         #[command(flatten)]
@@ -435,14 +447,7 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             let loaded = source.load()?;
             let model = &loaded.model;
             let mut config = match config {
-                Some(path) => {
-                    let text = std::fs::read_to_string(&path).map_err(|e| {
-                        eprintln!("error: cannot read {}: {e}", path.display());
-                        ExitCode::from(1)
-                    })?;
-                    SimConfig::from_ron(&text)
-                        .map_err(|e| invalid(format!("{}: {e}", path.display())))?
-                }
+                Some(path) => read_config(&path)?,
                 None => SimConfig::default(),
             };
             if let Some(s) = solver {
@@ -483,6 +488,26 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 ExitCode::from(1)
             })?;
             print!("{}", simulation_report(model, &trial, &written));
+        }
+        Command::Stream {
+            source,
+            rate,
+            config,
+        } => {
+            let model = source.load()?.model;
+            let config = match config {
+                Some(path) => read_config(&path)?,
+                None => SimConfig::default(),
+            };
+            let stdin = std::io::stdin().lock();
+            let stdout = std::io::stdout().lock();
+            manus::stream::run(&model, config, rate, stdin, stdout).map_err(|e| match e {
+                manus::stream::StreamError::Setup(_) => invalid(e),
+                _ => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            })?;
         }
         Command::Bench {
             source,
@@ -579,6 +604,15 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
         }
     }
     Ok(())
+}
+
+/// Reads a RON simulation config (exit 1 if it cannot be read, 2 if it is invalid).
+fn read_config(path: &Path) -> Result<SimConfig, ExitCode> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        eprintln!("error: cannot read {}: {e}", path.display());
+        ExitCode::from(1)
+    })?;
+    SimConfig::from_ron(&text).map_err(|e| invalid(format!("{}: {e}", path.display())))
 }
 
 /// What a simulation produced, for the terminal.

@@ -332,3 +332,60 @@ fn bench_reports_every_stage_and_the_speedup() {
         .unwrap();
     assert!(speedup.is_finite() && speedup > 0.0, "{speedup}");
 }
+
+#[test]
+fn stream_answers_every_line_and_survives_bad_ones() {
+    use std::io::Write;
+    let model = default_model();
+    let n = model.n_dof();
+    let mut q = manus::posture::neutral(&model);
+    q[0] = 90f64.to_radians();
+    let line = |q: &[f64]| {
+        q.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let mut input = String::new();
+    for k in 0..3 {
+        q[8] = (2.0 * k as f64).to_radians();
+        input.push_str(&line(&q));
+        input.push('\n');
+    }
+    input.push_str("1,2,3\n");
+    input.push_str(&format!("NaN{}\n", ",0".repeat(n - 1)));
+    input.push_str("# a comment\n\n");
+    // q, qd, qdd given (3 n values): used as they are.
+    input.push_str(&format!("{}{}\n", line(&q), ",0".repeat(2 * n)));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_manus"))
+        .args(["stream", "--rate", "100"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    // Header, 3 frames, 2 errors, 1 frame (comment and blank line skipped).
+    assert_eq!(lines.len(), 7, "{text}");
+    assert!(lines[0].starts_with("frame,time,status,max_reserve_nm,F_BRD"));
+    assert_eq!(lines[0].split(',').count(), 4 + 2 * model.n_muscles());
+    for (k, l) in [(1, lines[1]), (2, lines[2]), (3, lines[3]), (6, lines[6])] {
+        let fields: Vec<&str> = l.split(',').collect();
+        assert_eq!(fields.len(), 4 + 2 * model.n_muscles(), "line {k}: {l}");
+        assert!(fields[4..]
+            .iter()
+            .all(|f| f.parse::<f64>().unwrap().is_finite()));
+    }
+    assert!(lines[4].starts_with("error,4,3 values"), "{}", lines[4]);
+    assert!(lines[5].starts_with("error,5,value 1"), "{}", lines[5]);
+    // Bad lines do not advance time: the last good line is frame 3 at 0.03 s.
+    assert!(lines[6].starts_with("3,0.030000,"), "{}", lines[6]);
+}

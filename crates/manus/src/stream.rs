@@ -1,0 +1,186 @@
+//! `manus stream`: one posture per input line, one result line per frame, as soon as it is
+//! computed (for haptic and VR loops).
+//!
+//! Input: comma-separated numbers in radians, either q (n_dof values) or q, qd, qdd (3 n_dof);
+//! blank lines and lines starting with `#` are skipped. When only q is given, qd and qdd are
+//! backward differences at the stream's rate (first and second order, zero until there are
+//! enough frames), which is what a causal loop can have. Output: a header line, then per frame
+//! `frame,time,status,max_reserve_nm,F_<muscle>...,a_<muscle>...`. A bad line (wrong count,
+//! not a number, NaN, an angle outside its range) gives `error,<line>,<message>` and the
+//! stream goes on, without advancing time or the differentiation history.
+
+use std::fmt::Write as _;
+use std::io::{BufRead, Write};
+
+use crate::anatomy::Model;
+use crate::results::status_name;
+use crate::simulate::{SimConfig, SimError, Simulator};
+
+/// Per-line parsing and online differentiation state.
+#[derive(Debug)]
+pub struct Stream<'m> {
+    model: &'m Model,
+    sim: Simulator<'m>,
+    dt: f64,
+    frame: usize,
+    values: Vec<f64>,
+    // the last two accepted postures
+    q1: Vec<f64>,
+    q2: Vec<f64>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    out: String,
+}
+
+impl<'m> Stream<'m> {
+    /// A stream at `rate` [Hz] (must be positive and finite).
+    pub fn new(model: &'m Model, config: SimConfig, rate: f64) -> Result<Self, SimError> {
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(SimError::Config(format!(
+                "--rate {rate}: the rate must be a positive number of frames per second"
+            )));
+        }
+        let n = model.n_dof();
+        Ok(Stream {
+            model,
+            sim: Simulator::new(model, config).map_err(|e| SimError::Config(e.0))?,
+            dt: 1.0 / rate,
+            frame: 0,
+            values: Vec::with_capacity(3 * n),
+            q1: vec![0.0; n],
+            q2: vec![0.0; n],
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            qdd: vec![0.0; n],
+            out: String::new(),
+        })
+    }
+
+    /// The header line (no newline).
+    pub fn header(&self) -> String {
+        let mut h = String::from("frame,time,status,max_reserve_nm");
+        for m in self.model.muscle_name() {
+            let _ = write!(h, ",F_{m}");
+        }
+        for m in self.model.muscle_name() {
+            let _ = write!(h, ",a_{m}");
+        }
+        h
+    }
+
+    /// The output line for input `line` (numbered `line_no` from 1), or None for a skipped line.
+    pub fn line(&mut self, line_no: usize, line: &str) -> Option<&str> {
+        let text = line.trim();
+        if text.is_empty() || text.starts_with('#') {
+            return None;
+        }
+        self.out.clear();
+        if let Err(message) = self.frame_of(text) {
+            let _ = write!(self.out, "error,{line_no},{message}");
+        }
+        Some(&self.out)
+    }
+
+    fn frame_of(&mut self, text: &str) -> Result<(), String> {
+        let n = self.model.n_dof();
+        self.values.clear();
+        for (k, field) in text.split(',').enumerate() {
+            let v: f64 = field
+                .trim()
+                .parse()
+                .map_err(|_| format!("value {} `{}` is not a number", k + 1, field.trim()))?;
+            if !v.is_finite() {
+                return Err(format!("value {} is {v}, not a finite number", k + 1));
+            }
+            self.values.push(v);
+        }
+        if self.values.len() != n && self.values.len() != 3 * n {
+            return Err(format!(
+                "{} values; expected {n} (q) or {} (q, qd, qdd) in radians",
+                self.values.len(),
+                3 * n
+            ));
+        }
+        for j in 0..n {
+            let [lo, hi] = self.model.joint_range()[j];
+            let v = self.values[j];
+            if v < lo - 1e-9 || v > hi + 1e-9 {
+                return Err(format!(
+                    "{} = {:.3} deg is outside its range [{:.1}, {:.1}] deg",
+                    self.model.joint_name()[j],
+                    v.to_degrees(),
+                    lo.to_degrees(),
+                    hi.to_degrees()
+                ));
+            }
+        }
+        self.q.copy_from_slice(&self.values[..n]);
+        if self.values.len() == 3 * n {
+            self.qd.copy_from_slice(&self.values[n..2 * n]);
+            self.qdd.copy_from_slice(&self.values[2 * n..]);
+        } else {
+            let dt = self.dt;
+            for j in 0..n {
+                let (q, q1, q2) = (self.q[j], self.q1[j], self.q2[j]);
+                self.qd[j] = if self.frame >= 1 { (q - q1) / dt } else { 0.0 };
+                self.qdd[j] = if self.frame >= 2 {
+                    (q - 2.0 * q1 + q2) / (dt * dt)
+                } else {
+                    0.0
+                };
+            }
+        }
+        let time = self.frame as f64 * self.dt;
+        let f = self
+            .sim
+            .step(time, &self.q, &self.qd, &self.qdd, &[])
+            .map_err(|e| e.to_string())?;
+        let max_reserve = f.reserve.iter().fold(0.0f64, |a, r| a.max(r.abs()));
+        let _ = write!(
+            self.out,
+            "{},{time:.6},{},{max_reserve:.6e}",
+            self.frame,
+            status_name(&f.status)
+        );
+        for x in &f.force {
+            let _ = write!(self.out, ",{x:.6}");
+        }
+        for x in &f.activation {
+            let _ = write!(self.out, ",{x:.6}");
+        }
+        std::mem::swap(&mut self.q2, &mut self.q1);
+        self.q1.copy_from_slice(&self.q);
+        self.frame += 1;
+        Ok(())
+    }
+}
+
+/// Runs a stream from `input` to `output`, flushing after every line.
+pub fn run(
+    model: &Model,
+    config: SimConfig,
+    rate: f64,
+    input: impl BufRead,
+    mut output: impl Write,
+) -> Result<(), StreamError> {
+    let mut stream = Stream::new(model, config, rate).map_err(StreamError::Setup)?;
+    writeln!(output, "{}", stream.header()).map_err(StreamError::Io)?;
+    for (k, line) in input.lines().enumerate() {
+        let line = line.map_err(StreamError::Io)?;
+        if let Some(out) = stream.line(k + 1, &line) {
+            writeln!(output, "{out}").map_err(StreamError::Io)?;
+            output.flush().map_err(StreamError::Io)?;
+        }
+    }
+    Ok(())
+}
+
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StreamError {
+    #[error("{0}")]
+    Setup(SimError),
+    #[error("stream: {0}")]
+    Io(std::io::Error),
+}
