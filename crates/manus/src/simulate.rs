@@ -416,3 +416,21 @@ impl<'m> Simulator<'m> {
         })
     }
 }
+
+/// Simulates several movements in parallel (rayon), each with its own [`Simulator`]; the
+/// results are in the order of `trajectories` and equal those of sequential runs.
+pub fn run_many(
+    model: &Model,
+    config: &SimConfig,
+    trajectories: &[Trajectory],
+) -> Vec<Result<Trial, SimError>> {
+    use rayon::prelude::*;
+    trajectories
+        .par_iter()
+        .map(|t| {
+            Simulator::new(model, config.clone())
+                .map_err(|e| SimError::Config(e.0))?
+                .run(t)
+        })
+        .collect()
+}

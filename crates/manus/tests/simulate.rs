@@ -389,3 +389,27 @@ fn stream_answers_every_line_and_survives_bad_ones() {
     // Bad lines do not advance time: the last good line is frame 3 at 0.03 s.
     assert!(lines[6].starts_with("3,0.030000,"), "{}", lines[6]);
 }
+
+#[test]
+fn run_many_equals_sequential_runs() {
+    let model = default_model();
+    let names = ["open-close", "pinch", "writing"];
+    let trajectories: Vec<_> = names
+        .iter()
+        .map(|n| motions::load(n, &model, TableOptions::default()).unwrap())
+        .collect();
+    let config = SimConfig::default();
+    let parallel = manus::simulate::run_many(&model, &config, &trajectories);
+    for (t, p) in trajectories.iter().zip(parallel) {
+        let p = p.unwrap();
+        let s = Simulator::new(&model, config.clone())
+            .unwrap()
+            .run(t)
+            .unwrap();
+        assert_eq!(p.name, s.name);
+        for (a, b) in p.frames.iter().zip(&s.frames) {
+            assert_eq!(a.force, b.force, "{}", t.name);
+            assert_eq!(a.activation, b.activation);
+        }
+    }
+}
