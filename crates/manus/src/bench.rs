@@ -93,7 +93,7 @@ pub fn run(
         solver: SolverKind::Fast,
         ..config.clone()
     };
-    let mut sim = Simulator::new(model, fast_config).map_err(config_error)?;
+    let mut sim = Simulator::new(model, fast_config)?;
     sim.run(t)?;
     let mut frames: Vec<Frame> = Vec::with_capacity(passes * t.n_frames());
     for _ in 0..passes.max(1) {
@@ -103,7 +103,7 @@ pub fn run(
         solver: SolverKind::Clarabel,
         ..config.clone()
     };
-    let mut reference = Simulator::new(model, clarabel_config).map_err(config_error)?;
+    let mut reference = Simulator::new(model, clarabel_config)?;
     let clarabel = reference.run(t)?;
     let stage = |name: &'static str, get: fn(&Frame) -> Duration| {
         let (median, p99) = median_p99(frames.iter().map(get));
@@ -123,8 +123,4 @@ pub fn run(
         clarabel_median,
         clarabel_p99,
     })
-}
-
-fn config_error(e: crate::simulate::ConfigError) -> SimError {
-    SimError::Config(e.0)
 }

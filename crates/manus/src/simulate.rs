@@ -107,8 +107,8 @@ pub struct ConfigError(pub String);
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SimError {
-    #[error("{0}")]
-    Config(String),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
     #[error("frame {frame} (t = {time} s): {source}")]
     Posture {
         frame: usize,
@@ -427,10 +427,6 @@ pub fn run_many(
     use rayon::prelude::*;
     trajectories
         .par_iter()
-        .map(|t| {
-            Simulator::new(model, config.clone())
-                .map_err(|e| SimError::Config(e.0))?
-                .run(t)
-        })
+        .map(|t| Simulator::new(model, config.clone())?.run(t))
         .collect()
 }

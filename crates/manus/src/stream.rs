@@ -14,7 +14,7 @@ use std::io::{BufRead, Write};
 
 use crate::anatomy::Model;
 use crate::results::status_name;
-use crate::simulate::{SimConfig, SimError, Simulator};
+use crate::simulate::{ConfigError, SimConfig, SimError, Simulator};
 
 /// Per-line parsing and online differentiation state.
 #[derive(Debug)]
@@ -37,14 +37,14 @@ impl<'m> Stream<'m> {
     /// A stream at `rate` [Hz] (must be positive and finite).
     pub fn new(model: &'m Model, config: SimConfig, rate: f64) -> Result<Self, SimError> {
         if !(rate.is_finite() && rate > 0.0) {
-            return Err(SimError::Config(format!(
+            return Err(SimError::Config(ConfigError(format!(
                 "--rate {rate}: the rate must be a positive number of frames per second"
-            )));
+            ))));
         }
         let n = model.n_dof();
         Ok(Stream {
             model,
-            sim: Simulator::new(model, config).map_err(|e| SimError::Config(e.0))?,
+            sim: Simulator::new(model, config)?,
             dt: 1.0 / rate,
             frame: 0,
             values: Vec::with_capacity(3 * n),
