@@ -176,41 +176,43 @@ impl MuscleParams {
         }
         let top = at(1.0);
         if force <= top + tol {
-            return self.solve_bracketed(force, l_mt, c, 0.0, 1.0, 2);
+            return self.solve_bracketed(force, l_mt, c, (0.0, floor), (1.0, top), 2);
         }
         if self.monotone_in_activation(l_mt, c) {
             return InverseStatus::AboveMaximum { ceiling: top };
         }
         // Not monotone: the first grid interval where F reaches the force brackets it.
-        let mut prev = 0.0;
+        let mut prev = (0.0, floor);
         for k in 1..=SCAN_POINTS {
             let a = k as f64 / SCAN_POINTS as f64;
-            if at(a) >= force {
-                return self.solve_bracketed(force, l_mt, c, prev, a, 2 + k);
+            let f = at(a);
+            if f >= force {
+                return self.solve_bracketed(force, l_mt, c, prev, (a, f), 2 + k);
             }
-            prev = a;
+            prev = (a, f);
         }
         let (a_peak, ceiling) = self.peak(l_mt, c);
         if ceiling >= force {
             let lo = (a_peak - 1.0 / SCAN_POINTS as f64).max(0.0);
-            return self.solve_bracketed(force, l_mt, c, lo, a_peak, 2 + SCAN_POINTS);
+            let bracket = ((lo, at(lo)), (a_peak, ceiling));
+            return self.solve_bracketed(force, l_mt, c, bracket.0, bracket.1, 3 + SCAN_POINTS);
         }
         InverseStatus::AboveMaximum { ceiling }
     }
 
-    /// Safeguarded Newton for F(a) = force on [lo, hi] with F(lo) <= force <= F(hi).
+    /// Safeguarded Newton for F(a) = force on [lo, hi] with F(lo) <= force <= F(hi); the
+    /// bracket's ends come with their forces, (a, F(a)), which the caller has already computed.
     fn solve_bracketed(
         &self,
         force: f64,
         l_mt: f64,
         c: &MuscleConstants,
-        mut lo: f64,
-        mut hi: f64,
+        (mut lo, f_lo): (f64, f64),
+        (mut hi, f_hi): (f64, f64),
         used: usize,
     ) -> InverseStatus {
         let tol = 1e-12 * self.f_max.max(1.0);
         let mut a = 0.5 * (lo + hi);
-        let (f_lo, f_hi) = (self.state(lo, l_mt, c).force, self.state(hi, l_mt, c).force);
         if f_hi > f_lo {
             // Start from the linear interpolation between the bracket's ends.
             a = (lo + (hi - lo) * (force - f_lo) / (f_hi - f_lo)).clamp(lo, hi);
