@@ -158,28 +158,52 @@ impl MuscleParams {
     /// Where the strain crosses the end of the operating range as a changes, F jumps (the active
     /// force stops): a force inside the jump has no exact solution, and the status says so.
     pub fn activation_for(&self, force: f64, l_mt: f64, c: &MuscleConstants) -> InverseStatus {
+        self.inverse(force, l_mt, c).0
+    }
+
+    /// [`MuscleParams::activation_for`] together with the muscle's state at the activation it
+    /// returns ([`InverseStatus::closest_activation`]), without evaluating that state twice.
+    pub fn activation_state_for(
+        &self,
+        force: f64,
+        l_mt: f64,
+        c: &MuscleConstants,
+    ) -> (InverseStatus, MuscleState) {
+        let (status, state) = self.inverse(force, l_mt, c);
+        let state = state.unwrap_or_else(|| self.state(status.closest_activation(), l_mt, c));
+        (status, state)
+    }
+
+    /// The inverse, with the state at the solution when the bracketed solve found it.
+    fn inverse(
+        &self,
+        force: f64,
+        l_mt: f64,
+        c: &MuscleConstants,
+    ) -> (InverseStatus, Option<MuscleState>) {
         if !force.is_finite() || !l_mt.is_finite() {
-            return InverseStatus::InvalidInput;
+            return (InverseStatus::InvalidInput, None);
         }
         // Forces within this of a target are equal (N; rounding of F_max-sized sums).
         let tol = 1e-12 * self.f_max.max(1.0);
         let at = |a: f64| self.state(a, l_mt, c).force;
         let floor = at(0.0);
         if force < floor - tol {
-            return InverseStatus::BelowPassiveFloor { floor };
+            return (InverseStatus::BelowPassiveFloor { floor }, None);
         }
         if force <= floor + tol {
-            return InverseStatus::Solved {
+            let status = InverseStatus::Solved {
                 activation: 0.0,
                 iterations: 1,
             };
+            return (status, None);
         }
         let top = at(1.0);
         if force <= top + tol {
             return self.solve_bracketed(force, l_mt, c, (0.0, floor), (1.0, top), 2);
         }
         if self.monotone_in_activation(l_mt, c) {
-            return InverseStatus::AboveMaximum { ceiling: top };
+            return (InverseStatus::AboveMaximum { ceiling: top }, None);
         }
         // Not monotone: the first grid interval where F reaches the force brackets it.
         let mut prev = (0.0, floor);
@@ -197,7 +221,7 @@ impl MuscleParams {
             let bracket = ((lo, at(lo)), (a_peak, ceiling));
             return self.solve_bracketed(force, l_mt, c, bracket.0, bracket.1, 3 + SCAN_POINTS);
         }
-        InverseStatus::AboveMaximum { ceiling }
+        (InverseStatus::AboveMaximum { ceiling }, None)
     }
 
     /// Safeguarded Newton for F(a) = force on [lo, hi] with F(lo) <= force <= F(hi); the
@@ -210,7 +234,7 @@ impl MuscleParams {
         (mut lo, f_lo): (f64, f64),
         (mut hi, f_hi): (f64, f64),
         used: usize,
-    ) -> InverseStatus {
+    ) -> (InverseStatus, Option<MuscleState>) {
         let tol = 1e-12 * self.f_max.max(1.0);
         let mut a = 0.5 * (lo + hi);
         if f_hi > f_lo {
@@ -222,10 +246,11 @@ impl MuscleParams {
             let s = self.state(a, l_mt, c);
             r = s.force - force;
             if r.abs() <= tol {
-                return InverseStatus::Solved {
+                let status = InverseStatus::Solved {
                     activation: a,
                     iterations: used + k,
                 };
+                return (status, Some(s));
             }
             if r < 0.0 {
                 lo = a;
@@ -242,10 +267,11 @@ impl MuscleParams {
                 0.5 * (lo + hi)
             };
         }
-        InverseStatus::NoExactSolution {
+        let status = InverseStatus::NoExactSolution {
             activation: a,
             residual: r,
-        }
+        };
+        (status, None)
     }
 }
 
@@ -277,4 +303,17 @@ pub enum InverseStatus {
     NoExactSolution { activation: f64, residual: f64 },
     /// The force or the length is not a finite number.
     InvalidInput,
+}
+
+impl InverseStatus {
+    /// The activation this outcome stands for: the solution, or the nearest end of [0, 1] when
+    /// there is none (0 below the passive floor or for invalid input, 1 above the maximum).
+    pub fn closest_activation(&self) -> f64 {
+        match *self {
+            InverseStatus::Solved { activation, .. }
+            | InverseStatus::NoExactSolution { activation, .. } => activation,
+            InverseStatus::BelowPassiveFloor { .. } | InverseStatus::InvalidInput => 0.0,
+            InverseStatus::AboveMaximum { .. } => 1.0,
+        }
+    }
 }

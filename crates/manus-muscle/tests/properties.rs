@@ -96,6 +96,17 @@ proptest! {
         }
     }
 
+    /// activation_state_for gives activation_for's status and exactly the state at the
+    /// activation it stands for, for forces below, inside and above what the muscle can give.
+    #[test]
+    fn the_inverse_state_is_the_state_at_its_activation(p in params(), strain1 in -0.6f64..0.5, f in -0.2f64..1.5) {
+        let l_mt = length_for_strain(&p, 1.0, strain1);
+        let force = f * p.f_max;
+        let (status, state) = p.activation_state_for(force, l_mt, &C);
+        prop_assert_eq!(status, p.activation_for(force, l_mt, &C));
+        prop_assert_eq!(state, p.state(status.closest_activation(), l_mt, &C));
+    }
+
     /// For ia >= 0.5, over the same lengths F does not decrease with a: the inverse is unique
     /// where dF/da > 0. (Narrower curves, ia < 0.5, are not monotone there: lowering the
     /// activation lengthens l0(a) and moves the narrow peak; see the test below.)

@@ -48,16 +48,10 @@ pub fn activation_strain(
     out: &mut [MuscleActivation],
 ) {
     for (i, p) in params.iter().enumerate() {
-        let status = p.activation_for(forces[i], lengths[i], c);
-        let activation = match status {
-            InverseStatus::Solved { activation, .. }
-            | InverseStatus::NoExactSolution { activation, .. } => activation,
-            InverseStatus::BelowPassiveFloor { .. } | InverseStatus::InvalidInput => 0.0,
-            InverseStatus::AboveMaximum { .. } => 1.0,
-        };
+        let (status, state) = p.activation_state_for(forces[i], lengths[i], c);
         out[i] = MuscleActivation {
-            activation,
-            strain: p.state(activation, lengths[i], c).strain,
+            activation: status.closest_activation(),
+            strain: state.strain,
             status,
         };
     }
