@@ -7,7 +7,8 @@
 //! - [`MuscleParams::state`]: eq. 4, F = F_max [a f(eps) + f_p(eps)] cos(alpha), with dF/da,
 //!   dF/deps and dF/dL_MT, analytic.
 //! - [`MuscleParams::activation_for`]: the inverse, a in [0, 1] from F and L_MT, with a status
-//!   outside the muscle's capacity.
+//!   outside the muscle's capacity; [`MuscleParams::activation_state_for`] also returns the
+//!   state at that activation.
 //!
 //! This crate knows nothing about geometry, models or solvers: it takes numbers and returns
 //! numbers. Velocity is not modelled (the paper's model is quasi-static, section 4).
