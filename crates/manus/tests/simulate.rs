@@ -51,14 +51,14 @@ fn every_frame_meets_the_torques_and_the_bounds() {
             );
             // R F + r = tau, recomputed from the frame's own moment arms. Tolerance: on frames
             // with reserves the fast solver accepts the rounding floor 64 eps |lambda| k |R_i|^2
-            // (lambda ~ 1e4 here; manus-optim fast.rs), measured up to 6.5e-8 relative.
+            // (lambda ~ 1e4 here; manus-optim fast.rs); measured up to 9.7e-9 relative (pinch).
             let scale = f.torque.iter().fold(1.0f64, |a, t| a.max(t.abs()));
             for j in 0..model.n_dof() {
                 let rf: f64 = (0..model.n_muscles())
                     .map(|i| f.moment_arm[(j, i)] * f.force[i])
                     .sum();
                 let err = (rf + f.reserve[j] - f.torque[j]).abs();
-                assert!(err <= 1e-7 * scale, "{motion} frame {k} dof {j}: {err}");
+                assert!(err <= 2e-8 * scale, "{motion} frame {k} dof {j}: {err}");
                 assert!(
                     f.reserve[j].abs() <= reserve_limit,
                     "{motion} frame {k} dof {j}"
@@ -141,10 +141,9 @@ fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
             worst = worst.max(d);
         }
     }
-    // Every frame here needs reserves (multipliers ~1e4 at the default cost 1e6), which makes
-    // the problem ill-conditioned; measured worst 2.2e-6 of Fmax. With --reserve-cost 1e4 they
-    // agree within 1e-6, as on feasible problems (manus-optim tests).
-    assert!(worst <= 1e-5, "worst force difference {worst:e} of Fmax");
+    // The tolerance, 1e-6 of Fmax, although every frame here needs reserves
+    // (multipliers ~1e4): measured worst 4.0e-7 (open-close).
+    assert!(worst <= 1e-6, "worst force difference {worst:e} of Fmax");
 }
 
 #[test]
