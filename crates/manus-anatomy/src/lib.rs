@@ -19,7 +19,9 @@ use std::path::Path;
 
 pub use compile::compile;
 pub use error::{Fault, ItemKind, LoadError, ModelError, ParseError};
-pub use model::{BodyId, BranchId, JointId, Model, MuscleId, PathNode, Shape, SiteId, SurfaceId};
+pub use model::{
+    BodyId, BranchId, JointId, Model, MuscleId, PathNode, Shape, SiteId, SurfaceId, RANGE_SLACK,
+};
 pub use spec::{
     AnatomySpec, BodySpec, Inertial, JointSpec, MuscleSpec, PathElement, SiteSpec, SlipSpec,
     SurfaceSpec,

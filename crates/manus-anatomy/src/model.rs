@@ -125,6 +125,11 @@ pub struct Model {
     pub(crate) path_node: Vec<PathNode>,
 }
 
+/// Slack [rad] beyond a joint's range that [`Model::joint_in_range`] accepts: a range end
+/// written in degrees (in a model, motion or table file) rounds a little outside the range
+/// stored in radians; 1e-9 rad is 6e-8 degrees.
+pub const RANGE_SLACK: f64 = 1e-9;
+
 macro_rules! getters {
     ($($(#[$doc:meta])* $field:ident : $ty:ty;)*) => {
         $(
@@ -295,6 +300,13 @@ impl Model {
 
     pub fn joint_id(&self, name: &str) -> Option<JointId> {
         position(&self.joint_name, name).map(JointId::from_usize)
+    }
+
+    /// Whether angle `q` [rad] lies in joint `j`'s range, allowing [`RANGE_SLACK`] beyond
+    /// either end. The one range check every posture input uses.
+    pub fn joint_in_range(&self, j: JointId, q: f64) -> bool {
+        let [lo, hi] = self.joint_range[j.index()];
+        q >= lo - RANGE_SLACK && q <= hi + RANGE_SLACK
     }
 
     pub fn site_id(&self, name: &str) -> Option<SiteId> {

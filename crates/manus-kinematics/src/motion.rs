@@ -260,8 +260,7 @@ impl Motion {
                 }
                 let [lo, hi] = model.joint_range()[j.index()];
                 let rad = deg.to_radians();
-                // A range end written in degrees may round a little outside.
-                if rad < lo - 1e-9 || rad > hi + 1e-9 {
+                if !model.joint_in_range(j, rad) {
                     faults.push(MotionFault::OutOfRange {
                         posture: name.into(),
                         dof: dof.clone(),

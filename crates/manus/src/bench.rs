@@ -9,6 +9,9 @@ use crate::results::median_p99;
 use crate::simulate::{Frame, SimConfig, SimError, Simulator, SolverKind};
 use crate::trajectory::Trajectory;
 
+/// The name of the static-optimisation stage in [`BenchReport::stages`].
+const STATIC_STAGE: &str = "static optimisation";
+
 /// Latency figures of one benchmark run [us].
 #[derive(Debug, Clone, PartialEq)]
 pub struct BenchReport {
@@ -31,7 +34,7 @@ impl BenchReport {
         let fast = self
             .stages
             .iter()
-            .find(|s| s.0 == "static optimisation")
+            .find(|s| s.0 == STATIC_STAGE)
             .map(|s| s.1)
             .unwrap_or(0.0);
         if fast > 0.0 {
@@ -116,7 +119,7 @@ pub fn run(
         stages: vec![
             stage("kinematics + R", |f| f.times.kinematics),
             stage("inverse dynamics", |f| f.times.inverse_dynamics),
-            stage("static optimisation", |f| f.times.static_optimisation),
+            stage(STATIC_STAGE, |f| f.times.static_optimisation),
             stage("activation/strain", |f| f.times.activation),
             stage("whole frame", |f| f.times.total()),
         ],

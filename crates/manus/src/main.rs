@@ -618,7 +618,7 @@ fn read_config(path: &Path) -> Result<SimConfig, ExitCode> {
 /// What a simulation produced, for the terminal.
 fn simulation_report(model: &Model, trial: &manus::simulate::Trial, written: &[PathBuf]) -> String {
     use manus::optim::Status;
-    use manus::results::{median_p99, status_name};
+    use manus::results::{median_p99, status_counts};
     use std::fmt::Write as _;
     let frames = &trial.frames;
     let mut s = String::new();
@@ -631,11 +631,10 @@ fn simulation_report(model: &Model, trial: &manus::simulate::Trial, written: &[P
         model.n_dof(),
         model.n_muscles()
     );
-    let mut counts = std::collections::BTreeMap::<&str, usize>::new();
-    for f in frames {
-        *counts.entry(status_name(&f.status)).or_default() += 1;
-    }
-    let list: Vec<String> = counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    let list: Vec<String> = status_counts(frames)
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
     let _ = writeln!(s, "static solve: {}", list.join(", "));
     let worst = frames
         .iter()

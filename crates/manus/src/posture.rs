@@ -39,17 +39,16 @@ pub fn parse_assignments(model: &Model, text: &str) -> Result<Vec<f64>, PostureS
             return Err(syntax());
         }
         let name = name.trim();
-        let j = model
+        let id = model
             .joint_id(name)
             .ok_or_else(|| PostureSpecError::UnknownDof {
                 name: name.into(),
                 known: model.joint_name().join(", "),
-            })?
-            .index();
+            })?;
+        let j = id.index();
         let [lo, hi] = model.joint_range()[j];
         let rad = deg.to_radians();
-        // Allow rounding of a range end written in degrees.
-        if rad < lo - 1e-9 || rad > hi + 1e-9 {
+        if !model.joint_in_range(id, rad) {
             return Err(PostureSpecError::OutOfRange {
                 dof: name.into(),
                 value_deg: deg,

@@ -2,6 +2,7 @@
 //! the moment arms in long format. Every file's bytes are made before the first is written, and
 //! each is written atomically, so a failure leaves no half-written result.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -12,7 +13,7 @@ use manus_optim::Status;
 use crate::anatomy::Model;
 use crate::output::{write_atomic, WriteError};
 use crate::plot::{self, PlotError};
-use crate::simulate::{SimConfig, Trial};
+use crate::simulate::{Frame, SimConfig, Trial};
 use crate::sto::StoTable;
 
 /// The index finger's muscles, plotted by default (the paper's figures show the index finger).
@@ -69,6 +70,15 @@ pub fn status_name(s: &Status) -> &'static str {
     }
 }
 
+/// How many frames ended with each static status, by [`status_name`].
+pub fn status_counts(frames: &[Frame]) -> BTreeMap<&'static str, usize> {
+    let mut counts = BTreeMap::new();
+    for f in frames {
+        *counts.entry(status_name(&f.status)).or_default() += 1;
+    }
+    counts
+}
+
 /// A short name of how an activation was found.
 pub fn inverse_status_name(s: &InverseStatus) -> &'static str {
     match s {
@@ -98,9 +108,8 @@ pub fn result_files(
         time: time.clone(),
         rows,
     };
-    let per = |get: &dyn Fn(&crate::simulate::Frame) -> Vec<f64>| -> Vec<Vec<f64>> {
-        frames.iter().map(get).collect()
-    };
+    let per =
+        |get: &dyn Fn(&Frame) -> Vec<f64>| -> Vec<Vec<f64>> { frames.iter().map(get).collect() };
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mut sto = |name: &str, t: StoTable| files.push((name.to_string(), t.to_text().into()));
     sto(
@@ -270,10 +279,7 @@ pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> Result<Vec<PathBu
 fn summary(model: &Model, config: &SimConfig, trial: &Trial, options: &ResultOptions) -> String {
     let frames = &trial.frames;
     let dofs = model.joint_name();
-    let mut counts = std::collections::BTreeMap::<&str, usize>::new();
-    for f in frames {
-        *counts.entry(status_name(&f.status)).or_default() += 1;
-    }
+    let counts = status_counts(frames);
     // Frames that needed reserves, as [first, last] runs.
     let mut reserve_runs: Vec<[usize; 2]> = Vec::new();
     for (k, f) in frames.iter().enumerate() {
@@ -285,7 +291,7 @@ fn summary(model: &Model, config: &SimConfig, trial: &Trial, options: &ResultOpt
         }
     }
     let n_reserve_frames: usize = reserve_runs.iter().map(|r| r[1] - r[0] + 1).sum();
-    let mut activation_counts = std::collections::BTreeMap::<&str, usize>::new();
+    let mut activation_counts = BTreeMap::<&str, usize>::new();
     for f in frames {
         for s in &f.activation_status {
             *activation_counts.entry(inverse_status_name(s)).or_default() += 1;
@@ -306,7 +312,7 @@ fn summary(model: &Model, config: &SimConfig, trial: &Trial, options: &ResultOpt
                 .then(|| (d.clone(), serde_json::json!(worst)))
         })
         .collect();
-    let stage = |get: &dyn Fn(&crate::simulate::Frame) -> Duration| {
+    let stage = |get: &dyn Fn(&Frame) -> Duration| {
         let (median, p99) = median_p99(frames.iter().map(get));
         serde_json::json!({ "median_us": median, "p99_us": p99 })
     };

@@ -13,6 +13,7 @@ use std::fmt::Write as _;
 use std::io::{BufRead, Write};
 
 use crate::anatomy::Model;
+use crate::posture::PostureSpecError;
 use crate::results::status_name;
 use crate::simulate::{ConfigError, SimConfig, SimError, Simulator};
 
@@ -102,17 +103,17 @@ impl<'m> Stream<'m> {
                 3 * n
             ));
         }
-        for j in 0..n {
-            let [lo, hi] = self.model.joint_range()[j];
-            let v = self.values[j];
-            if v < lo - 1e-9 || v > hi + 1e-9 {
-                return Err(format!(
-                    "{} = {:.3} deg is outside its range [{:.1}, {:.1}] deg",
-                    self.model.joint_name()[j],
-                    v.to_degrees(),
-                    lo.to_degrees(),
-                    hi.to_degrees()
-                ));
+        for j in self.model.joint_ids() {
+            let v = self.values[j.index()];
+            if !self.model.joint_in_range(j, v) {
+                let [lo, hi] = self.model.joint_range()[j.index()];
+                let err = PostureSpecError::OutOfRange {
+                    dof: self.model.joint_name()[j.index()].clone(),
+                    value_deg: v.to_degrees(),
+                    min_deg: lo.to_degrees(),
+                    max_deg: hi.to_degrees(),
+                };
+                return Err(err.to_string());
             }
         }
         self.q.copy_from_slice(&self.values[..n]);

@@ -179,7 +179,7 @@ impl Trajectory {
                         } else {
                             raw
                         };
-                        if rad < lo - 1e-9 || rad > hi + 1e-9 {
+                        if !model.joint_in_range(j, rad) {
                             if !clamp {
                                 return Err(TrajectoryError::OutOfRange {
                                     frame: f,
