@@ -142,6 +142,7 @@ pub fn build(repo: &Path) -> Result<(String, String, String)> {
 
     let mut notes = Vec::new();
     let mut spec = AnatomySpec {
+        operations: Vec::new(),
         name: "hand38".into(),
         description: "hand38: the mission's 24-DoF hand and forearm (humerus fixed) with 38 muscles. \
              Bones, joints and extrinsic paths from MyoArm (MyoSuite); intrinsic paths and forces from \
@@ -738,6 +739,7 @@ fn set_inertia(
     notes: &mut Vec<String>,
 ) -> Result<Vec<InertiaRow>> {
     let model = compile(&AnatomySpec {
+        operations: Vec::new(),
         muscles: Vec::new(),
         ..spec.clone()
     })

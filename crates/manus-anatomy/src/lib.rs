@@ -14,6 +14,7 @@ mod error;
 pub mod mjcf;
 mod model;
 mod spec;
+pub mod surgery;
 
 use std::path::Path;
 

@@ -532,6 +532,7 @@ impl<'o> Importer<'o> {
         );
         Ok(MjcfImport {
             spec: AnatomySpec {
+                operations: Vec::new(),
                 name: model_name,
                 description,
                 bodies: self.bodies,

@@ -31,6 +31,10 @@ pub struct AnatomySpec {
     /// Musculotendon units.
     #[serde(default)]
     pub muscles: Vec<MuscleSpec>,
+    /// The surgical operations that produced this model from its source model, in order
+    /// ([`crate::surgery::operate`] appends them); empty for a model as built.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub operations: Vec<crate::surgery::Operation>,
 }
 
 /// A rigid body and where its frame sits in its parent's frame.

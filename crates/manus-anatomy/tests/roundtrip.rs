@@ -138,6 +138,7 @@ fn spec() -> impl Strategy<Value = AnatomySpec> {
     )
         .prop_map(
             |(name, description, bodies, joints, sites, surfaces, muscles)| AnatomySpec {
+                operations: Vec::new(),
                 name,
                 description,
                 bodies,

@@ -58,6 +58,7 @@ fn two_link_spec() -> AnatomySpec {
 
 fn spec(bodies: Vec<BodySpec>, joints: Vec<JointSpec>) -> AnatomySpec {
     AnatomySpec {
+        operations: Vec::new(),
         name: "dynamics_test".into(),
         description: String::new(),
         bodies,

@@ -228,6 +228,7 @@ fn degenerate_paths_are_finite() {
         side: None,
     };
     let spec = AnatomySpec {
+        operations: Vec::new(),
         name: "degenerate".into(),
         description: String::new(),
         bodies: vec![

@@ -65,6 +65,26 @@ impl MuscleParams {
         (l, along / l, along / l)
     }
 
+    /// The tendon slack length [m] that puts the fibre at `strain` at musculotendon length
+    /// `l_mt` [m] at full activation (where the optimal fibre length is l0): the inverse of
+    /// [`MuscleParams::fiber_geometry`], used to tension a transferred tendon. `None` when no
+    /// positive tendon does it: the fibre would not fit in `l_mt`, or (with pennation) it would
+    /// be shorter than the muscle's height l0 sin(alpha0).
+    pub fn tendon_slack_for_strain(&self, l_mt: f64, strain: f64) -> Option<f64> {
+        let l = self.optimal_fiber_length * (1.0 + strain);
+        let along = if self.pennation == 0.0 {
+            l
+        } else {
+            let h = self.optimal_fiber_length * self.pennation.sin();
+            if l <= h {
+                return None;
+            }
+            (l * l - h * h).sqrt()
+        };
+        let lts = l_mt - along;
+        (lts > 0.0 && lts.is_finite()).then_some(lts)
+    }
+
     /// Force, strain and derivatives at activation `a` in [0, 1] and length `l_mt` [m]
     /// (paper eq. 4, with eq. 5-7 for the curves and eq. 6 for l0(a)).
     pub fn state(&self, a: f64, l_mt: f64, c: &MuscleConstants) -> MuscleState {

@@ -50,6 +50,25 @@ fn config() -> ProptestConfig {
 proptest! {
     #![proptest_config(config())]
 
+    /// Tensioning inverts the forward geometry: with the tendon slack length it returns, the
+    /// strain at full activation at that length is the one asked for (to rounding: lengths of
+    /// ~0.5 m carry 1e-16 m relative error, divided by l0 >= 1e-2 m).
+    #[test]
+    fn tendon_slack_for_strain_inverts_the_strain(p in params(), strain in -0.9f64..0.9, extra in 0.01f64..0.4) {
+        // A musculotendon length with room for the fibre at this strain and a tendon.
+        let l = p.optimal_fiber_length * (1.0 + strain);
+        let h = p.optimal_fiber_length * p.pennation.sin();
+        prop_assume!(l > h * 1.001);
+        let l_mt = (l * l - h * h).sqrt() + extra;
+        let lts = p.tendon_slack_for_strain(l_mt, strain).expect("room for a tendon");
+        prop_assert!((lts - extra).abs() < 1e-12);
+        let tensioned = MuscleParams { tendon_slack_length: lts, ..p };
+        let got = tensioned.state(1.0, l_mt, &C).strain;
+        prop_assert!((got - strain).abs() < 1e-12, "strain {got} asked {strain}");
+        // No positive tendon fits when the path is shorter than the fibre.
+        prop_assert!(p.tendon_slack_for_strain(0.5 * (l * l - h * h).sqrt(), strain).is_none());
+    }
+
     /// dF/da (at fixed L_MT), dF/dL_MT (at fixed a) and dF/deps (at fixed a) against central
     /// differences. Relative tolerance 1e-6 of F_max: the step is 1e-6 in a and eps (1e-9 m in
     /// L_MT), so truncation is O(h^2 F''') ~ 1e-11 F_max and rounding O(eps_mach F / h) ~ 1e-10.

@@ -39,4 +39,5 @@ pub mod results;
 pub mod simulate;
 pub mod sto;
 pub mod stream;
+pub mod surgery;
 pub mod trajectory;

@@ -46,6 +46,62 @@ enum Command {
     /// The built-in movements and motion files.
     #[command(subcommand)]
     Motion(MotionCommand),
+    /// Simulate a tendon transfer: run a movement on the original, the lesioned and the
+    /// transferred model and write a before/after report (markdown and SVG) with each model's
+    /// results.
+    Transfer {
+        #[command(flatten)]
+        source: ModelSource,
+        /// A built-in procedure (see --list): eip-to-epl, radial-palsy, opponensplasty.
+        #[arg(long, value_name = "NAME", conflicts_with_all = ["donor", "list"])]
+        preset: Option<String>,
+        /// List the built-in procedures and exit.
+        #[arg(long)]
+        list: bool,
+        /// Donor muscle of a transfer stated on the command line.
+        #[arg(long, value_name = "MUSCLE", requires = "recipient")]
+        donor: Option<String>,
+        /// Recipient muscle: the donor follows its path to its insertion.
+        #[arg(long, value_name = "MUSCLE", requires = "donor")]
+        recipient: Option<String>,
+        /// The donor's last site kept (default: its last element at the body both insertions
+        /// descend from, e.g. the wrist).
+        #[arg(long, value_name = "SITE", requires = "donor")]
+        cut: Option<String>,
+        /// The recipient's site where the donor joins its path (default: its first element
+        /// distal of that body).
+        #[arg(long, value_name = "SITE", requires = "donor")]
+        join: Option<String>,
+        /// Existing sites the rerouted tendon passes through, in order (pulleys).
+        #[arg(
+            long,
+            value_name = "SITE,...",
+            value_delimiter = ',',
+            requires = "donor"
+        )]
+        via: Vec<String>,
+        /// Posture at which the donor is tensioned: `neutral` or DoF angles in degrees over
+        /// neutral, e.g. "flexion=-30".
+        #[arg(long, value_name = "neutral|NAME=DEG,...", requires = "donor")]
+        tension_posture: Option<String>,
+        /// Fibre strain the donor is tensioned to (0: optimal fibre length).
+        #[arg(long, default_value_t = 0.0, requires = "donor")]
+        tension_strain: f64,
+        /// Muscles the lesion disables (ruptured or paralysed).
+        #[arg(
+            long,
+            value_name = "MUSCLE,...",
+            value_delimiter = ',',
+            requires = "donor"
+        )]
+        disable: Vec<String>,
+        /// The movement (default: the preset's).
+        #[arg(long, value_name = "NAME|FILE")]
+        motion: Option<String>,
+        /// Folder to write the report and results into.
+        #[arg(long, value_name = "DIR", default_value = "out")]
+        out: PathBuf,
+    },
     /// Simulate a movement: muscle forces, activations and strains of every frame, written as
     /// OpenSim .sto files, summary.json and SVG plots.
     Simulate {
@@ -226,6 +282,15 @@ enum ModelCommand {
         #[arg(long, value_name = "FILE.svg")]
         out: PathBuf,
     },
+    /// Every muscle's path (or one muscle's): each site and wrap surface with its body and
+    /// position, the names `manus transfer` takes for --cut, --join and --via.
+    Paths {
+        #[command(flatten)]
+        source: ModelSource,
+        /// Only this muscle.
+        #[arg(long, value_name = "NAME")]
+        muscle: Option<String>,
+    },
     /// Checks a model file: prints a one-line summary (exit 0) or every fault (exit 2).
     Check {
         /// Model file (RON AnatomySpec).
@@ -328,8 +393,79 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             })?;
             write_file(&out, svg.as_bytes())?;
         }
+        Command::Model(ModelCommand::Paths { source, muscle }) => {
+            let loaded = source.load()?;
+            print!(
+                "{}",
+                report::muscle_paths(&loaded.spec, muscle.as_deref()).map_err(invalid)?
+            );
+        }
+        Command::Transfer {
+            source,
+            preset,
+            list,
+            donor,
+            recipient,
+            cut,
+            join,
+            via,
+            tension_posture,
+            tension_strain,
+            disable,
+            motion,
+            out,
+        } => {
+            use manus::surgery;
+            if list {
+                for (name, _) in surgery::PRESETS {
+                    let p = surgery::preset(name).expect("built-in procedure");
+                    println!("{name:<16} {}", p.description);
+                }
+                return Ok(());
+            }
+            let procedure = match (preset, donor, recipient) {
+                (Some(name), _, _) => surgery::preset(&name).ok_or_else(|| {
+                    let known: Vec<&str> = surgery::PRESETS.iter().map(|p| p.0).collect();
+                    invalid(format!(
+                        "no procedure named `{name}`; the built-in ones are: {}",
+                        known.join(", ")
+                    ))
+                })?,
+                (None, Some(donor), Some(recipient)) => custom_procedure(
+                    donor,
+                    recipient,
+                    cut,
+                    join,
+                    via,
+                    tension_posture,
+                    tension_strain,
+                    disable,
+                    motion.clone(),
+                )?,
+                _ => return Err(invalid(
+                    "say which transfer: --preset NAME (see --list), or --donor M --recipient M",
+                )),
+            };
+            let loaded = source.load()?;
+            let models = surgery::models(&loaded.spec, &procedure).map_err(invalid)?;
+            let motion_name = motion.unwrap_or_else(|| procedure.motion.clone());
+            let t = motions::load(&motion_name, &loaded.model, TableOptions::default())
+                .map_err(invalid)?;
+            let config = SimConfig::default();
+            let arms = surgery::run(&models, &t, &config).map_err(invalid)?;
+            let files =
+                surgery::study_files(&procedure, &arms, &config, &loaded.origin).map_err(|e| {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                })?;
+            write_files(&out, &files).map_err(|e| {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            })?;
+            print!("{}", transfer_summary(&procedure, &arms, &out));
+        }
         Command::Model(ModelCommand::Check { file }) => {
-            let model = load_ron(&file)?;
+            let (_, model) = load_ron(&file)?;
             println!("{}: ok: {}", file.display(), report::model_summary(&model));
         }
         Command::Motion(MotionCommand::List) => {
@@ -615,6 +751,114 @@ fn read_config(path: &Path) -> Result<SimConfig, ExitCode> {
     SimConfig::from_ron(&text).map_err(|e| invalid(format!("{}: {e}", path.display())))
 }
 
+/// A transfer stated on the command line: the lesion, the transfer, tensioning the donor.
+#[allow(clippy::too_many_arguments)]
+fn custom_procedure(
+    donor: String,
+    recipient: String,
+    cut: Option<String>,
+    join: Option<String>,
+    via: Vec<String>,
+    tension_posture: Option<String>,
+    tension_strain: f64,
+    disable: Vec<String>,
+    motion: Option<String>,
+) -> Result<manus::surgery::Procedure, ExitCode> {
+    use anatomy::surgery::{Anchor, Operation, Tension, Transfer, Via};
+    let motion = motion.ok_or_else(|| invalid("--donor/--recipient need --motion NAME|FILE"))?;
+    let mut posture = std::collections::BTreeMap::new();
+    match tension_posture.as_deref() {
+        None | Some("neutral") => {}
+        Some(text) => {
+            for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+                let parsed = item
+                    .split_once('=')
+                    .and_then(|(k, v)| Some((k.trim().to_string(), v.trim().parse::<f64>().ok()?)));
+                let (k, v) = parsed.ok_or_else(|| {
+                    invalid(format!("--tension-posture: `{item}` is not `name=degrees`"))
+                })?;
+                posture.insert(k, v);
+            }
+        }
+    }
+    Ok(manus::surgery::Procedure {
+        name: format!("{donor}-to-{recipient}"),
+        description: format!("{donor} transferred to {recipient} (stated on the command line)."),
+        source: "command line".into(),
+        lesion: disable
+            .into_iter()
+            .map(|muscle| Operation::Disable { muscle })
+            .collect(),
+        operations: vec![
+            Operation::Transfer(Transfer {
+                donor: donor.clone(),
+                recipient,
+                cut: cut.map(Anchor::Site),
+                join: join.map(Anchor::Site),
+                attach: None,
+                via: via
+                    .into_iter()
+                    .map(|name| Via {
+                        name,
+                        body: None,
+                        pos: None,
+                    })
+                    .collect(),
+            }),
+            Operation::Tension(Tension {
+                muscle: donor,
+                strain: tension_strain,
+                posture,
+            }),
+        ],
+        motion,
+    })
+}
+
+/// What a transfer study found, for the terminal.
+fn transfer_summary(
+    procedure: &manus::surgery::Procedure,
+    arms: &[manus::surgery::Arm],
+    out: &Path,
+) -> String {
+    use manus::surgery::{verdicts, Verdict};
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "transfer `{}` on `{}` ({} frames)",
+        procedure.name,
+        arms[0].trial.name,
+        arms[0].trial.frames.len()
+    );
+    let mut any = false;
+    for (dof, v, verdict) in verdicts(arms) {
+        let word = match verdict {
+            Verdict::Unaffected => continue,
+            Verdict::Restored => "function restored",
+            Verdict::StillLost => "still needs reserve",
+            Verdict::Worsened => "worse after the transfer",
+        };
+        any = true;
+        let _ = writeln!(
+            s,
+            "  {dof:<16} largest reserve: original {:.2}, lesioned {:.2}, transferred {:.2} mN m: {word}",
+            v[0] * 1e3,
+            v[1] * 1e3,
+            v[2] * 1e3
+        );
+    }
+    if !any {
+        let _ = writeln!(
+            s,
+            "  the lesion changes no DoF's reserve torque by more than {:.1} mN m on this movement",
+            manus::surgery::RESERVE_MARGIN * 1e3
+        );
+    }
+    let _ = writeln!(s, "wrote {}", out.join("report.md").display());
+    s
+}
+
 /// What a simulation produced, for the terminal.
 fn simulation_report(model: &Model, trial: &manus::simulate::Trial, written: &[PathBuf]) -> String {
     use manus::optim::Status;
@@ -720,6 +964,7 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ExitCode> {
 }
 
 struct Loaded {
+    spec: anatomy::AnatomySpec,
     model: Model,
     origin: String,
     warnings: Vec<String>,
@@ -754,18 +999,24 @@ impl ModelSource {
                 ))
             })?;
             return Ok(Loaded {
+                spec: import.spec,
                 model,
                 origin: format!("MJCF file {}", path.display()),
                 warnings: import.warnings,
             });
         }
         match &self.model {
-            Some(path) => Ok(Loaded {
-                model: load_ron(path)?,
-                origin: format!("file {}", path.display()),
-                warnings: Vec::new(),
-            }),
+            Some(path) => {
+                let (spec, model) = load_ron(path)?;
+                Ok(Loaded {
+                    spec,
+                    model,
+                    origin: format!("file {}", path.display()),
+                    warnings: Vec::new(),
+                })
+            }
             None => Ok(Loaded {
+                spec: anatomy::default_spec(),
                 model: anatomy::default_model(),
                 origin: default_origin(),
                 warnings: Vec::new(),
@@ -779,9 +1030,9 @@ fn default_origin() -> String {
 }
 
 /// Loads a RON model, printing the error to stderr and choosing the exit code on failure.
-fn load_ron(path: &Path) -> Result<Model, ExitCode> {
+fn load_ron(path: &Path) -> Result<(anatomy::AnatomySpec, Model), ExitCode> {
     match anatomy::load(path) {
-        Ok((_, model)) => Ok(model),
+        Ok(loaded) => Ok(loaded),
         Err(err) => {
             eprintln!("error: {err}");
             Err(match err {

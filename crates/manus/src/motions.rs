@@ -9,7 +9,7 @@ use crate::sto::StoTable;
 use crate::trajectory::Trajectory;
 
 /// (name, RON text) of the built-in motions.
-pub const BUILTIN: [(&str, &str); 4] = [
+pub const BUILTIN: [(&str, &str); 5] = [
     (
         "open-close",
         include_str!("../../../fixtures/motions/open-close.ron"),
@@ -22,6 +22,10 @@ pub const BUILTIN: [(&str, &str); 4] = [
     (
         "shaving",
         include_str!("../../../fixtures/motions/shaving.ron"),
+    ),
+    (
+        "thumb-extension",
+        include_str!("../../../fixtures/motions/thumb-extension.ron"),
     ),
 ];
 

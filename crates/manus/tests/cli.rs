@@ -130,6 +130,8 @@ fn every_subcommand_has_help() {
         &["model", "--help"],
         &["model", "info", "--help"],
         &["model", "check", "--help"],
+        &["model", "paths", "--help"],
+        &["transfer", "--help"],
     ] {
         let out = manus(args);
         assert!(out.status.success(), "{args:?}");
@@ -306,4 +308,94 @@ fn model_capacity_lists_both_directions_of_every_dof() {
         );
     }
     assert!(stdout.contains("Delp"), "{stdout}");
+}
+
+#[test]
+fn transfer_preset_writes_the_report_and_three_result_sets() {
+    let dir = std::env::temp_dir().join(format!("manus-cli-transfer-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = manus(&[
+        "transfer",
+        "--preset",
+        "eip-to-epl",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("ip_flexion") && stdout.contains("function restored"),
+        "{stdout}"
+    );
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for section in [
+        "## Moment arms at the neutral posture",
+        "## Isometric torque capacity",
+        "## Reserve torque over `thumb-extension`",
+        "| ip_flexion |",
+        "EIP transferred",
+    ] {
+        assert!(report.contains(section), "{section}");
+    }
+    for f in [
+        "original/forces.sto",
+        "lesioned/reserves.sto",
+        "transferred/activations.sto",
+        "transferred.ron",
+        "activations.svg",
+        "reserves.svg",
+    ] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+    // The written model records its operations and checks as a model.
+    let check = manus(&[
+        "model",
+        "check",
+        dir.join("transferred.ron").to_str().unwrap(),
+    ]);
+    assert!(check.status.success(), "{}", text(&check.stderr));
+    let ron = std::fs::read_to_string(dir.join("transferred.ron")).unwrap();
+    assert!(
+        ron.contains("operations") && ron.contains("Disable"),
+        "record"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn transfer_with_an_unknown_donor_is_exit_2_and_writes_nothing() {
+    let dir = std::env::temp_dir().join(format!("manus-cli-transfer-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = manus(&[
+        "transfer",
+        "--donor",
+        "EIPX",
+        "--recipient",
+        "EPL",
+        "--motion",
+        "thumb-extension",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("EIPX"), "{}", text(&out.stderr));
+    assert!(!dir.exists());
+    let out = manus(&["transfer", "--preset", "no-such-surgery"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("eip-to-epl"));
+}
+
+#[test]
+fn model_paths_lists_a_muscles_sites_with_their_bodies() {
+    let out = manus(&["model", "paths", "--muscle", "EPL"]);
+    assert!(out.status.success());
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("EPL-P1")
+            && stdout.contains("distal_thumb")
+            && stdout.contains("IPthumb_wrap"),
+        "{stdout}"
+    );
+    let out = manus(&["model", "paths", "--muscle", "NOPE"]);
+    assert_eq!(out.status.code(), Some(2));
 }

@@ -184,6 +184,7 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
         });
     }
     AnatomySpec {
+        operations: Vec::new(),
         name: format!("random_{seed}"),
         description: String::new(),
         bodies,
