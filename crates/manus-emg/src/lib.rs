@@ -4,6 +4,8 @@
 //! What is here is the paper's EMG-to-activation model (eq. 3); processing of raw EMG, file
 //! formats and agreement metrics are issue 7.
 
+pub mod filter;
+
 /// A shape factor outside the model's domain.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[error("EMG shape factor A = {0} is outside (-3, 0]; Lloyd & Besier 2003 constrain it there")]
