@@ -251,9 +251,7 @@ impl Sos {
         let z2 = z1.mul(z1);
         let mut h = C::new(1.0, 0.0);
         for s in &self.sections {
-            let num = C::new(s[0], 0.0)
-                .add(z1.scale(s[1]))
-                .add(z2.scale(s[2]));
+            let num = C::new(s[0], 0.0).add(z1.scale(s[1])).add(z2.scale(s[2]));
             let den = C::new(1.0, 0.0).add(z1.scale(s[3])).add(z2.scale(s[4]));
             h = h.mul(num.div(den));
         }

@@ -1,10 +1,21 @@
 //! manus-emg: from surface EMG to activation.
 //!
 //! This crate knows nothing about models, kinematics or solvers: it maps signals to signals.
-//! What is here is the paper's EMG-to-activation model (eq. 3); processing of raw EMG, file
-//! formats and agreement metrics are issue 7.
+//! - [`EmgToActivation`]: the paper's EMG-to-activation model (eq. 3) and its inverse.
+//! - [`filter`]: Butterworth design and zero-phase filtering (checked against scipy).
+//! - [`process`]: recording checks (missing channels, NaN runs, saturation, sample rate), the
+//!   processing chain (band-pass, rectification, envelope, normalisation), the
+//!   electromechanical delay and resampling to frame times, from a RON [`process::ChannelMap`].
+//! - [`metrics`]: Pearson r, RMSE, VAF, lag of maximum correlation, onset and offset, class
+//!   means and rank agreement.
+//! - [`synthetic`]: a documented sEMG generator with known activation, for round-trip tests.
+//!
+//! Reading files is the facade's job (`manus::emg`).
 
 pub mod filter;
+pub mod metrics;
+pub mod process;
+pub mod synthetic;
 
 /// A shape factor outside the model's domain.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -33,6 +44,17 @@ impl EmgToActivation {
 
     pub fn shape(&self) -> f64 {
         self.shape
+    }
+
+    /// The excitation u that gives activation `a`: the inverse of [`EmgToActivation::activation`],
+    /// u = ln(1 + a (e^A - 1)) / A, with ln_1p and expm1 so small |A| has no cancellation.
+    pub fn excitation(&self, a: f64) -> f64 {
+        let s = self.shape;
+        if s == 0.0 {
+            a
+        } else {
+            (a * s.exp_m1()).ln_1p() / s
+        }
     }
 
     /// Activation for processed EMG `u`. Written with expm1, so small |A| has no cancellation

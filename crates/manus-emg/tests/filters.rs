@@ -52,10 +52,18 @@ fn designs_equal_scipy_butter() {
         let scale_b = c.b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let scale_a = c.a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         for (k, (x, y)) in b.iter().zip(&c.b).enumerate() {
-            assert!((x - y).abs() <= 1e-9 * scale_b, "{}: b[{k}] {x} vs {y}", c.name);
+            assert!(
+                (x - y).abs() <= 1e-9 * scale_b,
+                "{}: b[{k}] {x} vs {y}",
+                c.name
+            );
         }
         for (k, (x, y)) in a.iter().zip(&c.a).enumerate() {
-            assert!((x - y).abs() <= 1e-9 * scale_a, "{}: a[{k}] {x} vs {y}", c.name);
+            assert!(
+                (x - y).abs() <= 1e-9 * scale_a,
+                "{}: a[{k}] {x} vs {y}",
+                c.name
+            );
         }
     }
 }
@@ -64,7 +72,11 @@ fn designs_equal_scipy_butter() {
 /// conditions) sample by sample, ends included. Tolerance 1e-9 of the signal's amplitude (~1.6).
 #[test]
 fn filtfilt_equals_scipy_sosfiltfilt() {
-    for c in reference().cases.into_iter().filter(|c| !c.input.is_empty()) {
+    for c in reference()
+        .cases
+        .into_iter()
+        .filter(|c| !c.input.is_empty())
+    {
         let sos = butterworth(c.order, band(&c), c.fs).unwrap();
         let y = sos.filtfilt(&c.input).expect("long enough");
         assert_eq!(y.len(), c.filtfilt.len());
@@ -73,7 +85,11 @@ fn filtfilt_equals_scipy_sosfiltfilt() {
             .zip(&c.filtfilt)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        assert!(worst < 1e-9, "{}: worst |manus - scipy| = {worst:e}", c.name);
+        assert!(
+            worst < 1e-9,
+            "{}: worst |manus - scipy| = {worst:e}",
+            c.name
+        );
     }
 }
 
@@ -89,13 +105,19 @@ fn gain_is_half_power_at_the_cut_offs() {
         assert!((lp.gain_at(1e-6, fs) - 1.0).abs() < 1e-9);
         // A decade above (the bilinear warp is negligible at 60 Hz of 2 kHz): ~ -20 n dB.
         let db = 20.0 * lp.gain_at(60.0, fs).log10();
-        assert!((db + 20.0 * order as f64).abs() < 0.1 * order as f64, "order {order}: {db} dB");
+        assert!(
+            (db + 20.0 * order as f64).abs() < 0.1 * order as f64,
+            "order {order}: {db} dB"
+        );
         let hp = butterworth(order, Band::HighPass(20.0), fs).unwrap();
         assert!((hp.gain_at(20.0, fs) - half).abs() < 1e-9);
         assert!((hp.gain_at(fs / 2.0 - 1e-6, fs) - 1.0).abs() < 1e-6);
         let bp = butterworth(order, Band::BandPass(20.0, 450.0), fs).unwrap();
         for f in [20.0, 450.0] {
-            assert!((bp.gain_at(f, fs) - half).abs() < 1e-9, "order {order} at {f} Hz");
+            assert!(
+                (bp.gain_at(f, fs) - half).abs() < 1e-9,
+                "order {order} at {f} Hz"
+            );
         }
         // The digital centre, where the pre-warped analog centre frequency lands.
         let warp = |f: f64| 2.0 * fs * (std::f64::consts::PI * f / fs).tan();
@@ -154,5 +176,8 @@ fn impossible_designs_are_errors() {
         Err(DesignError::SampleRate(_))
     ));
     let lp = butterworth(4, Band::LowPass(6.0), 500.0).unwrap();
-    assert!(lp.filtfilt(&[1.0; 10]).is_none(), "shorter than the padding");
+    assert!(
+        lp.filtfilt(&[1.0; 10]).is_none(),
+        "shorter than the padding"
+    );
 }
