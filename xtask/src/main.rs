@@ -1,12 +1,15 @@
 //! Project chores in plain Rust (`cargo xtask <task>`), in the spirit of rust-analyzer's xtask.
 //!
 //! Tasks:
-//! - `ci`: what `.ci/run` runs (fmt check, clippy with warnings denied, the workspace tests),
-//!   stopping at the first failure.
+//! - `ci`: what `.ci/run` runs (fmt check, clippy with warnings denied, the workspace tests,
+//!   validate), stopping at the first failure.
 //! - `build-model`: regenerates `fixtures/models/hand38.ron` and its tables in
 //!   `fixtures/models/README.md` from the vendored MyoArm MJCF and `../shared/data`.
+//! - `validate`: the paper's figures and expectations and the EMG comparison, in
+//!   `target/validate/`, checked against `fixtures/validation/thresholds.ron`.
 
 mod build_model;
+mod validate;
 
 use std::process::{Command, ExitCode};
 
@@ -21,9 +24,16 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("validate") => match validate::run() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Some("help") | Some("--help") | None => {
             println!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace\n  build-model  regenerate fixtures/models/hand38.ron (needs ../shared/data)"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron (needs ../shared/data)\n  validate     paper figures, expectations and the EMG comparison in target/validate/"
             );
             ExitCode::SUCCESS
         }
@@ -62,5 +72,12 @@ fn ci() -> ExitCode {
             }
         }
     }
-    ExitCode::SUCCESS
+    println!("== cargo xtask validate");
+    match validate::run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -5,6 +5,7 @@
 //! simulator, file output and plots). Nothing below this crate depends on it.
 
 pub use manus_anatomy as anatomy;
+pub use manus_emg as emg;
 pub use manus_kinematics as kinematics;
 pub use manus_muscle as muscle;
 pub use manus_optim as optim;
@@ -33,6 +34,7 @@ pub mod motions;
 pub mod output;
 pub mod plot;
 pub mod posture;
+pub mod recording;
 pub mod render;
 pub mod report;
 pub mod results;

@@ -46,6 +46,9 @@ enum Command {
     /// The built-in movements and motion files.
     #[command(subcommand)]
     Motion(MotionCommand),
+    /// Surface EMG: from a recording to activations.
+    #[command(subcommand)]
+    Emg(EmgCommand),
     /// Simulate a tendon transfer: run a movement on the original, the lesioned and the
     /// transferred model and write a before/after report (markdown and SVG) with each model's
     /// results.
@@ -255,6 +258,27 @@ enum PlotCommand {
 }
 
 #[derive(Debug, Subcommand)]
+enum EmgCommand {
+    /// Checks a recording against a channel map, processes every mapped channel (band-pass,
+    /// rectify, envelope, normalise; or normalise only for envelope inputs), applies eq. 3 and
+    /// the electromechanical delay, and writes the activations at the frame rate as .sto.
+    Process {
+        /// The recording: .csv (a header row with a time column in seconds) or .sto.
+        #[arg(long, value_name = "FILE")]
+        recording: PathBuf,
+        /// The channel map (RON `ChannelMap`: sample rate, channel -> muscle, normalisation).
+        #[arg(long, value_name = "FILE.ron")]
+        map: PathBuf,
+        /// Frame rate of the output [Hz].
+        #[arg(long, default_value_t = 100.0)]
+        rate: f64,
+        /// Output file.
+        #[arg(long, value_name = "FILE.sto")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Debug, Subcommand)]
 enum ModelCommand {
     /// Counts, the DoF table and the muscle table of a model.
     Info {
@@ -392,6 +416,73 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 ExitCode::from(1)
             })?;
             write_file(&out, svg.as_bytes())?;
+        }
+        Command::Emg(EmgCommand::Process {
+            recording,
+            map,
+            rate,
+            out,
+        }) => {
+            let file = manus::recording::read(&recording).map_err(|e| match e {
+                e if e.contains("No such file") => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+                e => invalid(e),
+            })?;
+            let text = std::fs::read_to_string(&map).map_err(|e| {
+                eprintln!("error: cannot read {}: {e}", map.display());
+                ExitCode::from(1)
+            })?;
+            let map = manus::emg::process::ChannelMap::from_ron(&text)
+                .map_err(|e| invalid(format!("{}: {e}", map.display())))?;
+            if !(rate.is_finite() && rate > 0.0) {
+                return Err(invalid(format!(
+                    "--rate {rate} must be a positive frequency"
+                )));
+            }
+            let processed = manus::emg::process::process(&file.recording, &map).map_err(invalid)?;
+            let time = &file.recording.time;
+            let delay = map.processing.delay;
+            let (start, end) = (time[0] + delay, time[time.len() - 1] + delay);
+            let n = ((end - start) * rate).floor() as usize + 1;
+            let frames: Vec<f64> = (0..n)
+                .map(|k| start + k as f64 / rate)
+                .filter(|t| *t <= end)
+                .collect();
+            let mut columns = Vec::new();
+            let mut series = Vec::new();
+            for p in &processed {
+                columns.push(p.muscle.clone());
+                series.push(
+                    manus::emg::process::resample(time, &p.activation, &frames, delay)
+                        .map_err(invalid)?,
+                );
+                if p.clipped > 0.0 {
+                    eprintln!(
+                        "note: channel `{}`: {:.1}% of samples above the MVC value were clipped to 1",
+                        p.column,
+                        100.0 * p.clipped
+                    );
+                }
+            }
+            let table = StoTable {
+                name: format!("EMG-derived activations ({})", recording.display()),
+                in_degrees: false,
+                columns,
+                rows: (0..frames.len())
+                    .map(|k| series.iter().map(|s| s[k]).collect())
+                    .collect(),
+                time: frames,
+            };
+            write_file(&out, table.to_text().as_bytes())?;
+            println!(
+                "{} frames at {rate} Hz, {} channels (activations by eq. 3, A = {}, {} s delay)",
+                table.time.len(),
+                table.columns.len(),
+                map.processing.shape,
+                delay
+            );
         }
         Command::Model(ModelCommand::Paths { source, muscle }) => {
             let loaded = source.load()?;

@@ -95,7 +95,8 @@ pub fn load(
         .map_err(|e| MotionLoadError(format!("{}: {e}", path.display())))
 }
 
-fn compile(spec: &MotionSpec, model: &Model) -> Result<Trajectory, MotionLoadError> {
+/// Compiles a motion spec against `model` into frames (what a built-in name or a `.ron` file resolves to).
+pub fn compile(spec: &MotionSpec, model: &Model) -> Result<Trajectory, MotionLoadError> {
     let motion = Motion::compile(spec, model).map_err(|e| {
         let hint = if e
             .faults

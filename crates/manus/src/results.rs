@@ -17,7 +17,7 @@ use crate::simulate::{Frame, SimConfig, Trial};
 use crate::sto::StoTable;
 
 /// The index finger's muscles, plotted by default (the paper's figures show the index finger).
-pub const INDEX_FINGER_MUSCLES: [&str; 7] = ["FDS2", "FDP2", "EDC", "EIP", "DI1", "DI2", "PI1"];
+pub const INDEX_FINGER_MUSCLES: [&str; 6] = ["FDS2", "FDP2", "EDC", "EIP", "DI1", "PI1"];
 /// The index finger's DoF, plotted by default.
 pub const INDEX_FINGER_DOFS: [&str; 4] = [
     "mcp2_flexion",

@@ -132,6 +132,7 @@ fn every_subcommand_has_help() {
         &["model", "check", "--help"],
         &["model", "paths", "--help"],
         &["transfer", "--help"],
+        &["emg", "process", "--help"],
     ] {
         let out = manus(args);
         assert!(out.status.success(), "{args:?}");
@@ -398,4 +399,100 @@ fn model_paths_lists_a_muscles_sites_with_their_bodies() {
     );
     let out = manus(&["model", "paths", "--muscle", "NOPE"]);
     assert_eq!(out.status.code(), Some(2));
+}
+
+/// A small raw-EMG CSV and its channel map, written to a fresh directory.
+fn emg_files(tag: &str, nan_at: Option<usize>) -> (PathBuf, PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("manus-cli-emg-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut csv = String::from("time,emg_edc,label\n");
+    for k in 0..4000 {
+        let t = k as f64 / 2000.0;
+        // A 100 Hz carrier whose amplitude ramps up: a stand-in for raw sEMG.
+        let v = if nan_at == Some(k) {
+            "NaN".to_string()
+        } else {
+            format!(
+                "{}",
+                (t / 2.0) * (2.0 * std::f64::consts::PI * 100.0 * t).sin()
+            )
+        };
+        csv.push_str(&format!("{t},{v},{}\n", 1 + (k >= 2000) as i32));
+    }
+    let rec = dir.join("rec.csv");
+    std::fs::write(&rec, csv).unwrap();
+    let map = dir.join("map.ron");
+    std::fs::write(
+        &map,
+        r#"(sample_rate: 2000.0, channels: [(column: "emg_edc", muscle: "EDC")])"#,
+    )
+    .unwrap();
+    (dir, rec, map)
+}
+
+#[test]
+fn emg_process_writes_activations_and_names_bad_channels() {
+    let (dir, rec, map) = emg_files("ok", None);
+    let out = dir.join("act.sto");
+    let run = manus(&[
+        "emg",
+        "process",
+        "--recording",
+        rec.to_str().unwrap(),
+        "--map",
+        map.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let sto = std::fs::read_to_string(&out).unwrap();
+    assert!(sto.contains("time\tEDC"), "{sto}");
+    // The ramp's activation rises: the last frame is the trial maximum, near 1.
+    let last: f64 = sto
+        .lines()
+        .last()
+        .unwrap()
+        .split('\t')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(last > 0.9, "{last}");
+    // A NaN sample: exit 2, naming the channel and the time.
+    let (dir2, rec, map) = emg_files("nan", Some(1000));
+    let run = manus(&[
+        "emg",
+        "process",
+        "--recording",
+        rec.to_str().unwrap(),
+        "--map",
+        map.to_str().unwrap(),
+        "--out",
+        dir2.join("x.sto").to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    let err = text(&run.stderr);
+    assert!(err.contains("emg_edc") && err.contains("0.500"), "{err}");
+    assert!(!dir2.join("x.sto").exists());
+    // A channel the recording does not have.
+    std::fs::write(
+        &map,
+        r#"(sample_rate: 2000.0, channels: [(column: "ch7", muscle: "FCR")])"#,
+    )
+    .unwrap();
+    let run = manus(&[
+        "emg",
+        "process",
+        "--recording",
+        rec.to_str().unwrap(),
+        "--map",
+        map.to_str().unwrap(),
+        "--out",
+        dir2.join("x.sto").to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(text(&run.stderr).contains("ch7"), "{}", text(&run.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&dir2);
 }

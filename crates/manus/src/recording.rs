@@ -1,0 +1,139 @@
+//! EMG recordings from files: CSV (a header row, a time column, one column per channel) and
+//! OpenSim `.sto`, into a [`Recording`] for `manus_emg::process`, with the gesture labels of a
+//! labelled recording. The processing itself is `manus::emg` (the manus-emg crate).
+
+use std::path::Path;
+
+use crate::emg::process::Recording;
+use crate::sto::StoTable;
+
+/// A recording and, when the file has a `label` column, one class label per sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmgFile {
+    pub recording: Recording,
+    pub labels: Option<Vec<i64>>,
+}
+
+/// Names the time column may have, in CSV files (seconds).
+pub const TIME_COLUMNS: [&str; 4] = ["time", "t", "t_s", "time_s"];
+
+/// Reads a `.csv` or `.sto`/`.mot` recording.
+pub fn read(path: &Path) -> Result<EmgFile, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let parsed = match ext.as_str() {
+        "csv" => parse_csv(&text),
+        "sto" | "mot" => StoTable::parse(&text)
+            .map_err(|e| e.to_string())
+            .map(from_sto),
+        other => Err(format!(
+            "`.{other}` is not a recording format manus reads; use .csv or .sto"
+        )),
+    };
+    parsed.map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn from_sto(t: StoTable) -> EmgFile {
+    let mut channels: Vec<(String, Vec<f64>)> =
+        t.columns.iter().map(|c| (c.clone(), Vec::new())).collect();
+    for row in &t.rows {
+        for (c, v) in channels.iter_mut().zip(row) {
+            c.1.push(*v);
+        }
+    }
+    let (labels, channels) = split_labels(channels);
+    EmgFile {
+        recording: Recording {
+            time: t.time,
+            channels,
+        },
+        labels,
+    }
+}
+
+/// Named channels of samples.
+type Channels = Vec<(String, Vec<f64>)>;
+
+/// Takes an integer-valued `label` column out of the channels.
+fn split_labels(channels: Channels) -> (Option<Vec<i64>>, Channels) {
+    let mut labels = None;
+    let mut rest = Vec::new();
+    for (name, values) in channels {
+        if name == "label" && values.iter().all(|v| v.fract() == 0.0) {
+            labels = Some(values.iter().map(|v| *v as i64).collect());
+        } else {
+            rest.push((name, values));
+        }
+    }
+    (labels, rest)
+}
+
+/// Parses CSV text: the first line names the columns, one of which is the time in seconds
+/// ([`TIME_COLUMNS`]); every cell is a number (an empty cell or `NaN` is read as NaN, which the
+/// recording checks then report by channel and time).
+pub fn parse_csv(text: &str) -> Result<EmgFile, String> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or("the file is empty")?;
+    let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+    let time_col = names
+        .iter()
+        .position(|n| TIME_COLUMNS.contains(&n.to_ascii_lowercase().as_str()))
+        .ok_or_else(|| {
+            format!(
+                "no time column: name one of {} (seconds); the columns are {}",
+                TIME_COLUMNS.join(", "),
+                names.join(", ")
+            )
+        })?;
+    let mut time = Vec::new();
+    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    for (i, line) in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != names.len() {
+            return Err(format!(
+                "line {}: {} values, expected {} (one per column)",
+                i + 1,
+                cells.len(),
+                names.len()
+            ));
+        }
+        for (k, cell) in cells.iter().enumerate() {
+            let cell = cell.trim();
+            let v = if cell.is_empty() {
+                f64::NAN
+            } else {
+                cell.parse::<f64>().map_err(|_| {
+                    format!(
+                        "line {}, column `{}`: `{cell}` is not a number",
+                        i + 1,
+                        names[k]
+                    )
+                })?
+            };
+            if k == time_col {
+                time.push(v);
+            } else {
+                columns[k].push(v);
+            }
+        }
+    }
+    let channels: Vec<(String, Vec<f64>)> = names
+        .into_iter()
+        .zip(columns)
+        .enumerate()
+        .filter(|(k, _)| *k != time_col)
+        .map(|(_, c)| c)
+        .collect();
+    let (labels, channels) = split_labels(channels);
+    Ok(EmgFile {
+        recording: Recording { time, channels },
+        labels,
+    })
+}
