@@ -482,7 +482,17 @@ impl DualSolver {
 /// Solves A x = b in place for symmetric positive definite A given by its lower triangle;
 /// false if A is not positive definite. O(n^3 / 3), no allocation.
 fn cholesky_solve(a: &mut DMatrix<f64>, b: &mut DVector<f64>) -> bool {
-    let n = b.len();
+    if !cholesky_factor(a) {
+        return false;
+    }
+    cholesky_substitute(a, b);
+    true
+}
+
+/// Overwrites the lower triangle of symmetric positive definite A with its Cholesky factor L
+/// (A = L L^T); false if A is not positive definite. No allocation.
+pub(crate) fn cholesky_factor(a: &mut DMatrix<f64>) -> bool {
+    let n = a.nrows();
     for j in 0..n {
         let mut d = a[(j, j)];
         for k in 0..j {
@@ -501,6 +511,12 @@ fn cholesky_solve(a: &mut DMatrix<f64>, b: &mut DVector<f64>) -> bool {
             a[(i, j)] = s / d;
         }
     }
+    true
+}
+
+/// Solves L L^T x = b in place, with L from [`cholesky_factor`].
+pub(crate) fn cholesky_substitute(a: &DMatrix<f64>, b: &mut DVector<f64>) {
+    let n = b.len();
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
@@ -515,5 +531,4 @@ fn cholesky_solve(a: &mut DMatrix<f64>, b: &mut DVector<f64>) -> bool {
         }
         b[i] = s / a[(i, i)];
     }
-    true
 }

@@ -22,10 +22,12 @@
 
 pub mod activation;
 mod fast;
+mod interior;
 mod reference;
 
 pub use fast::DualSolver;
-pub use reference::ClarabelSolver;
+pub use interior::{criterion_value, Criterion, InteriorSolver, MINMAX_REGULARISER};
+pub use reference::{solve_criterion as clarabel_solve_criterion, ClarabelSolver};
 
 use nalgebra::{DMatrix, DVector};
 

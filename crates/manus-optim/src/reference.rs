@@ -8,7 +8,7 @@
 //! -x_F <= -lower / Fmax (nonnegative cone). clarabel's equality duals z satisfy
 //! P x + A^T z = 0, so the multipliers of R F + r = tau are lambda = -z.
 
-use crate::{reserve_status, StaticProblem, StaticSolution, Status};
+use crate::{reserve_status, Criterion, StaticProblem, StaticSolution, Status};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -221,4 +221,155 @@ impl ClarabelSolver {
             out.status = Status::NumericalError;
         }
     }
+}
+
+/// The reference for the other criteria (built per call: these are for checking and for
+/// occasional use, not the per-frame path). Variables [x = F / Fmax; s = sqrt(c) r; e or t]:
+/// - cubic: minimise sum w_i e_i + sum s_j^2 with (e_i, 1, x_i) in clarabel's power cone of
+///   exponent 1/3 (e^(1/3) 1^(2/3) >= |x|, i.e. e >= |x|^3; x >= 0 by the bounds);
+/// - min/max: minimise t + eps sum w_i x_i^2 + sum s_j^2 with x_i <= t;
+/// - quadratic: as [`ClarabelSolver`].
+///
+/// The equality rows, bounds and reserve scaling are [`ClarabelSolver`]'s.
+pub fn solve_criterion(p: &StaticProblem, criterion: Criterion, out: &mut StaticSolution) {
+    let (m, n) = (p.n_dof(), p.n_muscles());
+    let reserves = p.reserve_cost.is_some();
+    let c = p.reserve_cost.unwrap_or(crate::DEFAULT_RESERVE_COST);
+    let k = if reserves { m } else { 0 };
+    let extra = match criterion {
+        Criterion::Quadratic => 0,
+        Criterion::Cubic => n,
+        Criterion::MinMax => 1,
+    };
+    let nvar = n + k + extra;
+    // Constraint rows: m equalities, n upper, n lower, then the criterion's rows.
+    let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nvar];
+    let mut b = Vec::new();
+    b.extend(p.torque.iter());
+    let lower = |i: usize| {
+        let l = p.lower[i] / p.f_max[i];
+        if criterion == Criterion::Cubic {
+            l.max(0.0)
+        } else {
+            l
+        }
+    };
+    b.extend((0..n).map(|i| (p.upper[i] / p.f_max[i]).max(lower(i))));
+    b.extend((0..n).map(|i| -lower(i)));
+    for (i, col) in cols.iter_mut().enumerate().take(n) {
+        for j in 0..m {
+            col.push((j, p.moment_arm[(j, i)] * p.f_max[i]));
+        }
+        col.push((m + i, 1.0));
+        col.push((m + n + i, -1.0));
+    }
+    for j in 0..k {
+        cols[n + j].push((j, 1.0 / c.sqrt()));
+    }
+    let mut cones = vec![
+        SupportedConeT::ZeroConeT(m),
+        SupportedConeT::NonnegativeConeT(2 * n),
+    ];
+    let base = m + 2 * n;
+    match criterion {
+        Criterion::Quadratic => {}
+        Criterion::Cubic => {
+            // Rows base + 3i .. base + 3i + 2: s = (e_i, 1, x_i).
+            for i in 0..n {
+                cols[n + k + i].push((base + 3 * i, -1.0));
+                cols[i].push((base + 3 * i + 2, -1.0));
+                b.extend([0.0, 1.0, 0.0]);
+                cones.push(SupportedConeT::PowerConeT(1.0 / 3.0));
+            }
+        }
+        Criterion::MinMax => {
+            // Rows base + i: s = t - x_i >= 0.
+            for i in 0..n {
+                cols[i].push((base + i, 1.0));
+                cols[n + k].push((base + i, -1.0));
+                b.push(0.0);
+            }
+            cones.push(SupportedConeT::NonnegativeConeT(n));
+        }
+    }
+    let n_rows = b.len();
+    let mut colptr = vec![0];
+    let (mut rowval, mut nzval) = (Vec::new(), Vec::new());
+    for col in &mut cols {
+        col.sort_by_key(|e| e.0);
+        for &(r, v) in col.iter() {
+            rowval.push(r);
+            nzval.push(v);
+        }
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(n_rows, nvar, colptr, rowval, nzval);
+    // P (upper triangle, diagonal) and q.
+    let mut p_diag = vec![0.0; nvar];
+    let mut q = vec![0.0; nvar];
+    for (d, w) in p_diag.iter_mut().zip(p.weight.iter()) {
+        *d = match criterion {
+            Criterion::Quadratic => 2.0 * w,
+            Criterion::Cubic => 0.0,
+            Criterion::MinMax => 2.0 * crate::MINMAX_REGULARISER * w,
+        };
+    }
+    for d in p_diag.iter_mut().skip(n).take(k) {
+        *d = 2.0;
+    }
+    match criterion {
+        Criterion::Quadratic => {}
+        Criterion::Cubic => {
+            for i in 0..n {
+                q[n + k + i] = p.weight[i];
+            }
+        }
+        Criterion::MinMax => q[n + k] = 1.0,
+    }
+    let (mut pc, mut pr, mut pv) = (vec![0], Vec::new(), Vec::new());
+    for (i, d) in p_diag.iter().enumerate() {
+        if *d != 0.0 {
+            pr.push(i);
+            pv.push(*d);
+        }
+        pc.push(pr.len());
+    }
+    let pm = CscMatrix::new(nvar, nvar, pc, pr, pv);
+    let Ok(mut solver) = DefaultSolver::new(&pm, &q, &a, &b, &cones, settings()) else {
+        out.status = Status::NumericalError;
+        return;
+    };
+    solver.solve();
+    let sol = &solver.solution;
+    out.iterations = sol.iterations as usize;
+    for i in 0..n {
+        out.force[i] = (sol.x[i] * p.f_max[i]).clamp(p.lower[i].min(p.upper[i]), p.upper[i]);
+    }
+    for j in 0..m {
+        out.multiplier[j] = -sol.z[j];
+        out.reserve[j] = if reserves {
+            sol.x[n + j] / c.sqrt()
+        } else {
+            0.0
+        };
+    }
+    out.torque_residual = (&p.moment_arm * &out.force + &out.reserve - &p.torque).amax();
+    out.status = match sol.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            if reserves {
+                reserve_status(&out.reserve)
+            } else {
+                Status::Solved
+            }
+        }
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            let dof = 0;
+            Status::Infeasible {
+                dof,
+                residual: out.torque_residual,
+            }
+        }
+        SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
+        _ => Status::NumericalError,
+    };
 }

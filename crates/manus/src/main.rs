@@ -124,6 +124,10 @@ enum Command {
         /// Force bounds: 0..Fmax (the paper, default) or from the muscle model at each frame's lengths.
         #[arg(long, value_enum)]
         bounds: Option<BoundsArg>,
+        /// What the static optimisation minimises: sum (F/Fmax)^2 (the paper, default),
+        /// sum (F/Fmax)^3, or the largest F/Fmax.
+        #[arg(long, value_enum)]
+        criterion: Option<CriterionArg>,
         /// No reserve torque generators: infeasible frames are reported with their residual.
         #[arg(long, conflicts_with = "reserve_cost")]
         no_reserves: bool,
@@ -348,6 +352,13 @@ struct ModelSource {
 enum SolverArg {
     Fast,
     Clarabel,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum CriterionArg {
+    Quadratic,
+    Cubic,
+    Minmax,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -666,6 +677,7 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             out,
             solver,
             bounds,
+            criterion,
             no_reserves,
             reserve_cost,
             write_moment_arms,
@@ -687,6 +699,13 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 config.bounds = match b {
                     BoundsArg::Muscle => BoundsMode::Muscle,
                     BoundsArg::Fmax => BoundsMode::Fmax,
+                };
+            }
+            if let Some(c) = criterion {
+                config.criterion = match c {
+                    CriterionArg::Quadratic => manus::optim::Criterion::Quadratic,
+                    CriterionArg::Cubic => manus::optim::Criterion::Cubic,
+                    CriterionArg::Minmax => manus::optim::Criterion::MinMax,
                 };
             }
             if no_reserves {

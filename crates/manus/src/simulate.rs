@@ -1,18 +1,23 @@
 //! The simulator: one frame of a movement in, every muscle's force, activation and strain out.
 //!
 //! Per frame: forward kinematics -> muscle paths and moment arms R -> inverse dynamics tau ->
-//! static forces (min sum (F_i/Fmax_i)^2 s.t. R F (+ reserves) = tau, the paper's eq. 1-2) ->
+//! static forces (min sum (F_i/Fmax_i)^2 s.t. R F (+ reserves) = tau, the paper's eq. 1-2, or
+//! the cubic or min/max criterion: [`SimConfig::criterion`]) ->
 //! activations and strains (the paper's section 4, strain mode `Kinematic`, see
 //! [`manus_optim::activation`]). [`Simulator`] owns every buffer, so [`Simulator::step`]
 //! allocates nothing; the fast solver is warm-started from the previous step.
 //!
-//! Only the quadratic criterion (p = 2) is built; p = 3 and min/max are not (issue #6).
+//! The quadratic criterion's fast path is the dual solver; the cubic and min/max criteria use
+//! the interior-point solver (allocation-free as well), with clarabel as their reference.
 
 use std::time::{Duration, Instant};
 
 use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
 use manus_optim::activation::{activation_strain, muscle_bounds, MuscleActivation};
-use manus_optim::{ClarabelSolver, DualSolver, StaticProblem, StaticSolution, Status};
+use manus_optim::{
+    clarabel_solve_criterion, ClarabelSolver, Criterion, DualSolver, InteriorSolver, StaticProblem,
+    StaticSolution, Status,
+};
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +59,8 @@ pub struct SimConfig {
     /// Gravity in the model's world frame [m/s^2].
     pub gravity: [f64; 3],
     pub solver: SolverKind,
+    /// What the static optimisation minimises (the paper's quadratic by default).
+    pub criterion: Criterion,
     pub bounds: BoundsMode,
     /// Cost of the per-DoF reserve torque generators (`None`: no reserves; infeasible frames are
     /// then reported with their residual). Default [`manus_optim::DEFAULT_RESERVE_COST`].
@@ -65,6 +72,7 @@ impl Default for SimConfig {
         SimConfig {
             gravity: [0.0, 0.0, -9.81],
             solver: SolverKind::Fast,
+            criterion: Criterion::Quadratic,
             bounds: BoundsMode::Fmax,
             reserve_cost: Some(manus_optim::DEFAULT_RESERVE_COST),
         }
@@ -218,6 +226,8 @@ pub struct Simulator<'m> {
     fast: DualSolver,
     /// Built on first use (the reference solver, or the fast solver's fallback).
     clarabel: Option<ClarabelSolver>,
+    /// The cubic and min/max criteria's solver (made by `new` when the criterion needs it).
+    interior: Option<InteriorSolver>,
     activations: Vec<MuscleActivation>,
     frame: Frame,
     index: usize,
@@ -238,6 +248,8 @@ impl<'m> Simulator<'m> {
             reserve_cost: config.reserve_cost,
         };
         let g = config.gravity;
+        let interior = (config.criterion != Criterion::Quadratic)
+            .then(|| InteriorSolver::new(m, n, config.criterion));
         Ok(Simulator {
             model,
             gravity: Vector3::new(g[0], g[1], g[2]),
@@ -250,6 +262,7 @@ impl<'m> Simulator<'m> {
             solution: StaticSolution::zeros(m, n),
             fast: DualSolver::new(m, n),
             clarabel: None,
+            interior,
             activations: vec![
                 MuscleActivation {
                     activation: 0.0,
@@ -330,8 +343,24 @@ impl<'m> Simulator<'m> {
             time,
             message: e.to_string(),
         })?;
-        match self.config.solver {
-            SolverKind::Fast => {
+        match (self.config.solver, self.interior.as_mut()) {
+            (SolverKind::Fast, Some(interior)) => {
+                interior.solve(p, &mut self.solution);
+                if matches!(
+                    self.solution.status,
+                    Status::MaxIterations | Status::NumericalError
+                ) {
+                    clarabel_solve_criterion(p, self.config.criterion, &mut self.solution);
+                    if !matches!(self.solution.status, Status::NumericalError) {
+                        self.solution.status = Status::FellBack;
+                    }
+                }
+            }
+            (SolverKind::Clarabel, Some(_)) => {
+                // The reference for these criteria is built per frame (it is for checking).
+                clarabel_solve_criterion(p, self.config.criterion, &mut self.solution);
+            }
+            (SolverKind::Fast, None) => {
                 self.fast.solve(p, &mut self.solution);
                 if matches!(
                     self.solution.status,
@@ -348,7 +377,7 @@ impl<'m> Simulator<'m> {
                     self.fast.reset();
                 }
             }
-            SolverKind::Clarabel => {
+            (SolverKind::Clarabel, None) => {
                 let c = self.clarabel.get_or_insert_with(|| {
                     ClarabelSolver::new(p.n_dof(), p.n_muscles(), p.reserve_cost.is_some())
                 });

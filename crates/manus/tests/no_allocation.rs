@@ -1,11 +1,12 @@
-//! `Simulator::step` with the fast solver allocates nothing: counted by stats_alloc's instrumented
+//! `Simulator::step` with the fast solvers (dual for the quadratic criterion, interior-point for
+//! the cubic and min/max) allocates nothing: counted by stats_alloc's instrumented
 //! system allocator (this test binary only).
 
 use std::alloc::System;
 
 use manus::anatomy::default_model;
 use manus::motions::{self, TableOptions};
-use manus::optim::Status;
+use manus::optim::{Criterion, Status};
 use manus::simulate::{SimConfig, Simulator};
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 
@@ -14,9 +15,18 @@ static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
 #[test]
 fn a_step_allocates_nothing() {
+    for criterion in [Criterion::Quadratic, Criterion::Cubic, Criterion::MinMax] {
+        steps_allocate_nothing(SimConfig {
+            criterion,
+            ..SimConfig::default()
+        });
+    }
+}
+
+fn steps_allocate_nothing(config: SimConfig) {
     let model = default_model();
     let t = motions::load("open-close", &model, TableOptions::default()).unwrap();
-    let mut sim = Simulator::new(&model, SimConfig::default()).unwrap();
+    let mut sim = Simulator::new(&model, config.clone()).unwrap();
     let mut per_step = Vec::with_capacity(t.n_frames());
     for k in 0..t.n_frames() {
         let region = Region::new(GLOBAL);
@@ -27,7 +37,15 @@ fn a_step_allocates_nothing() {
         let change = region.change();
         per_step.push(change.allocations + change.reallocations);
         // A fallback to clarabel would allocate; it must not be needed here.
-        assert!(!matches!(status, Status::FellBack), "frame {k}");
+        assert!(
+            !matches!(status, Status::FellBack),
+            "{:?} frame {k}",
+            config.criterion
+        );
     }
-    assert!(per_step.iter().all(|&n| n == 0), "{per_step:?}");
+    assert!(
+        per_step.iter().all(|&n| n == 0),
+        "{:?}: {per_step:?}",
+        config.criterion
+    );
 }

@@ -412,3 +412,79 @@ fn run_many_equals_sequential_runs() {
         }
     }
 }
+
+/// The cubic and min/max criteria on the default model's movements: every frame meets the
+/// torques (R F + r = tau), the bounds, and agrees with clarabel's formulation of the same
+/// criterion in its value (1e-6 relative, reserve cost included through the same torques).
+#[test]
+fn cubic_and_minmax_criteria_run_the_movements_and_match_clarabel() {
+    use manus::optim::{criterion_value, Criterion, StaticProblem};
+    let model = default_model();
+    for criterion in [Criterion::Cubic, Criterion::MinMax] {
+        let config = SimConfig {
+            criterion,
+            ..SimConfig::default()
+        };
+        let fast = trial(&model, "pinch", config.clone());
+        let reference = trial(
+            &model,
+            "pinch",
+            SimConfig {
+                solver: SolverKind::Clarabel,
+                ..config
+            },
+        );
+        let f_max = nalgebra::DVector::from_column_slice(model.muscle_f_max());
+        for (a, b) in fast.frames.iter().zip(&reference.frames) {
+            assert!(
+                matches!(a.status, Status::Solved | Status::SolvedWithReserves { .. }),
+                "{criterion:?} t = {}: {:?}",
+                a.time,
+                a.status
+            );
+            let scale = a.torque.iter().fold(1.0f64, |m, t| m.max(t.abs()));
+            assert!(
+                a.torque_residual <= 1e-8 * scale,
+                "{criterion:?} t = {}",
+                a.time
+            );
+            for (i, f) in a.force.iter().enumerate() {
+                assert!(*f >= 0.0 && *f <= f_max[i] * (1.0 + 1e-12));
+            }
+            let p = StaticProblem::paper(
+                a.moment_arm.clone(),
+                nalgebra::DVector::from_column_slice(&a.torque),
+                f_max.clone(),
+            )
+            .unwrap();
+            // The whole objective: the criterion (with min/max's regulariser) and the reserves'
+            // cost c |r|^2.
+            let c = manus::optim::DEFAULT_RESERVE_COST;
+            let value = |f: &[f64], r: &[f64]| {
+                let f = nalgebra::DVector::from_column_slice(f);
+                let reg = if criterion == Criterion::MinMax {
+                    manus::optim::MINMAX_REGULARISER * criterion_value(&p, Criterion::Quadratic, &f)
+                } else {
+                    0.0
+                };
+                criterion_value(&p, criterion, &f) + reg + c * r.iter().map(|x| x * x).sum::<f64>()
+            };
+            let (va, vb) = (value(&a.force, &a.reserve), value(&b.force, &b.reserve));
+            // Equal optima to the solvers' tolerances, and the interior-point answer never worse
+            // by more than 1e-7 relative (measured worst 1.1e-8, pinch t = 0.96, where the
+            // reserves' cost, ~1000, dominates the objective and both stop at ~1e-10 of their
+            // scaled gap).
+            assert!(
+                (va - vb).abs() <= 1e-6 * vb.abs().max(1e-3) && va <= vb + 1e-7 * vb.abs().max(1.0),
+                "{criterion:?} t = {}: {va} vs {vb}",
+                a.time
+            );
+            for j in 0..a.reserve.len() {
+                assert!(
+                    (a.reserve[j] - b.reserve[j]).abs() <= 1e-6,
+                    "{criterion:?} reserve"
+                );
+            }
+        }
+    }
+}
