@@ -9,9 +9,8 @@
 //! iteration ([`manus_muscle::MuscleParams::activation_for`]); the forces it returns are the
 //! static forces to the inversion's tolerance (1e-12 Fmax).
 //!
-//! Strain mode `Free` (the paper's own formulation, eps free within [-0.5, 0.5]) is not built:
-//! its (a, eps) pairs are not unique, and with the tie-break "nearest to the kinematic strain"
-//! it returns the kinematic answer wherever that is feasible.
+//! Strain mode `Free` (the paper's own formulation, eps free within [-0.5, 0.5]) and the paper's
+//! Lagrange-Newton method itself are in [`crate::LagrangeNewton`].
 
 use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
 

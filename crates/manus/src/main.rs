@@ -128,6 +128,10 @@ enum Command {
         /// sum (F/Fmax)^3, or the largest F/Fmax.
         #[arg(long, value_enum)]
         criterion: Option<CriterionArg>,
+        /// Activations and strains: strain from the posture (default), or free in [-0.5, 0.5]
+        /// as in the paper (the pair nearest the kinematic strain).
+        #[arg(long, value_enum)]
+        strain_mode: Option<StrainModeArg>,
         /// No reserve torque generators: infeasible frames are reported with their residual.
         #[arg(long, conflicts_with = "reserve_cost")]
         no_reserves: bool,
@@ -352,6 +356,12 @@ struct ModelSource {
 enum SolverArg {
     Fast,
     Clarabel,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum StrainModeArg {
+    Kinematic,
+    Free,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -678,6 +688,7 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             solver,
             bounds,
             criterion,
+            strain_mode,
             no_reserves,
             reserve_cost,
             write_moment_arms,
@@ -699,6 +710,12 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 config.bounds = match b {
                     BoundsArg::Muscle => BoundsMode::Muscle,
                     BoundsArg::Fmax => BoundsMode::Fmax,
+                };
+            }
+            if let Some(m) = strain_mode {
+                config.strain_mode = match m {
+                    StrainModeArg::Kinematic => manus::optim::StrainMode::Kinematic,
+                    StrainModeArg::Free => manus::optim::StrainMode::Free,
                 };
             }
             if let Some(c) = criterion {

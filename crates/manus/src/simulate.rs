@@ -15,8 +15,8 @@ use std::time::{Duration, Instant};
 use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
 use manus_optim::activation::{activation_strain, muscle_bounds, MuscleActivation};
 use manus_optim::{
-    clarabel_solve_criterion, ClarabelSolver, Criterion, DualSolver, InteriorSolver, StaticProblem,
-    StaticSolution, Status,
+    clarabel_solve_criterion, ClarabelSolver, Criterion, DualSolver, InteriorSolver,
+    LagrangeNewton, StaticProblem, StaticSolution, Status, StrainMode,
 };
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -61,6 +61,11 @@ pub struct SimConfig {
     pub solver: SolverKind,
     /// What the static optimisation minimises (the paper's quadratic by default).
     pub criterion: Criterion,
+    /// How activations and strains are found: `Kinematic` (strain from the posture, the
+    /// default) or `Free` (the paper's formulation: strain free in [-0.5, 0.5], the forces'
+    /// bounds then 0 to the largest force any (a, eps) gives, the pair nearest the kinematic
+    /// strain, by [`LagrangeNewton`]; not allocation-free).
+    pub strain_mode: StrainMode,
     pub bounds: BoundsMode,
     /// Cost of the per-DoF reserve torque generators (`None`: no reserves; infeasible frames are
     /// then reported with their residual). Default [`manus_optim::DEFAULT_RESERVE_COST`].
@@ -73,6 +78,7 @@ impl Default for SimConfig {
             gravity: [0.0, 0.0, -9.81],
             solver: SolverKind::Fast,
             criterion: Criterion::Quadratic,
+            strain_mode: StrainMode::Kinematic,
             bounds: BoundsMode::Fmax,
             reserve_cost: Some(manus_optim::DEFAULT_RESERVE_COST),
         }
@@ -228,6 +234,8 @@ pub struct Simulator<'m> {
     clarabel: Option<ClarabelSolver>,
     /// The cubic and min/max criteria's solver (made by `new` when the criterion needs it).
     interior: Option<InteriorSolver>,
+    /// The Free strain mode's solver (made by `new` in that mode).
+    lagrange: Option<LagrangeNewton>,
     activations: Vec<MuscleActivation>,
     frame: Frame,
     index: usize,
@@ -250,6 +258,8 @@ impl<'m> Simulator<'m> {
         let g = config.gravity;
         let interior = (config.criterion != Criterion::Quadratic)
             .then(|| InteriorSolver::new(m, n, config.criterion));
+        let lagrange = (config.strain_mode == StrainMode::Free)
+            .then(|| LagrangeNewton::new(m, n, StrainMode::Free));
         Ok(Simulator {
             model,
             gravity: Vector3::new(g[0], g[1], g[2]),
@@ -263,6 +273,7 @@ impl<'m> Simulator<'m> {
             fast: DualSolver::new(m, n),
             clarabel: None,
             interior,
+            lagrange,
             activations: vec![
                 MuscleActivation {
                     activation: 0.0,
@@ -325,15 +336,22 @@ impl<'m> Simulator<'m> {
         p.moment_arm.copy_from(self.kin.moment_arm());
         p.torque.copy_from_slice(self.dynamics.torque());
         let lengths = self.kin.muscle_length();
-        match self.config.bounds {
-            BoundsMode::Muscle => muscle_bounds(
+        match (self.config.strain_mode, self.config.bounds) {
+            (StrainMode::Free, _) => {
+                for (i, par) in self.params.iter().enumerate() {
+                    p.lower[i] = 0.0;
+                    p.upper[i] =
+                        LagrangeNewton::free_force_ceiling(par, lengths[i], &self.constants);
+                }
+            }
+            (StrainMode::Kinematic, BoundsMode::Muscle) => muscle_bounds(
                 &self.params,
                 lengths,
                 &self.constants,
                 p.lower.as_mut_slice(),
                 p.upper.as_mut_slice(),
             ),
-            BoundsMode::Fmax => {
+            (StrainMode::Kinematic, BoundsMode::Fmax) => {
                 p.lower.fill(0.0);
                 p.upper.copy_from(&p.f_max);
             }
@@ -403,6 +421,30 @@ impl<'m> Simulator<'m> {
             &self.constants,
             &mut self.activations,
         );
+        if let Some(ln) = self.lagrange.as_mut() {
+            // The paper's Free formulation from the static solution: (a, eps) nearest the
+            // kinematic strain. Kept only if it converged to the static forces; otherwise the
+            // kinematic answer stands.
+            let a: Vec<f64> = self.activations.iter().map(|x| x.activation).collect();
+            let e: Vec<f64> = self.activations.iter().map(|x| x.strain).collect();
+            ln.start(&a, &e, &s.multiplier);
+            let report = ln.solve(
+                &self.params,
+                lengths,
+                &self.problem.moment_arm,
+                &self.problem.torque,
+                self.problem.reserve_cost,
+                &self.constants,
+            );
+            let same = (0..self.params.len())
+                .all(|i| (ln.force[i] - s.force[i]).abs() <= 1e-6 * self.params[i].f_max);
+            if report.converged && same {
+                for (i, x) in self.activations.iter_mut().enumerate() {
+                    x.activation = ln.activation[i];
+                    x.strain = ln.strain[i];
+                }
+            }
+        }
         let t4 = Instant::now();
 
         let out = &mut self.frame;

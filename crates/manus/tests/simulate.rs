@@ -488,3 +488,59 @@ fn cubic_and_minmax_criteria_run_the_movements_and_match_clarabel() {
         }
     }
 }
+
+/// Strain mode Free (the paper's formulation): the same forces as the kinematic mode (the
+/// static problem's, 1e-6 of Fmax), strains inside [-0.5, 0.5], equal to the kinematic strain
+/// (clamped into that range) wherever that strain gives the force, and shorter where the kinematic fibre's passive force
+/// alone exceeds it (the Free fibre may shorten; the posture does not hold it).
+#[test]
+fn free_strain_mode_keeps_the_forces_and_moves_only_the_strains_it_must() {
+    use manus::muscle::InverseStatus;
+    use manus::optim::StrainMode;
+    let model = default_model();
+    let kinematic = trial(&model, "open-close", SimConfig::default());
+    let free = trial(
+        &model,
+        "open-close",
+        SimConfig {
+            strain_mode: StrainMode::Free,
+            ..SimConfig::default()
+        },
+    );
+    let f_max = model.muscle_f_max();
+    let (mut same, mut moved) = (0, 0);
+    for (k, f) in kinematic.frames.iter().zip(&free.frames) {
+        for (i, fm) in f_max.iter().enumerate() {
+            assert!(
+                (k.force[i] - f.force[i]).abs() <= 1e-6 * fm,
+                "t = {}",
+                k.time
+            );
+            assert!((-0.5..=0.5).contains(&f.strain[i]), "{}", f.strain[i]);
+            assert!((0.0..=1.0).contains(&f.activation[i]));
+            match k.activation_status[i] {
+                InverseStatus::Solved { .. } => {
+                    // The kinematic strain, inside the Free mode's bounds (a slack, shortened
+                    // muscle at a = 0 can be below -0.5 kinematically).
+                    let target = k.strain[i].clamp(-0.5, 0.5);
+                    assert!(
+                        (target - f.strain[i]).abs() < 1e-6,
+                        "t = {} muscle {i}: kinematic a {} eps {}, free a {} eps {}",
+                        k.time,
+                        k.activation[i],
+                        k.strain[i],
+                        f.activation[i],
+                        f.strain[i]
+                    );
+                    same += 1;
+                }
+                InverseStatus::BelowPassiveFloor { .. } => {
+                    assert!(f.strain[i] < k.strain[i], "t = {} muscle {i}", k.time);
+                    moved += 1;
+                }
+                _ => {}
+            }
+        }
+    }
+    assert!(same > 0 && moved > 0, "{same} unchanged, {moved} shortened");
+}
