@@ -284,85 +284,8 @@ impl Motion {
         let load_names: Vec<&String> = spec.loads.keys().collect();
         let mut load = Vec::new();
         for (name, l) in &spec.loads {
-            let frame = |f: FrameSpec| match f {
-                FrameSpec::World => LoadFrame::World,
-                FrameSpec::Body => LoadFrame::Body,
-            };
-            let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
-            match l {
-                LoadSpec::SiteForce {
-                    site,
-                    force,
-                    frame: f,
-                } => {
-                    if !finite(force) {
-                        faults.push(MotionFault::NonFinite {
-                            what: format!("load `{name}`"),
-                        });
-                    }
-                    match model.site_id(site) {
-                        Some(s) => load.push(ExternalLoad::SiteForce {
-                            site: s,
-                            force: Vector3::from(*force),
-                            frame: frame(*f),
-                        }),
-                        None => faults.push(MotionFault::UnknownLoadTarget {
-                            load: name.clone(),
-                            kind: "site",
-                            name: site.clone(),
-                        }),
-                    }
-                }
-                LoadSpec::Contact { a, b, force } => {
-                    if !force.is_finite() {
-                        faults.push(MotionFault::NonFinite {
-                            what: format!("load `{name}`"),
-                        });
-                    }
-                    let mut site = |n: &String| {
-                        let id = model.site_id(n);
-                        if id.is_none() {
-                            faults.push(MotionFault::UnknownLoadTarget {
-                                load: name.clone(),
-                                kind: "site",
-                                name: n.clone(),
-                            });
-                        }
-                        id
-                    };
-                    if let (Some(a), Some(b)) = (site(a), site(b)) {
-                        load.push(ExternalLoad::Contact {
-                            a,
-                            b,
-                            force: *force,
-                        });
-                    }
-                }
-                LoadSpec::Wrench {
-                    body,
-                    moment,
-                    force,
-                    frame: f,
-                } => {
-                    if !finite(force) || !finite(moment) {
-                        faults.push(MotionFault::NonFinite {
-                            what: format!("load `{name}`"),
-                        });
-                    }
-                    match model.body_id(body) {
-                        Some(b) => load.push(ExternalLoad::Wrench {
-                            body: b,
-                            moment: Vector3::from(*moment),
-                            force: Vector3::from(*force),
-                            frame: frame(*f),
-                        }),
-                        None => faults.push(MotionFault::UnknownLoadTarget {
-                            load: name.clone(),
-                            kind: "body",
-                            name: body.clone(),
-                        }),
-                    }
-                }
+            if let Some(resolved) = resolve_load(name, l, model, &mut faults) {
+                load.push(resolved);
             }
         }
 
@@ -504,7 +427,104 @@ pub fn minimum_jerk(tau: f64) -> (f64, f64, f64) {
     (s, ds, dds)
 }
 
-fn scaled(load: &ExternalLoad, k: f64) -> ExternalLoad {
+/// Resolves a load of a motion or loads file against `model`; a fault (unknown site or body,
+/// non-finite number) is pushed to `faults` and gives `None`.
+pub fn resolve_load(
+    name: &str,
+    l: &LoadSpec,
+    model: &Model,
+    faults: &mut Vec<MotionFault>,
+) -> Option<ExternalLoad> {
+    let mut load = None;
+    let frame = |f: FrameSpec| match f {
+        FrameSpec::World => LoadFrame::World,
+        FrameSpec::Body => LoadFrame::Body,
+    };
+    let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+    match l {
+        LoadSpec::SiteForce {
+            site,
+            force,
+            frame: f,
+        } => {
+            if !finite(force) {
+                faults.push(MotionFault::NonFinite {
+                    what: format!("load `{name}`"),
+                });
+            }
+            match model.site_id(site) {
+                Some(s) => {
+                    load = Some(ExternalLoad::SiteForce {
+                        site: s,
+                        force: Vector3::from(*force),
+                        frame: frame(*f),
+                    })
+                }
+                None => faults.push(MotionFault::UnknownLoadTarget {
+                    load: name.to_string(),
+                    kind: "site",
+                    name: site.clone(),
+                }),
+            }
+        }
+        LoadSpec::Contact { a, b, force } => {
+            if !force.is_finite() {
+                faults.push(MotionFault::NonFinite {
+                    what: format!("load `{name}`"),
+                });
+            }
+            let mut site = |n: &String| {
+                let id = model.site_id(n);
+                if id.is_none() {
+                    faults.push(MotionFault::UnknownLoadTarget {
+                        load: name.to_string(),
+                        kind: "site",
+                        name: n.clone(),
+                    });
+                }
+                id
+            };
+            if let (Some(a), Some(b)) = (site(a), site(b)) {
+                load = Some(ExternalLoad::Contact {
+                    a,
+                    b,
+                    force: *force,
+                });
+            }
+        }
+        LoadSpec::Wrench {
+            body,
+            moment,
+            force,
+            frame: f,
+        } => {
+            if !finite(force) || !finite(moment) {
+                faults.push(MotionFault::NonFinite {
+                    what: format!("load `{name}`"),
+                });
+            }
+            match model.body_id(body) {
+                Some(b) => {
+                    load = Some(ExternalLoad::Wrench {
+                        body: b,
+                        moment: Vector3::from(*moment),
+                        force: Vector3::from(*force),
+                        frame: frame(*f),
+                    })
+                }
+                None => faults.push(MotionFault::UnknownLoadTarget {
+                    load: name.to_string(),
+                    kind: "body",
+                    name: body.clone(),
+                }),
+            }
+        }
+    }
+    load
+}
+
+/// `load` with its forces and moments multiplied by `k`.
+pub fn scaled(load: &ExternalLoad, k: f64) -> ExternalLoad {
     match *load {
         ExternalLoad::SiteForce { site, force, frame } => ExternalLoad::SiteForce {
             site,

@@ -7,7 +7,8 @@
 //!
 //! Methods: clarabel rebuilt each frame, clarabel kept across frames (data updates), the fast
 //! dual solver warm-started and cold, and the activation stage (inversion of every muscle's
-//! force through the Hill model). Criterion times whole trajectories; the per-frame median and
+//! force through the Hill model); and for the cubic and min/max criteria the interior-point
+//! solver (and, on open-close, clarabel's formulation of them, built per frame). Criterion times whole trajectories; the per-frame median and
 //! p99 are printed from a separate timed pass. Run:
 //! `cargo bench -p manus-optim --bench static_optimisation`.
 
@@ -19,7 +20,10 @@ use manus_kinematics::motion::{Motion, MotionSpec};
 use manus_kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
 use manus_muscle::{MuscleConstants, MuscleParams};
 use manus_optim::activation::{activation_strain, MuscleActivation};
-use manus_optim::{ClarabelSolver, DualSolver, StaticProblem, StaticSolution};
+use manus_optim::{
+    clarabel_solve_criterion, ClarabelSolver, Criterion as Criterion_, DualSolver, InteriorSolver,
+    StaticProblem, StaticSolution,
+};
 use nalgebra::{DMatrix, DVector, Vector3};
 
 struct Trajectory {
@@ -197,6 +201,41 @@ fn per_frame_table(t: &Trajectory) {
         "  clarabel kept / fast warm (medians): {:.1}x",
         medians[1] / medians[2]
     );
+    for criterion in [Criterion_::Cubic, Criterion_::MinMax] {
+        let mut solver = InteriorSolver::new(m, n, criterion);
+        let mut out = StaticSolution::zeros(m, n);
+        let mut times = Vec::with_capacity(t.frames.len());
+        let mut iterations = 0;
+        for frame in &t.frames {
+            let start = Instant::now();
+            solver.solve(frame, &mut out);
+            times.push(start.elapsed().as_secs_f64() * 1e6);
+            iterations += out.iterations;
+        }
+        times.sort_by(f64::total_cmp);
+        eprintln!(
+            "  {:<18} median {:>9.2}  p99 {:>9.2}  ({:.1} iterations per frame)",
+            format!("interior {criterion:?}"),
+            times[times.len() / 2],
+            times[(times.len() * 99) / 100],
+            iterations as f64 / t.frames.len() as f64
+        );
+        if t.name.starts_with("open-close") {
+            let mut times = Vec::with_capacity(t.frames.len());
+            for frame in &t.frames {
+                let start = Instant::now();
+                clarabel_solve_criterion(frame, criterion, &mut out);
+                times.push(start.elapsed().as_secs_f64() * 1e6);
+            }
+            times.sort_by(f64::total_cmp);
+            eprintln!(
+                "  {:<18} median {:>9.2}  p99 {:>9.2}",
+                format!("clarabel {criterion:?}"),
+                times[times.len() / 2],
+                times[(times.len() * 99) / 100]
+            );
+        }
+    }
     if !t.params.is_empty() {
         // The activation stage on the fast solver's forces.
         let (mut fast, mut out) = (DualSolver::new(m, n), StaticSolution::zeros(m, n));

@@ -30,6 +30,7 @@ pub fn muscle_params(model: &anatomy::Model) -> Vec<muscle::MuscleParams> {
         .collect()
 }
 
+pub mod loads;
 pub mod motions;
 pub mod output;
 pub mod plot;

@@ -132,6 +132,10 @@ enum Command {
         /// as in the paper (the pair nearest the kinematic strain).
         #[arg(long, value_enum)]
         strain_mode: Option<StrainModeArg>,
+        /// External loads added to the movement's (RON: loads with their time windows; see
+        /// `manus::loads`).
+        #[arg(long, value_name = "FILE.ron")]
+        loads: Option<PathBuf>,
         /// No reserve torque generators: infeasible frames are reported with their residual.
         #[arg(long, conflicts_with = "reserve_cost")]
         no_reserves: bool,
@@ -157,6 +161,9 @@ enum Command {
         /// A RON simulation config (gravity, solver, bounds, reserve_cost).
         #[arg(long, value_name = "FILE.ron")]
         config: Option<PathBuf>,
+        /// External loads by stream time (frame / rate), as for `simulate --loads`.
+        #[arg(long, value_name = "FILE.ron")]
+        loads: Option<PathBuf>,
     },
     /// Latency of every stage on this machine, and the fast static solver against clarabel.
     Bench {
@@ -689,6 +696,7 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             bounds,
             criterion,
             strain_mode,
+            loads,
             no_reserves,
             reserve_cost,
             write_moment_arms,
@@ -731,9 +739,36 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             if let Some(c) = reserve_cost {
                 config.reserve_cost = Some(c);
             }
-            let t = motion.load(model)?;
+            let mut t = motion.load(model)?;
+            if let Some(path) = &loads {
+                read_loads(path, model)?.add_to(&mut t);
+            }
             let mut sim = Simulator::new(model, config.clone()).map_err(invalid)?;
-            let trial = sim.run(&t).map_err(invalid)?;
+            // A progress bar on a terminal for long inputs (more than 10 s of movement at
+            // 100 Hz); silent otherwise, and when stderr is a file or a pipe.
+            let bar = (std::io::IsTerminal::is_terminal(&std::io::stderr()) && t.n_frames() > 1000)
+                .then(|| {
+                    let bar = indicatif::ProgressBar::new(t.n_frames() as u64);
+                    bar.set_style(
+                        indicatif::ProgressStyle::with_template(
+                            "{spinner} {pos}/{len} frames [{elapsed_precise}, {eta} left] {wide_bar}",
+                        )
+                        .expect("a valid progress template"),
+                    );
+                    bar
+                });
+            let trial = sim
+                .run_with_progress(&t, &mut |done, _| {
+                    if let Some(b) = &bar {
+                        if done % 50 == 0 {
+                            b.set_position(done as u64);
+                        }
+                    }
+                })
+                .map_err(invalid)?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
             let options = ResultOptions {
                 moment_arms: write_moment_arms,
                 muscles,
@@ -756,6 +791,7 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             source,
             rate,
             config,
+            loads,
         } => {
             let model = source.load()?.model;
             let config = match config {
@@ -764,13 +800,19 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             };
             let stdin = std::io::stdin().lock();
             let stdout = std::io::stdout().lock();
-            manus::stream::run(&model, config, rate, stdin, stdout).map_err(|e| match e {
-                manus::stream::StreamError::Setup(_) => invalid(e),
-                _ => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(1)
-                }
-            })?;
+            let loads = match &loads {
+                Some(path) => Some(read_loads(path, &model)?),
+                None => None,
+            };
+            manus::stream::run(&model, config, rate, loads, stdin, stdout).map_err(
+                |e| match e {
+                    manus::stream::StreamError::Setup(_) => invalid(e),
+                    _ => {
+                        eprintln!("error: {e}");
+                        ExitCode::from(1)
+                    }
+                },
+            )?;
         }
         Command::Bench {
             source,
@@ -870,6 +912,17 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
 }
 
 /// Reads a RON simulation config (exit 1 if it cannot be read, 2 if it is invalid).
+/// Reads and resolves a loads file; exit 1 if it cannot be read, 2 if it is invalid.
+fn read_loads(path: &Path, model: &Model) -> Result<manus::loads::Loads, ExitCode> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        eprintln!("error: cannot read {}: {e}", path.display());
+        ExitCode::from(1)
+    })?;
+    manus::loads::LoadsFile::from_ron(&text)
+        .and_then(|f| f.resolve(model))
+        .map_err(|e| invalid(format!("{}: {e}", path.display())))
+}
+
 fn read_config(path: &Path) -> Result<SimConfig, ExitCode> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         eprintln!("error: cannot read {}: {e}", path.display());

@@ -475,11 +475,23 @@ impl<'m> Simulator<'m> {
 
     /// Simulates every frame of `t` from a cold start.
     pub fn run(&mut self, t: &Trajectory) -> Result<Trial, SimError> {
+        self.run_with_progress(t, &mut |_, _| {})
+    }
+
+    /// [`Simulator::run`], calling `progress(frames done, frames in all)` after each frame
+    /// (the CLI's progress bar).
+    pub fn run_with_progress(
+        &mut self,
+        t: &Trajectory,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Trial, SimError> {
         self.reset();
-        let mut frames = Vec::with_capacity(t.n_frames());
-        for k in 0..t.n_frames() {
+        let n = t.n_frames();
+        let mut frames = Vec::with_capacity(n);
+        for k in 0..n {
             let f = self.step(t.time[k], &t.q[k], &t.qd[k], &t.qdd[k], &t.loads[k])?;
             frames.push(f.clone());
+            progress(k + 1, n);
         }
         Ok(Trial {
             name: t.name.clone(),

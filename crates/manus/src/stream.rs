@@ -32,6 +32,9 @@ pub struct Stream<'m> {
     qd: Vec<f64>,
     qdd: Vec<f64>,
     out: String,
+    /// External loads from a loads file, by stream time, and the buffer they are put in.
+    loads: Option<crate::loads::Loads>,
+    load_buf: Vec<crate::kinematics::ExternalLoad>,
 }
 
 impl<'m> Stream<'m> {
@@ -55,7 +58,15 @@ impl<'m> Stream<'m> {
             qd: vec![0.0; n],
             qdd: vec![0.0; n],
             out: String::new(),
+            loads: None,
+            load_buf: Vec::new(),
         })
+    }
+
+    /// Adds external loads (`manus stream --loads FILE`), applied by stream time (frame / rate).
+    pub fn with_loads(mut self, loads: crate::loads::Loads) -> Self {
+        self.loads = Some(loads);
+        self
     }
 
     /// The header line (no newline).
@@ -133,9 +144,13 @@ impl<'m> Stream<'m> {
             }
         }
         let time = self.frame as f64 * self.dt;
+        self.load_buf.clear();
+        if let Some(l) = &self.loads {
+            l.at(time, &mut self.load_buf);
+        }
         let f = self
             .sim
-            .step(time, &self.q, &self.qd, &self.qdd, &[])
+            .step(time, &self.q, &self.qd, &self.qdd, &self.load_buf)
             .map_err(|e| e.to_string())?;
         let max_reserve = f.reserve.iter().fold(0.0f64, |a, r| a.max(r.abs()));
         let _ = write!(
@@ -162,10 +177,14 @@ pub fn run(
     model: &Model,
     config: SimConfig,
     rate: f64,
+    loads: Option<crate::loads::Loads>,
     input: impl BufRead,
     mut output: impl Write,
 ) -> Result<(), StreamError> {
     let mut stream = Stream::new(model, config, rate).map_err(StreamError::Setup)?;
+    if let Some(l) = loads {
+        stream = stream.with_loads(l);
+    }
     writeln!(output, "{}", stream.header()).map_err(StreamError::Io)?;
     for (k, line) in input.lines().enumerate() {
         let line = line.map_err(StreamError::Io)?;

@@ -544,3 +544,150 @@ fn free_strain_mode_keeps_the_forces_and_moves_only_the_strains_it_must() {
     }
     assert!(same > 0 && moved > 0, "{same} unchanged, {moved} shortened");
 }
+
+/// A load from a loads file acts as the same load written into the motion: with the window
+/// covering the movement and no ramp, every frame's torques are identical; outside the window
+/// none is added, and the ramp is half way at its midpoint.
+#[test]
+fn loads_files_add_the_loads_a_motion_would() {
+    use manus::kinematics::motion::{LoadSpec, MotionSpec};
+    use manus::loads::LoadsFile;
+    let model = default_model();
+    let text = r#"(loads: {"press": (load: SiteForce(site: "IFtip", force: (0.0, 0.0, -3.0)), ramp: 0.0)})"#;
+    let loads = LoadsFile::from_ron(text).unwrap().resolve(&model).unwrap();
+    let mut plain = motions::load("pinch", &model, TableOptions::default()).unwrap();
+    let mut spec = motions::builtin("pinch").unwrap();
+    loads.add_to(&mut plain);
+    // The same force as a motion load at full scale in every phase.
+    spec.loads.insert(
+        "press".into(),
+        LoadSpec::SiteForce {
+            site: "IFtip".into(),
+            force: [0.0, 0.0, -3.0],
+            frame: manus::kinematics::motion::FrameSpec::World,
+        },
+    );
+    let hold = MotionSpec {
+        phases: spec
+            .phases
+            .iter()
+            .cloned()
+            .map(|mut p| {
+                p.loads.insert("press".into(), 1.0);
+                p
+            })
+            .collect(),
+        ..spec
+    };
+    // The motion ramps loads from 0 at t = 0; compare from the end of the first phase on.
+    let with_motion = motions::compile(&hold, &model).unwrap();
+    let a = trial_of(&model, &plain);
+    let b = trial_of(&model, &with_motion);
+    let first_phase = hold.phases[0].duration;
+    for (fa, fb) in a
+        .frames
+        .iter()
+        .zip(&b.frames)
+        .filter(|(f, _)| f.time >= first_phase)
+    {
+        for (x, y) in fa.torque.iter().zip(&fb.torque) {
+            assert!((x - y).abs() <= 1e-12, "t = {}: {x} vs {y}", fa.time);
+        }
+    }
+    // Windows and ramps.
+    let windowed = LoadsFile::from_ron(
+        r#"(loads: {"press": (load: SiteForce(site: "IFtip", force: (0.0, 0.0, -3.0)), start: 0.5, end: Some(1.5), ramp: 0.2)})"#,
+    )
+    .unwrap()
+    .resolve(&model)
+    .unwrap();
+    let force_at = |t: f64| {
+        let mut v = Vec::new();
+        windowed.at(t, &mut v);
+        match v.first() {
+            Some(manus::kinematics::ExternalLoad::SiteForce { force, .. }) => force.z,
+            _ => 0.0,
+        }
+    };
+    assert_eq!(force_at(0.4), 0.0);
+    assert!((force_at(0.6) + 1.5).abs() < 1e-12, "half way up the ramp");
+    assert_eq!(force_at(1.0), -3.0);
+    assert!((force_at(1.4) + 1.5).abs() < 1e-12);
+    assert_eq!(force_at(1.6), 0.0);
+    // Errors name the load.
+    for (bad, needle) in [
+        (
+            r#"(loads: {"x": (load: SiteForce(site: "NOPE", force: (0.0, 0.0, 1.0)))})"#,
+            "NOPE",
+        ),
+        (
+            r#"(loads: {"y": (load: SiteForce(site: "IFtip", force: (0.0, 0.0, 1.0)), start: 1.0, end: Some(0.5))})"#,
+            "`y`",
+        ),
+    ] {
+        let err = LoadsFile::from_ron(bad)
+            .unwrap()
+            .resolve(&model)
+            .unwrap_err();
+        assert!(err.contains(needle), "{err}");
+    }
+}
+
+fn trial_of(model: &Model, t: &manus::trajectory::Trajectory) -> Trial {
+    Simulator::new(model, SimConfig::default())
+        .unwrap()
+        .run(t)
+        .unwrap()
+}
+
+/// `manus stream --loads`: the loads act by stream time (frame / rate), so the same postures
+/// give other forces inside the load's window and the same ones outside it.
+#[test]
+fn stream_applies_a_loads_file_by_stream_time() {
+    use std::io::Write;
+    let model = default_model();
+    let mut q = manus::posture::neutral(&model);
+    q[0] = 90f64.to_radians();
+    let line: String = q
+        .iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
+    let input: String = (0..6).map(|_| format!("{line}\n")).collect();
+    let loads = tmp("stream-loads.ron");
+    std::fs::write(
+        &loads,
+        r#"(loads: {"press": (load: SiteForce(site: "IFtip", force: (0.0, 0.0, -3.0)), start: 0.02, end: Some(0.035))})"#,
+    )
+    .unwrap();
+    let run = |extra: &[&str]| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_manus"))
+            .args(["stream", "--rate", "100"])
+            .args(extra)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(input.as_bytes())
+            .unwrap();
+        let out = child.wait_with_output().unwrap();
+        assert!(out.status.success());
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let plain = run(&[]);
+    let loaded = run(&["--loads", loads.to_str().unwrap()]);
+    let (a, b): (Vec<&str>, Vec<&str>) = (plain.lines().collect(), loaded.lines().collect());
+    assert_eq!(a.len(), 7);
+    // Frames 2 and 3 (t = 0.02, 0.03 s) carry the load; 0, 1, 4 and 5 do not. Frame 0 has no
+    // velocity history, so compare the steady frames only.
+    for k in [1usize, 4, 5] {
+        assert_eq!(a[k + 1], b[k + 1], "frame {k}");
+    }
+    for k in [2usize, 3] {
+        assert_ne!(a[k + 1], b[k + 1], "frame {k}");
+    }
+}
