@@ -49,6 +49,19 @@ const TIE_BREAK_GRID: usize = 1000;
 const MAX_ITERATIONS: usize = 200;
 const RIDGE: f64 = 1e-12;
 
+/// One frame's activation/strain problem: the muscles, their lengths, and the torques their
+/// forces must produce through the moment arms (with reserves of cost `reserve_cost`).
+#[derive(Debug, Clone, Copy)]
+pub struct ActivationProblem<'a> {
+    pub params: &'a [MuscleParams],
+    /// Musculotendon lengths [m].
+    pub lengths: &'a [f64],
+    pub moment_arm: &'a DMatrix<f64>,
+    pub torque: &'a DVector<f64>,
+    pub reserve_cost: Option<f64>,
+    pub constants: &'a MuscleConstants,
+}
+
 /// One solve's outcome.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LagrangeReport {
@@ -125,18 +138,17 @@ impl LagrangeNewton {
         }
     }
 
-    /// Solves from the current `activation` / `strain` / `multiplier` (set them to start; e.g.
-    /// [`LagrangeNewton::start_kinematic`]). `lengths` are the musculotendon lengths [m].
-    #[allow(clippy::too_many_arguments)]
-    pub fn solve(
-        &mut self,
-        params: &[MuscleParams],
-        lengths: &[f64],
-        moment_arm: &DMatrix<f64>,
-        torque: &DVector<f64>,
-        reserve_cost: Option<f64>,
-        c: &MuscleConstants,
-    ) -> LagrangeReport {
+    /// Solves `pr` from the current `activation` / `strain` / `multiplier` (set them with
+    /// [`LagrangeNewton::start`]).
+    pub fn solve(&mut self, pr: &ActivationProblem<'_>) -> LagrangeReport {
+        let (params, lengths, moment_arm, torque, reserve_cost, c) = (
+            pr.params,
+            pr.lengths,
+            pr.moment_arm,
+            pr.torque,
+            pr.reserve_cost,
+            pr.constants,
+        );
         let m = moment_arm.nrows();
         let free = self.mode == StrainMode::Free;
         for (i, p) in params.iter().enumerate() {
@@ -150,7 +162,7 @@ impl LagrangeNewton {
             }
         };
         let mut iterations = 0;
-        let mut error = self.evaluate(params, lengths, moment_arm, torque, reserve_cost, c);
+        let mut error = self.evaluate(pr);
         let tol_torque = 1e-10 * torque.amax().max(1.0);
         while iterations < MAX_ITERATIONS {
             if error.0 <= tol_torque && error.1 <= 1e-10 {
@@ -167,8 +179,7 @@ impl LagrangeNewton {
                 let mut held = [false, !free];
                 for k in 0..if free { 2 } else { 1 } {
                     let (lo, hi) = bounds(k);
-                    held[k] = (vars[k] <= lo + 1e-14 && lg[k] > 0.0)
-                        || (vars[k] >= hi - 1e-14 && lg[k] < 0.0);
+                    held[k] = held_at_bound(vars[k], lo, hi, lg[k]);
                 }
                 self.held[i] = held;
                 let h = [w * g[0] * g[0] + RIDGE, w * g[1] * g[1] + RIDGE];
@@ -256,7 +267,7 @@ impl LagrangeNewton {
                 if free {
                     self.tie_break(params, lengths, c);
                 }
-                let trial = self.evaluate(params, lengths, moment_arm, torque, reserve_cost, c);
+                let trial = self.evaluate(pr);
                 // Damping on the torque residual: a multiplier step can make a muscle that
                 // sat at a bound want to leave it, which the next iteration's step does; judging
                 // the step by that muscle's stationarity would stall it.
@@ -359,30 +370,26 @@ impl LagrangeNewton {
 
     /// Forces, gradients, reserves (r = lambda / 2c), and the KKT error: (|R F + r - tau|_inf,
     /// largest projected Lagrangian gradient).
-    fn evaluate(
-        &mut self,
-        params: &[MuscleParams],
-        lengths: &[f64],
-        moment_arm: &DMatrix<f64>,
-        torque: &DVector<f64>,
-        reserve_cost: Option<f64>,
-        c: &MuscleConstants,
-    ) -> (f64, f64) {
-        let m = torque.len();
+    fn evaluate(&mut self, pr: &ActivationProblem<'_>) -> (f64, f64) {
+        let (params, c) = (pr.params, pr.constants);
+        let m = pr.torque.len();
         for (i, p) in params.iter().enumerate() {
-            let (f, g, eps) = self.muscle(p, i, self.activation[i], self.strain[i], lengths[i], c);
+            let (f, g, eps) =
+                self.muscle(p, i, self.activation[i], self.strain[i], pr.lengths[i], c);
             self.force[i] = f;
             self.grad[i] = g;
             self.strain[i] = eps;
         }
         for j in 0..m {
-            self.reserve[j] = reserve_cost.map_or(0.0, |cost| self.multiplier[j] / (2.0 * cost));
+            self.reserve[j] = pr
+                .reserve_cost
+                .map_or(0.0, |cost| self.multiplier[j] / (2.0 * cost));
             let rf: f64 = (0..params.len())
-                .map(|i| moment_arm[(j, i)] * self.force[i])
+                .map(|i| pr.moment_arm[(j, i)] * self.force[i])
                 .sum();
-            self.residual[j] = rf + self.reserve[j] - torque[j];
+            self.residual[j] = rf + self.reserve[j] - pr.torque[j];
         }
-        let g_lambda = moment_arm.transpose() * &self.multiplier;
+        let g_lambda = pr.moment_arm.transpose() * &self.multiplier;
         let mut stat = 0.0f64;
         for (i, p) in params.iter().enumerate() {
             let lg = self.lagrangian_gradient(p, i, g_lambda[i]);
@@ -391,9 +398,7 @@ impl LagrangeNewton {
             for k in 0..if self.mode == StrainMode::Free { 2 } else { 1 } {
                 let (lo, hi) = bounds[k];
                 // Projected gradient: zero where the bound stops the descent.
-                let pg = if (vars[k] <= lo + 1e-14 && lg[k] > 0.0)
-                    || (vars[k] >= hi - 1e-14 && lg[k] < 0.0)
-                {
+                let pg = if held_at_bound(vars[k], lo, hi, lg[k]) {
                     0.0
                 } else {
                     lg[k]
@@ -451,4 +456,10 @@ impl LagrangeNewton {
         }
         best.max(force(0.5 * (a + b)))
     }
+}
+
+/// Whether a variable at `v` in [lo, hi] is held by its bound: it sits on it and the
+/// Lagrangian's gradient `g` points out of the box (a descent step would leave it).
+fn held_at_bound(v: f64, lo: f64, hi: f64, g: f64) -> bool {
+    (v <= lo + 1e-14 && g > 0.0) || (v >= hi - 1e-14 && g < 0.0)
 }

@@ -28,7 +28,7 @@ mod reference;
 
 pub use fast::DualSolver;
 pub use interior::{criterion_value, Criterion, InteriorSolver, MINMAX_REGULARISER};
-pub use lagrange::{LagrangeNewton, LagrangeReport, StrainMode};
+pub use lagrange::{ActivationProblem, LagrangeNewton, LagrangeReport, StrainMode};
 pub use reference::{solve_criterion as clarabel_solve_criterion, ClarabelSolver};
 
 use nalgebra::{DMatrix, DVector};

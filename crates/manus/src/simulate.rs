@@ -428,14 +428,14 @@ impl<'m> Simulator<'m> {
             let a: Vec<f64> = self.activations.iter().map(|x| x.activation).collect();
             let e: Vec<f64> = self.activations.iter().map(|x| x.strain).collect();
             ln.start(&a, &e, &s.multiplier);
-            let report = ln.solve(
-                &self.params,
+            let report = ln.solve(&manus_optim::ActivationProblem {
+                params: &self.params,
                 lengths,
-                &self.problem.moment_arm,
-                &self.problem.torque,
-                self.problem.reserve_cost,
-                &self.constants,
-            );
+                moment_arm: &self.problem.moment_arm,
+                torque: &self.problem.torque,
+                reserve_cost: self.problem.reserve_cost,
+                constants: &self.constants,
+            });
             let same = (0..self.params.len())
                 .all(|i| (ln.force[i] - s.force[i]).abs() <= 1e-6 * self.params[i].f_max);
             if report.converged && same {

@@ -435,16 +435,7 @@ fn emg_files(tag: &str, nan_at: Option<usize>) -> (PathBuf, PathBuf, PathBuf) {
 fn emg_process_writes_activations_and_names_bad_channels() {
     let (dir, rec, map) = emg_files("ok", None);
     let out = dir.join("act.sto");
-    let run = manus(&[
-        "emg",
-        "process",
-        "--recording",
-        rec.to_str().unwrap(),
-        "--map",
-        map.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = emg_process(&rec, &map, &out);
     assert!(run.status.success(), "{}", text(&run.stderr));
     let sto = std::fs::read_to_string(&out).unwrap();
     assert!(sto.contains("time\tEDC"), "{sto}");
@@ -461,16 +452,7 @@ fn emg_process_writes_activations_and_names_bad_channels() {
     assert!(last > 0.9, "{last}");
     // A NaN sample: exit 2, naming the channel and the time.
     let (dir2, rec, map) = emg_files("nan", Some(1000));
-    let run = manus(&[
-        "emg",
-        "process",
-        "--recording",
-        rec.to_str().unwrap(),
-        "--map",
-        map.to_str().unwrap(),
-        "--out",
-        dir2.join("x.sto").to_str().unwrap(),
-    ]);
+    let run = emg_process(&rec, &map, &dir2.join("x.sto"));
     assert_eq!(run.status.code(), Some(2));
     let err = text(&run.stderr);
     assert!(err.contains("emg_edc") && err.contains("0.500"), "{err}");
@@ -481,7 +463,16 @@ fn emg_process_writes_activations_and_names_bad_channels() {
         r#"(sample_rate: 2000.0, channels: [(column: "ch7", muscle: "FCR")])"#,
     )
     .unwrap();
-    let run = manus(&[
+    let run = emg_process(&rec, &map, &dir2.join("x.sto"));
+    assert_eq!(run.status.code(), Some(2));
+    assert!(text(&run.stderr).contains("ch7"), "{}", text(&run.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&dir2);
+}
+
+/// `manus emg process --recording REC --map MAP --out OUT`.
+fn emg_process(rec: &Path, map: &Path, out: &Path) -> Output {
+    manus(&[
         "emg",
         "process",
         "--recording",
@@ -489,10 +480,6 @@ fn emg_process_writes_activations_and_names_bad_channels() {
         "--map",
         map.to_str().unwrap(),
         "--out",
-        dir2.join("x.sto").to_str().unwrap(),
-    ]);
-    assert_eq!(run.status.code(), Some(2));
-    assert!(text(&run.stderr).contains("ch7"), "{}", text(&run.stderr));
-    let _ = std::fs::remove_dir_all(&dir);
-    let _ = std::fs::remove_dir_all(&dir2);
+        out.to_str().unwrap(),
+    ])
 }

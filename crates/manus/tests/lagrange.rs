@@ -7,7 +7,8 @@ use manus::anatomy::default_model;
 use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::optim::{
-    DualSolver, LagrangeNewton, StaticProblem, StaticSolution, StrainMode, DEFAULT_RESERVE_COST,
+    ActivationProblem, DualSolver, LagrangeNewton, StaticProblem, StaticSolution, StrainMode,
+    DEFAULT_RESERVE_COST,
 };
 use manus::simulate::{BoundsMode, SimConfig, Simulator};
 use nalgebra::DVector;
@@ -88,14 +89,14 @@ fn lagrange_newton_reproduces_the_static_forces_in_both_strain_modes() {
                     ln.start(&a, &e, &so.multiplier);
                 }
             }
-            let report = ln.solve(
-                &params,
-                &frame.length,
-                &frame.moment_arm,
-                &tau,
-                Some(DEFAULT_RESERVE_COST),
-                &c,
-            );
+            let report = ln.solve(&ActivationProblem {
+                params: &params,
+                lengths: &frame.length,
+                moment_arm: &frame.moment_arm,
+                torque: &tau,
+                reserve_cost: Some(DEFAULT_RESERVE_COST),
+                constants: &c,
+            });
             let worst = (0..n)
                 .map(|i| (ln.force[i] - so.force[i]).abs() / f_max[i])
                 .fold(0.0, f64::max);

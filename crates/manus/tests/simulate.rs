@@ -334,7 +334,6 @@ fn bench_reports_every_stage_and_the_speedup() {
 
 #[test]
 fn stream_answers_every_line_and_survives_bad_ones() {
-    use std::io::Write;
     let model = default_model();
     let n = model.n_dof();
     let mut q = manus::posture::neutral(&model);
@@ -356,19 +355,7 @@ fn stream_answers_every_line_and_survives_bad_ones() {
     input.push_str("# a comment\n\n");
     // q, qd, qdd given (3 n values): used as they are.
     input.push_str(&format!("{}{}\n", line(&q), ",0".repeat(2 * n)));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_manus"))
-        .args(["stream", "--rate", "100"])
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = stream(&[], &input);
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<&str> = text.lines().collect();
@@ -644,7 +631,6 @@ fn trial_of(model: &Model, t: &manus::trajectory::Trajectory) -> Trial {
 /// give other forces inside the load's window and the same ones outside it.
 #[test]
 fn stream_applies_a_loads_file_by_stream_time() {
-    use std::io::Write;
     let model = default_model();
     let mut q = manus::posture::neutral(&model);
     q[0] = 90f64.to_radians();
@@ -661,20 +647,7 @@ fn stream_applies_a_loads_file_by_stream_time() {
     )
     .unwrap();
     let run = |extra: &[&str]| {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_manus"))
-            .args(["stream", "--rate", "100"])
-            .args(extra)
-            .stdin(std::process::Stdio::piped())
-            .stdout(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        child
-            .stdin
-            .take()
-            .unwrap()
-            .write_all(input.as_bytes())
-            .unwrap();
-        let out = child.wait_with_output().unwrap();
+        let out = stream(extra, &input);
         assert!(out.status.success());
         String::from_utf8(out.stdout).unwrap()
     };
@@ -690,4 +663,23 @@ fn stream_applies_a_loads_file_by_stream_time() {
     for k in [2usize, 3] {
         assert_ne!(a[k + 1], b[k + 1], "frame {k}");
     }
+}
+
+/// `manus stream --rate 100 EXTRA...` with `input` on stdin.
+fn stream(extra: &[&str], input: &str) -> Output {
+    use std::io::Write;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_manus"))
+        .args(["stream", "--rate", "100"])
+        .args(extra)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    child.wait_with_output().unwrap()
 }
