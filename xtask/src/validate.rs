@@ -391,7 +391,7 @@ fn unibo(
 ) -> Result<()> {
     let bytes = std::fs::read(recording).map_err(|e| format!("{}: {e}", recording.display()))?;
     inputs.push((format!("../shared/data/{RECORDING}"), fnv1a(&bytes)));
-    let file = manus::recording::read(recording)?;
+    let file = manus::recording::read(recording).map_err(|e| e.to_string())?;
     let labels = file
         .labels
         .as_ref()

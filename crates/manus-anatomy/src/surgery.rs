@@ -393,10 +393,19 @@ fn transfer(spec: &mut AnatomySpec, t: &Transfer) -> Result<(), SurgeryErrorKind
     }
     let tree = Tree::new(spec);
     let rec_branches = branches(&recipient);
-    // The body both insertions descend from (the default cut and join rules).
+    // The body both insertions descend from (the default cut and join rules); with `attach`,
+    // the attachment site is the new insertion.
     let mut ends: Vec<&str> = Vec::new();
-    for path in std::iter::once(&donor.path).chain(rec_branches.iter().map(|b| &b.1)) {
-        if let Some(b) = path.last().and_then(|e| tree.body_of(e)) {
+    let attach_end = t
+        .attach
+        .as_ref()
+        .map(|site| PathElement::Site(site.clone()));
+    let new_ends: Vec<Option<&PathElement>> = match &attach_end {
+        Some(e) => vec![Some(e)],
+        None => rec_branches.iter().map(|b| b.1.last()).collect(),
+    };
+    for e in std::iter::once(donor.path.last()).chain(new_ends) {
+        if let Some(b) = e.and_then(|e| tree.body_of(e)) {
             ends.push(b);
         }
     }

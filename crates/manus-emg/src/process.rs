@@ -137,6 +137,12 @@ pub enum EmgError {
     Time { index: usize, time: f64 },
     #[error("the recording has {0} samples; processing needs more than the filters' edge padding")]
     TooShort(usize),
+    #[error("channel `{column}` has {samples} samples but the time column {times}")]
+    Length {
+        column: String,
+        samples: usize,
+        times: usize,
+    },
     #[error("channel `{column}`: {source}")]
     Design { column: String, source: DesignError },
     #[error(transparent)]
@@ -171,6 +177,9 @@ pub struct Processed {
 /// Checks the recording against the map: every channel present, finite, not saturated, and the
 /// time column increasing at the declared rate.
 pub fn check(rec: &Recording, map: &ChannelMap) -> Result<(), EmgError> {
+    if rec.time.len() < 2 {
+        return Err(EmgError::TooShort(rec.time.len()));
+    }
     for (i, w) in rec.time.windows(2).enumerate() {
         if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) {
             return Err(EmgError::Time {
@@ -179,19 +188,24 @@ pub fn check(rec: &Recording, map: &ChannelMap) -> Result<(), EmgError> {
             });
         }
     }
-    if rec.time.len() >= 2 {
-        let mut dt: Vec<f64> = rec.time.windows(2).map(|w| w[1] - w[0]).collect();
-        dt.sort_by(f64::total_cmp);
-        let measured = 1.0 / dt[dt.len() / 2];
-        if (measured - map.sample_rate).abs() > 0.01 * map.sample_rate {
-            return Err(EmgError::SampleRate {
-                declared: map.sample_rate,
-                measured,
-            });
-        }
+    let mut dt: Vec<f64> = rec.time.windows(2).map(|w| w[1] - w[0]).collect();
+    dt.sort_by(f64::total_cmp);
+    let measured = 1.0 / dt[dt.len() / 2];
+    if (measured - map.sample_rate).abs() > 0.01 * map.sample_rate {
+        return Err(EmgError::SampleRate {
+            declared: map.sample_rate,
+            measured,
+        });
     }
     for c in &map.channels {
         let x = channel(rec, c)?;
+        if x.len() != rec.time.len() {
+            return Err(EmgError::Length {
+                column: c.column.clone(),
+                samples: x.len(),
+                times: rec.time.len(),
+            });
+        }
         if let Some(first) = x.iter().position(|v| !v.is_finite()) {
             return Err(EmgError::NonFinite {
                 column: c.column.clone(),

@@ -452,11 +452,11 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
             out,
         }) => {
             let file = manus::recording::read(&recording).map_err(|e| match e {
-                e if e.contains("No such file") => {
+                manus::recording::RecordingError::Io(_) => {
                     eprintln!("error: {e}");
                     ExitCode::from(1)
                 }
-                e => invalid(e),
+                _ => invalid(e),
             })?;
             let text = std::fs::read_to_string(&map).map_err(|e| {
                 eprintln!("error: cannot read {}: {e}", map.display());

@@ -17,9 +17,20 @@ pub struct EmgFile {
 /// Names the time column may have, in CSV files (seconds).
 pub const TIME_COLUMNS: [&str; 4] = ["time", "t", "t_s", "time_s"];
 
+/// A recording that cannot be read (the file) or used (its content).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordingError {
+    #[error("cannot read {0}")]
+    Io(String),
+    #[error("{0}")]
+    Invalid(String),
+}
+
 /// Reads a `.csv` or `.sto`/`.mot` recording.
-pub fn read(path: &Path) -> Result<EmgFile, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn read(path: &Path) -> Result<EmgFile, RecordingError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| RecordingError::Io(format!("{}: {e}", path.display())))?;
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -34,7 +45,7 @@ pub fn read(path: &Path) -> Result<EmgFile, String> {
             "`.{other}` is not a recording format manus reads; use .csv or .sto"
         )),
     };
-    parsed.map_err(|e| format!("{}: {e}", path.display()))
+    parsed.map_err(|e| RecordingError::Invalid(format!("{}: {e}", path.display())))
 }
 
 fn from_sto(t: StoTable) -> EmgFile {

@@ -58,15 +58,12 @@ impl Procedure {
         ron::from_str(text).map_err(|e| e.to_string())
     }
 
-    /// (donor, recipient or site) of each transfer, in order.
+    /// (donor, recipient) of each transfer, in order.
     pub fn transfers(&self) -> Vec<(String, String)> {
         self.operations
             .iter()
             .filter_map(|op| match op {
-                Operation::Transfer(t) => Some((
-                    t.donor.clone(),
-                    t.attach.clone().unwrap_or_else(|| t.recipient.clone()),
-                )),
+                Operation::Transfer(t) => Some((t.donor.clone(), t.recipient.clone())),
                 _ => None,
             })
             .collect()

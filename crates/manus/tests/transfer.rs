@@ -308,3 +308,66 @@ fn unknown_muscles_and_sites_are_errors_naming_them() {
     );
     assert_eq!(original, before, "the original model is never modified");
 }
+
+/// The other forms of a transfer: onto a named site, and through a new pulley site.
+#[test]
+fn transfers_onto_a_site_and_through_a_new_pulley() {
+    let original = default_spec();
+    let onto = surgery::operate(
+        &original,
+        &[Operation::Transfer(Transfer {
+            donor: "EIP".into(),
+            recipient: "EPL".into(),
+            cut: None,
+            join: None,
+            attach: Some("EPL-P12".into()),
+            via: vec![Via {
+                name: "new_dorsal_pulley".into(),
+                body: Some("firstmc".into()),
+                pos: Some([0.0, -0.02, 0.01]),
+            }],
+        })],
+    )
+    .unwrap();
+    let eip = onto.muscles.iter().find(|m| m.name == "EIP").unwrap();
+    let names: Vec<String> = eip
+        .path
+        .iter()
+        .map(|e| match e {
+            manus::anatomy::PathElement::Site(s) => s.clone(),
+            manus::anatomy::PathElement::Wrap { surface, .. } => surface.clone(),
+        })
+        .collect();
+    assert_eq!(
+        names.last().map(String::as_str),
+        Some("EPL-P12"),
+        "{names:?}"
+    );
+    assert_eq!(names[names.len() - 2], "new_dorsal_pulley");
+    assert!(onto
+        .sites
+        .iter()
+        .any(|s| s.name == "new_dorsal_pulley" && s.body == "firstmc"));
+    // The pulley's name must be new.
+    let clash = surgery::operate(
+        &original,
+        &[Operation::Transfer(Transfer {
+            donor: "EIP".into(),
+            recipient: "EPL".into(),
+            cut: None,
+            join: None,
+            attach: None,
+            via: vec![Via {
+                name: "EPL-P8".into(),
+                body: Some("firstmc".into()),
+                pos: Some([0.0; 3]),
+            }],
+        })],
+    )
+    .unwrap_err();
+    assert!(
+        matches!(clash.kind, SurgeryErrorKind::SiteExists { .. }),
+        "{clash}"
+    );
+    compile(&onto).unwrap();
+}
