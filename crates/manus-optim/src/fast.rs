@@ -52,6 +52,9 @@ pub struct DualSolver {
     col_vals: Vec<f64>,
     col_len: Vec<usize>,
     warm: bool,
+    /// The multipliers of the frame before the last, for a linear prediction of this frame's.
+    lambda_prev: DVector<f64>,
+    have_prev: bool,
 }
 
 impl DualSolver {
@@ -73,21 +76,39 @@ impl DualSolver {
             col_vals: vec![0.0; n_dof * n_muscles],
             col_len: vec![0; n_muscles],
             warm: false,
+            lambda_prev: DVector::zeros(n_dof),
+            have_prev: false,
         }
     }
 
     /// Forget the previous frame (the next solve starts from lambda = 0).
     pub fn reset(&mut self) {
         self.warm = false;
+        self.have_prev = false;
     }
 
-    /// Solves `p` (quadratic criterion), warm-started from the previous call, into `out`.
+    /// Solves `p` (quadratic criterion), warm-started from the previous calls (the linear
+    /// prediction 2 lambda_k - lambda_k-1 once two frames have been solved), into `out`.
     /// Allocates nothing. `p` must be valid ([`StaticProblem::validate`]) and of this size.
     pub fn solve(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
         debug_assert_eq!((p.n_dof(), p.n_muscles()), (self.n_dof, self.n_muscles));
         self.load_columns(p);
         if !self.warm {
             self.lambda.fill(0.0);
+            self.have_prev = false;
+        }
+        // The last frame's multipliers, kept for the next prediction; then the prediction
+        // lambda_k + (lambda_k - lambda_k-1) when the two frames before were solved warm
+        // (smooth movements make the multipliers nearly linear over a frame).
+        let warm_at_entry = self.warm;
+        if self.have_prev {
+            for j in 0..self.n_dof {
+                let l = self.lambda[j];
+                self.lambda[j] = 2.0 * l - self.lambda_prev[j];
+                self.lambda_prev[j] = l;
+            }
+        } else if self.warm {
+            self.lambda_prev.copy_from(&self.lambda);
         }
         let cost = p.reserve_cost;
         // A warm start gets a few iterations; if the previous frame's multipliers are far from
@@ -120,8 +141,11 @@ impl DualSolver {
                 None => Status::Solved,
             };
             self.warm = true;
+            // lambda_prev holds the previous frame's multipliers iff this one started warm.
+            self.have_prev = warm_at_entry;
             return;
         }
+        self.have_prev = false;
         if cost.is_none() {
             // No solution within the bounds (or none found): measure the infeasibility with
             // heavily penalised reserves, which always have a solution.
