@@ -178,7 +178,7 @@ impl MuscleParams {
     /// Where the strain crosses the end of the operating range as a changes, F jumps (the active
     /// force stops): a force inside the jump has no exact solution, and the status says so.
     pub fn activation_for(&self, force: f64, l_mt: f64, c: &MuscleConstants) -> InverseStatus {
-        self.inverse(force, l_mt, c).0
+        self.inverse(force, l_mt, c, None).0
     }
 
     /// [`MuscleParams::activation_for`] together with the muscle's state at the activation it
@@ -189,7 +189,21 @@ impl MuscleParams {
         l_mt: f64,
         c: &MuscleConstants,
     ) -> (InverseStatus, MuscleState) {
-        let (status, state) = self.inverse(force, l_mt, c);
+        self.activation_state_near(force, l_mt, c, None)
+    }
+
+    /// [`MuscleParams::activation_state_for`] with the Newton iteration started at `guess`
+    /// (e.g. the previous frame's activation) where it lies inside the bracket, instead of at
+    /// the bracket's linear interpolation. The answer is the same to the inverse's tolerance
+    /// (1e-12 F_max); only the number of iterations changes.
+    pub fn activation_state_near(
+        &self,
+        force: f64,
+        l_mt: f64,
+        c: &MuscleConstants,
+        guess: Option<f64>,
+    ) -> (InverseStatus, MuscleState) {
+        let (status, state) = self.inverse(force, l_mt, c, guess);
         let state = state.unwrap_or_else(|| self.state(status.closest_activation(), l_mt, c));
         (status, state)
     }
@@ -200,6 +214,7 @@ impl MuscleParams {
         force: f64,
         l_mt: f64,
         c: &MuscleConstants,
+        guess: Option<f64>,
     ) -> (InverseStatus, Option<MuscleState>) {
         if !force.is_finite() || !l_mt.is_finite() {
             return (InverseStatus::InvalidInput, None);
@@ -220,7 +235,7 @@ impl MuscleParams {
         }
         let top = at(1.0);
         if force <= top + tol {
-            return self.solve_bracketed(force, l_mt, c, (0.0, floor), (1.0, top), 2);
+            return self.solve_bracketed(force, l_mt, c, (0.0, floor), (1.0, top), 2, guess);
         }
         if self.monotone_in_activation(l_mt, c) {
             return (InverseStatus::AboveMaximum { ceiling: top }, None);
@@ -231,7 +246,7 @@ impl MuscleParams {
             let a = k as f64 / SCAN_POINTS as f64;
             let f = at(a);
             if f >= force {
-                return self.solve_bracketed(force, l_mt, c, prev, (a, f), 2 + k);
+                return self.solve_bracketed(force, l_mt, c, prev, (a, f), 2 + k, None);
             }
             prev = (a, f);
         }
@@ -239,7 +254,15 @@ impl MuscleParams {
         if ceiling >= force {
             let lo = (a_peak - 1.0 / SCAN_POINTS as f64).max(0.0);
             let bracket = ((lo, at(lo)), (a_peak, ceiling));
-            return self.solve_bracketed(force, l_mt, c, bracket.0, bracket.1, 3 + SCAN_POINTS);
+            return self.solve_bracketed(
+                force,
+                l_mt,
+                c,
+                bracket.0,
+                bracket.1,
+                3 + SCAN_POINTS,
+                None,
+            );
         }
         (InverseStatus::AboveMaximum { ceiling }, None)
     }
@@ -254,10 +277,14 @@ impl MuscleParams {
         (mut lo, f_lo): (f64, f64),
         (mut hi, f_hi): (f64, f64),
         used: usize,
+        guess: Option<f64>,
     ) -> (InverseStatus, Option<MuscleState>) {
         let tol = 1e-12 * self.f_max.max(1.0);
         let mut a = 0.5 * (lo + hi);
-        if f_hi > f_lo {
+        if let Some(g) = guess.filter(|g| *g > lo && *g < hi) {
+            // A warm start (the caller's previous answer, usually one frame away).
+            a = g;
+        } else if f_hi > f_lo {
             // Start from the linear interpolation between the bracket's ends.
             a = (lo + (hi - lo) * (force - f_lo) / (f_hi - f_lo)).clamp(lo, hi);
         }

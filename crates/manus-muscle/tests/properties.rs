@@ -115,6 +115,20 @@ proptest! {
         }
     }
 
+    /// A warm start changes only the path to the answer: with any guess the inverse reproduces
+    /// the force to 1e-9 F_max and gives the same kind of status.
+    #[test]
+    fn a_warm_start_gives_the_same_answer(p in params(), a in 0.0f64..=1.0, guess in 0.0f64..=1.0, strain1 in -0.4f64..0.3) {
+        let l_mt = length_for_strain(&p, 1.0, strain1);
+        let force = p.state(a, l_mt, &C).force;
+        let (cold, _) = p.activation_state_near(force, l_mt, &C, None);
+        let (warm, state) = p.activation_state_near(force, l_mt, &C, Some(guess));
+        prop_assert_eq!(std::mem::discriminant(&cold), std::mem::discriminant(&warm));
+        if let InverseStatus::Solved { .. } = warm {
+            prop_assert!((state.force - force).abs() <= 1e-9 * p.f_max);
+        }
+    }
+
     /// activation_state_for gives activation_for's status and exactly the state at the
     /// activation it stands for, for forces below, inside and above what the muscle can give.
     #[test]

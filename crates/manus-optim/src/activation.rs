@@ -38,7 +38,10 @@ pub fn muscle_bounds(
     }
 }
 
-/// Activations and strains that produce `forces` [N] at `lengths` [m], into `out`.
+/// Activations and strains that produce `forces` [N] at `lengths` [m], into `out`. The
+/// activations already in `out` (the previous frame's, in a simulation) start each inverse's
+/// Newton iteration where they lie inside its bracket; the answers do not depend on it beyond
+/// the inverse's tolerance (1e-12 Fmax).
 pub fn activation_strain(
     params: &[MuscleParams],
     lengths: &[f64],
@@ -47,7 +50,9 @@ pub fn activation_strain(
     out: &mut [MuscleActivation],
 ) {
     for (i, p) in params.iter().enumerate() {
-        let (status, state) = p.activation_state_for(forces[i], lengths[i], c);
+        let guess = matches!(out[i].status, manus_muscle::InverseStatus::Solved { .. })
+            .then_some(out[i].activation);
+        let (status, state) = p.activation_state_near(forces[i], lengths[i], c, guess);
         out[i] = MuscleActivation {
             activation: status.closest_activation(),
             strain: state.strain,
