@@ -235,7 +235,7 @@ impl MuscleParams {
         }
         let top = at(1.0);
         if force <= top + tol {
-            return self.solve_bracketed(force, l_mt, c, (0.0, floor), (1.0, top), 2, guess);
+            return self.solve_bracketed(force, l_mt, c, [(0.0, floor), (1.0, top)], 2, guess);
         }
         if self.monotone_in_activation(l_mt, c) {
             return (InverseStatus::AboveMaximum { ceiling: top }, None);
@@ -246,7 +246,7 @@ impl MuscleParams {
             let a = k as f64 / SCAN_POINTS as f64;
             let f = at(a);
             if f >= force {
-                return self.solve_bracketed(force, l_mt, c, prev, (a, f), 2 + k, None);
+                return self.solve_bracketed(force, l_mt, c, [prev, (a, f)], 2 + k, None);
             }
             prev = (a, f);
         }
@@ -258,8 +258,7 @@ impl MuscleParams {
                 force,
                 l_mt,
                 c,
-                bracket.0,
-                bracket.1,
+                [bracket.0, bracket.1],
                 3 + SCAN_POINTS,
                 None,
             );
@@ -274,11 +273,11 @@ impl MuscleParams {
         force: f64,
         l_mt: f64,
         c: &MuscleConstants,
-        (mut lo, f_lo): (f64, f64),
-        (mut hi, f_hi): (f64, f64),
+        bracket: [(f64, f64); 2],
         used: usize,
         guess: Option<f64>,
     ) -> (InverseStatus, Option<MuscleState>) {
+        let [(mut lo, f_lo), (mut hi, f_hi)] = bracket;
         let tol = 1e-12 * self.f_max.max(1.0);
         let mut a = 0.5 * (lo + hi);
         if let Some(g) = guess.filter(|g| *g > lo && *g < hi) {
