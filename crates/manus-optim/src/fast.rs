@@ -266,20 +266,24 @@ impl DualSolver {
     /// Newton iterations from `self.lambda`; (iterations, converged).
     fn newton(&mut self, p: &StaticProblem, cost: Option<f64>, max_iter: usize) -> (usize, bool) {
         let tol = TORQUE_TOLERANCE * p.torque.amax().max(1.0);
-        let scale = p.f_max.amax().powi(2) * p.moment_arm.amax().powi(2).max(1e-30);
+        // Scales from the sparse columns (load_columns): the largest k_i R_ji^2 and k_i |R_i|^2.
+        let (mut scale, mut stiffest) = (0.0f64, 0.0f64);
+        for i in 0..self.n_muscles {
+            let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
+            let a = i * self.n_dof;
+            let vals = &self.col_vals[a..a + self.col_len[i]];
+            let (sq, big) = vals
+                .iter()
+                .fold((0.0f64, 0.0f64), |(s, b), v| (s + v * v, b.max(v.abs())));
+            stiffest = stiffest.max(k * sq);
+            scale = scale.max(p.f_max[i] * p.f_max[i] * big * big);
+        }
+        let scale = scale.max(1e-30);
         // With reserves, the torque residual cannot be resolved below the rounding of lambda
         // times the stiffest muscle's k |R_i|^2 (large when reserves are expensive and needed,
         // as lambda then is 2 c r): accept that floor too. Without reserves lambda is bounded
         // on feasible frames and diverges on infeasible ones, so no floor applies.
-        let stiffest = (0..self.n_muscles)
-            .map(|i| {
-                let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
-                k * (0..self.n_dof)
-                    .map(|j| p.moment_arm[(j, i)].powi(2))
-                    .sum::<f64>()
-            })
-            .fold(0.0, f64::max)
-            * if cost.is_some() { 1.0 } else { 0.0 };
+        let stiffest = stiffest * if cost.is_some() { 1.0 } else { 0.0 };
         let mut dual = self.evaluate(p, false, cost);
         for it in 0..max_iter {
             self.torque_residual(p, cost);
