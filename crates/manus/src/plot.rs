@@ -127,6 +127,45 @@ pub fn time_series_svg(
     time: &[f64],
     series: &[(String, Vec<f64>)],
 ) -> Result<String, PlotError> {
+    let styled: Vec<Styled<'_>> = series
+        .iter()
+        .enumerate()
+        .map(|(k, (name, values))| Styled {
+            name,
+            values,
+            colour: k,
+            dash: Dash::Solid,
+        })
+        .collect();
+    styled_time_series_svg(title, y_label, time, &styled)
+}
+
+/// How a line is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dash {
+    Solid,
+    Dashed,
+    Dotted,
+}
+
+/// One line of [`styled_time_series_svg`]: its legend name, values, colour (an index into
+/// the palette) and dash.
+#[derive(Debug, Clone, Copy)]
+pub struct Styled<'a> {
+    pub name: &'a str,
+    pub values: &'a [f64],
+    pub colour: usize,
+    pub dash: Dash,
+}
+
+/// A time-series figure whose lines choose their colour and dash (e.g. colour per muscle,
+/// dash per model in a before/after comparison).
+pub fn styled_time_series_svg(
+    title: &str,
+    y_label: &str,
+    time: &[f64],
+    series: &[Styled<'_>],
+) -> Result<String, PlotError> {
     const WHAT: &str = "the time series";
     let (t0, t1) = (
         time.first().copied().unwrap_or(0.0),
@@ -136,8 +175,8 @@ pub fn time_series_svg(
             .max(time.first().copied().unwrap_or(0.0) + 1e-9),
     );
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for (_, v) in series {
-        for &x in v {
+    for s in series {
+        for &x in s.values {
             lo = lo.min(x);
             hi = hi.max(x);
         }
@@ -165,18 +204,31 @@ pub fn time_series_svg(
             .light_line_style(RGBColor(238, 238, 238))
             .draw()
             .map_err(plot_err(WHAT))?;
-        for (k, (name, values)) in series.iter().enumerate() {
-            let colour = Palette99::pick(k).to_rgba();
-            chart
-                .draw_series(LineSeries::new(
-                    time.iter().copied().zip(values.iter().copied()),
-                    colour.stroke_width(2),
-                ))
-                .map_err(plot_err(WHAT))?
-                .label(name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-                });
+        for s in series {
+            let colour = Palette99::pick(s.colour).to_rgba();
+            let style = colour.stroke_width(2);
+            let points = time.iter().copied().zip(s.values.iter().copied());
+            let drawn = match s.dash {
+                Dash::Solid => chart.draw_series(LineSeries::new(points, style)),
+                Dash::Dashed => chart.draw_series(DashedLineSeries::new(points, 8, 5, style)),
+                Dash::Dotted => chart.draw_series(DashedLineSeries::new(points, 2, 4, style)),
+            }
+            .map_err(plot_err(WHAT))?;
+            let dash = s.dash;
+            drawn.label(s.name.to_string()).legend(move |(x, y)| {
+                // One 18-pixel dash is a solid legend line.
+                let (size, gap) = match dash {
+                    Dash::Solid => (18, 1),
+                    Dash::Dashed => (8, 5),
+                    Dash::Dotted => (2, 4),
+                };
+                plotters::element::DashedPathElement::new(
+                    vec![(x, y), (x + 18, y)],
+                    size,
+                    gap,
+                    style,
+                )
+            });
         }
         chart
             .configure_series_labels()

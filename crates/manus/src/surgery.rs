@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::anatomy::surgery::{self, Operation, SurgeryError, Tension};
 use crate::anatomy::{compile, AnatomySpec, Model};
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
-use crate::plot::{time_series_svg, PlotError};
+use crate::plot::{styled_time_series_svg, Dash, PlotError, Styled};
 use crate::results::{result_files, ResultError, ResultOptions};
 use crate::simulate::{SimConfig, SimError, Simulator, Trial};
 use crate::trajectory::Trajectory;
@@ -331,12 +331,14 @@ pub fn study_files(
         ));
     }
 
-    // Donor and recipient activations and forces over the movement, all three models.
+    // Donor and recipient activations and forces over the movement, all three models: a
+    // colour per muscle, a dash per model (original solid, lesioned dotted, transferred dashed).
     let time: Vec<f64> = arms[0].trial.frames.iter().map(|f| f.time).collect();
-    let series = |get: &dyn Fn(&crate::simulate::Frame, usize) -> f64| {
-        let mut out = Vec::new();
-        for m in &focus {
-            for arm in arms {
+    let dash = |k: usize| [Dash::Solid, Dash::Dotted, Dash::Dashed][k.min(2)];
+    let lines = |get: &dyn Fn(&crate::simulate::Frame, usize) -> f64| {
+        let mut out: Vec<(String, Vec<f64>, usize, Dash)> = Vec::new();
+        for (colour, m) in focus.iter().enumerate() {
+            for (k, arm) in arms.iter().enumerate() {
                 if let Some(id) = arm.model.muscle_id(m) {
                     let v = arm
                         .trial
@@ -344,32 +346,34 @@ pub fn study_files(
                         .iter()
                         .map(|f| get(f, id.index()))
                         .collect();
-                    out.push((format!("{m} ({})", arm.which), v));
+                    out.push((format!("{m} ({})", arm.which), v, colour, dash(k)));
                 }
             }
         }
         out
     };
+    let draw = |title: String, unit: &str, l: &[(String, Vec<f64>, usize, Dash)]| {
+        let series: Vec<Styled<'_>> = l
+            .iter()
+            .map(|(name, values, colour, dash)| Styled {
+                name,
+                values,
+                colour: *colour,
+                dash: *dash,
+            })
+            .collect();
+        styled_time_series_svg(&title, unit, &time, &series)
+    };
     let title = format!("{}: donor and recipient", procedure.name);
+    let act = lines(&|f, i| f.activation[i]);
+    let frc = lines(&|f, i| f.force[i]);
     files.push((
         "activations.svg".into(),
-        time_series_svg(
-            &format!("{title} activations"),
-            "activation",
-            &time,
-            &series(&|f, i| f.activation[i]),
-        )?
-        .into(),
+        draw(format!("{title} activations"), "activation", &act)?.into(),
     ));
     files.push((
         "forces.svg".into(),
-        time_series_svg(
-            &format!("{title} forces"),
-            "force [N]",
-            &time,
-            &series(&|f, i| f.force[i]),
-        )?
-        .into(),
+        draw(format!("{title} forces"), "force [N]", &frc)?.into(),
     ));
     // Reserve torque at the DoF the lesion affects.
     let verdicts = verdicts(arms);
@@ -380,20 +384,24 @@ pub fn study_files(
         .map(|(j, _)| j)
         .collect();
     if !affected.is_empty() {
-        let mut s = Vec::new();
-        for &j in &affected {
-            for arm in arms {
+        let mut l = Vec::new();
+        for (colour, &j) in affected.iter().enumerate() {
+            for (k, arm) in arms.iter().enumerate() {
                 let v = arm.trial.frames.iter().map(|f| f.reserve[j]).collect();
-                s.push((format!("{} ({})", arm.model.joint_name()[j], arm.which), v));
+                l.push((
+                    format!("{} ({})", arm.model.joint_name()[j], arm.which),
+                    v,
+                    colour,
+                    dash(k),
+                ));
             }
         }
         files.push((
             "reserves.svg".into(),
-            time_series_svg(
-                &format!("{}: reserve torque where the lesion acts", procedure.name),
+            draw(
+                format!("{}: reserve torque where the lesion acts", procedure.name),
                 "reserve torque [N m]",
-                &time,
-                &s,
+                &l,
             )?
             .into(),
         ));
