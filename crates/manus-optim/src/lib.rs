@@ -1,5 +1,6 @@
 //! manus-optim: the static force problem of the paper (eq. 1-2),
-//! minimise sum_i w_i (F_i / Fmax_i)^2 subject to R F = tau and lower <= F <= upper.
+//! minimise sum_i w_i (F_i / Fmax_i)^2 subject to R F = tau and lower <= F <= upper (or the
+//! cubic or min/max criterion), and the paper's activation/strain problem (section 4).
 //!
 //! This crate knows nothing about kinematics, models or files: it takes the moment-arm matrix,
 //! the torques, the bounds and muscle parameters as arguments, so it can be tested on textbook
@@ -10,9 +11,13 @@
 //! - [`DualSolver`] (fast): the problem's dual is a concave piecewise-quadratic function of the
 //!   n_dof multipliers, F_i(lambda) = clip(Fmax_i^2 (R^T lambda)_i / (2 w_i), lower_i, upper_i);
 //!   a semismooth Newton method with a line search maximises it, with one n_dof x n_dof Cholesky
-//!   per step, warm-started from the previous frame, allocation-free per frame.
+//!   per step, warm-started from the previous frames, allocation-free per frame.
+//! - [`InteriorSolver`]: the cubic and min/max criteria ([`Criterion`]) by a primal-dual
+//!   interior-point method on the same structure, allocation-free per frame.
 //! - [`ClarabelSolver`] (reference): the same QP in clarabel, kept across frames with its
-//!   data-update API.
+//!   data-update API; [`clarabel_solve_criterion`] for every criterion.
+//! - [`LagrangeNewton`]: the activation/strain problem by Lagrange multipliers and a damped
+//!   Newton method, strain mode Kinematic or Free ([`StrainMode`]).
 //! - [`activation`]: activations and strains consistent with the forces, through the Hill model
 //!   (manus-muscle), and force bounds from the muscle model.
 //!
