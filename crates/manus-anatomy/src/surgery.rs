@@ -60,6 +60,20 @@ pub struct Transfer {
     pub via: Vec<Via>,
 }
 
+impl Transfer {
+    /// `donor` to `recipient` with the default cut and join, no pulley, no attachment site.
+    pub fn new(donor: &str, recipient: &str) -> Transfer {
+        Transfer {
+            donor: donor.to_string(),
+            recipient: recipient.to_string(),
+            cut: None,
+            join: None,
+            attach: None,
+            via: Vec::new(),
+        }
+    }
+}
+
 /// A point on a path: a named site, or a body (the cut: the donor's last element on it; the
 /// join: the recipient's first element on it or on a body distal of it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

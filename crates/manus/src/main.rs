@@ -971,11 +971,8 @@ fn custom_procedure(
             .collect(),
         operations: vec![
             Operation::Transfer(Transfer {
-                donor: donor.clone(),
-                recipient,
                 cut: cut.map(Anchor::Site),
                 join: join.map(Anchor::Site),
-                attach: None,
                 via: via
                     .into_iter()
                     .map(|name| Via {
@@ -984,6 +981,7 @@ fn custom_procedure(
                         pos: None,
                     })
                     .collect(),
+                ..Transfer::new(&donor, &recipient)
             }),
             Operation::Tension(Tension {
                 muscle: donor,

@@ -234,8 +234,9 @@ pub struct Simulator<'m> {
     clarabel: Option<ClarabelSolver>,
     /// The cubic and min/max criteria's solver (made by `new` when the criterion needs it).
     interior: Option<InteriorSolver>,
-    /// The Free strain mode's solver (made by `new` in that mode).
+    /// The Free strain mode's solver (made by `new` in that mode) and its starting pairs.
     lagrange: Option<LagrangeNewton>,
+    free_start: (Vec<f64>, Vec<f64>),
     activations: Vec<MuscleActivation>,
     frame: Frame,
     index: usize,
@@ -274,6 +275,7 @@ impl<'m> Simulator<'m> {
             clarabel: None,
             interior,
             lagrange,
+            free_start: (vec![0.0; n], vec![0.0; n]),
             activations: vec![
                 MuscleActivation {
                     activation: 0.0,
@@ -425,9 +427,11 @@ impl<'m> Simulator<'m> {
             // The paper's Free formulation from the static solution: (a, eps) nearest the
             // kinematic strain. Kept only if it converged to the static forces; otherwise the
             // kinematic answer stands.
-            let a: Vec<f64> = self.activations.iter().map(|x| x.activation).collect();
-            let e: Vec<f64> = self.activations.iter().map(|x| x.strain).collect();
-            ln.start(&a, &e, &s.multiplier);
+            for (i, x) in self.activations.iter().enumerate() {
+                self.free_start.0[i] = x.activation;
+                self.free_start.1[i] = x.strain;
+            }
+            ln.start(&self.free_start.0, &self.free_start.1, &s.multiplier);
             let report = ln.solve(&manus_optim::ActivationProblem {
                 params: &self.params,
                 lengths,

@@ -14,6 +14,13 @@ fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/models")
 }
 
+/// A temporary directory for one test, removed first if an earlier run left it.
+fn fresh_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("manus-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
@@ -313,8 +320,7 @@ fn model_capacity_lists_both_directions_of_every_dof() {
 
 #[test]
 fn transfer_preset_writes_the_report_and_three_result_sets() {
-    let dir = std::env::temp_dir().join(format!("manus-cli-transfer-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_dir("transfer");
     let out = manus(&[
         "transfer",
         "--preset",
@@ -365,8 +371,7 @@ fn transfer_preset_writes_the_report_and_three_result_sets() {
 
 #[test]
 fn transfer_with_an_unknown_donor_is_exit_2_and_writes_nothing() {
-    let dir = std::env::temp_dir().join(format!("manus-cli-transfer-bad-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_dir("transfer-bad");
     let out = manus(&[
         "transfer",
         "--donor",
@@ -403,8 +408,7 @@ fn model_paths_lists_a_muscles_sites_with_their_bodies() {
 
 /// A small raw-EMG CSV and its channel map, written to a fresh directory.
 fn emg_files(tag: &str, nan_at: Option<usize>) -> (PathBuf, PathBuf, PathBuf) {
-    let dir = std::env::temp_dir().join(format!("manus-cli-emg-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_dir(&format!("emg-{tag}"));
     std::fs::create_dir_all(&dir).unwrap();
     let mut csv = String::from("time,emg_edc,label\n");
     for k in 0..4000 {

@@ -99,14 +99,7 @@ fn tensioning_puts_the_donor_at_the_requested_strain() {
         ("ip_flexion".to_string(), 10.0),
     ]);
     let ops = [
-        Operation::Transfer(Transfer {
-            donor: "EIP".into(),
-            recipient: "EPL".into(),
-            cut: None,
-            join: None,
-            attach: None,
-            via: Vec::new(),
-        }),
+        Operation::Transfer(Transfer::new("EIP", "EPL")),
         Operation::Tension(Tension {
             muscle: "EIP".into(),
             strain: 0.1,
@@ -230,12 +223,9 @@ fn unknown_muscles_and_sites_are_errors_naming_them() {
     let before = original.clone();
     let transfer = |donor: &str, join: Option<Anchor>, via: Vec<Via>| {
         Operation::Transfer(Transfer {
-            donor: donor.into(),
-            recipient: "EPL".into(),
-            cut: None,
             join,
-            attach: None,
             via,
+            ..Transfer::new(donor, "EPL")
         })
     };
     let cases: Vec<(Operation, &str)> = vec![
@@ -293,12 +283,8 @@ fn unknown_muscles_and_sites_are_errors_naming_them() {
     let err = surgery::operate(
         &original,
         &[Operation::Transfer(Transfer {
-            donor: "EIP".into(),
-            recipient: "EPL".into(),
             cut: Some(Anchor::Site("EPL-P3".into())),
-            join: None,
-            attach: None,
-            via: Vec::new(),
+            ..Transfer::new("EIP", "EPL")
         })],
     )
     .unwrap_err();
@@ -316,16 +302,13 @@ fn transfers_onto_a_site_and_through_a_new_pulley() {
     let onto = surgery::operate(
         &original,
         &[Operation::Transfer(Transfer {
-            donor: "EIP".into(),
-            recipient: "EPL".into(),
-            cut: None,
-            join: None,
             attach: Some("EPL-P12".into()),
             via: vec![Via {
                 name: "new_dorsal_pulley".into(),
                 body: Some("firstmc".into()),
                 pos: Some([0.0, -0.02, 0.01]),
             }],
+            ..Transfer::new("EIP", "EPL")
         })],
     )
     .unwrap();
@@ -352,16 +335,12 @@ fn transfers_onto_a_site_and_through_a_new_pulley() {
     let clash = surgery::operate(
         &original,
         &[Operation::Transfer(Transfer {
-            donor: "EIP".into(),
-            recipient: "EPL".into(),
-            cut: None,
-            join: None,
-            attach: None,
             via: vec![Via {
                 name: "EPL-P8".into(),
                 body: Some("firstmc".into()),
                 pos: Some([0.0; 3]),
             }],
+            ..Transfer::new("EIP", "EPL")
         })],
     )
     .unwrap_err();
