@@ -18,6 +18,9 @@
 //!   data-update API; [`clarabel_solve_criterion`] for every criterion.
 //! - [`LagrangeNewton`]: the activation/strain problem by Lagrange multipliers and a damped
 //!   Newton method, strain mode Kinematic or Free ([`StrainMode`]).
+//! - [`reach`]: why a frame needs reserves, with a proof: the distance from the torques to
+//!   what the muscles can make (with and without force bounds: capacity or geometry) and a
+//!   certified lower bound on any reserve torque.
 //! - [`activation`]: activations and strains consistent with the forces, through the Hill model
 //!   (manus-muscle), and force bounds from the muscle model.
 //!
@@ -29,11 +32,13 @@ pub mod activation;
 mod fast;
 mod interior;
 mod lagrange;
+mod reach;
 mod reference;
 
 pub use fast::DualSolver;
 pub use interior::{criterion_value, Criterion, InteriorSolver, MINMAX_REGULARISER};
 pub use lagrange::{ActivationProblem, LagrangeNewton, LagrangeReport, StrainMode};
+pub use reach::{certificate_bound, reach, Reach, ReachCause};
 pub use reference::{solve_criterion as clarabel_solve_criterion, ClarabelSolver};
 
 use nalgebra::{DMatrix, DVector};

@@ -8,12 +8,12 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use manus_muscle::InverseStatus;
-use manus_optim::Status;
+use manus_optim::{ReachCause, Status};
 
 use crate::anatomy::Model;
 use crate::output::{write_atomic, WriteError};
 use crate::plot::{self, PlotError};
-use crate::simulate::{Frame, SimConfig, Trial};
+use crate::simulate::{diagnose_reserves, Frame, ReserveDiagnosis, SimConfig, Trial};
 use crate::sto::StoTable;
 
 /// The index finger's muscles, plotted by default (the paper's figures show the index finger).
@@ -158,9 +158,16 @@ pub fn result_files(
         }
         files.push(("moment_arms.csv".into(), csv.into()));
     }
+    let diagnoses = diagnose_reserves(model, config, trial);
+    if !diagnoses.is_empty() {
+        files.push((
+            "reserves_explained.csv".into(),
+            reserves_explained_csv(&dofs, trial, &diagnoses).into(),
+        ));
+    }
     files.push((
         "summary.json".into(),
-        summary(model, config, trial, options).into(),
+        summary(model, config, trial, options, &diagnoses).into(),
     ));
 
     // Plots.
@@ -276,7 +283,57 @@ pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> Result<Vec<PathBu
     Ok(written)
 }
 
-fn summary(model: &Model, config: &SimConfig, trial: &Trial, options: &ResultOptions) -> String {
+/// One line per frame that used reserves: the gap to what the muscles can make (with and without
+/// force bounds), the certified lower bound on any reserve, the reserve used, the cause, and the
+/// DoF torques the muscles fall short in (the direction's three largest components).
+fn reserves_explained_csv(
+    dofs: &[String],
+    trial: &Trial,
+    diagnoses: &[ReserveDiagnosis],
+) -> String {
+    let mut csv = String::from(
+        "time,cause,gap_nm,gap_unbounded_nm,certified_lower_bound_nm,reserve_used_nm,direction\n",
+    );
+    for d in diagnoses {
+        let mut parts: Vec<(usize, f64)> = d.reach.direction.iter().copied().enumerate().collect();
+        parts.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+        let direction: Vec<String> = parts
+            .iter()
+            .take(3)
+            .filter(|(_, w)| w.abs() >= 0.05)
+            .map(|(j, w)| format!("{}:{w:+.2}", dofs[*j]))
+            .collect();
+        let _ = writeln!(
+            csv,
+            "{:.6},{},{:.9e},{:.9e},{:.9e},{:.9e},{}",
+            trial.frames[d.frame].time,
+            cause_name(d.cause),
+            d.reach.distance,
+            d.reach.distance_unbounded,
+            d.reach.certified_bound,
+            d.reserve_norm,
+            direction.join(" ")
+        );
+    }
+    csv
+}
+
+/// The name of a [`ReachCause`] in the result files.
+pub fn cause_name(c: ReachCause) -> &'static str {
+    match c {
+        ReachCause::Reachable => "reachable",
+        ReachCause::Geometry => "geometry",
+        ReachCause::Capacity => "capacity",
+    }
+}
+
+fn summary(
+    model: &Model,
+    config: &SimConfig,
+    trial: &Trial,
+    options: &ResultOptions,
+    diagnoses: &[ReserveDiagnosis],
+) -> String {
     let frames = &trial.frames;
     let dofs = model.joint_name();
     let counts = status_counts(frames);
@@ -312,6 +369,20 @@ fn summary(model: &Model, config: &SimConfig, trial: &Trial, options: &ResultOpt
                 .then(|| (d.clone(), serde_json::json!(worst)))
         })
         .collect();
+    // Why reserves were needed (reserves_explained.csv has each frame): frames whose gap is of
+    // geometry or capacity, frames the solver put reserves on although the muscles could reach
+    // the torques ("reachable", a solver weakness), and those the diagnosis could not solve.
+    let mut cause_counts = BTreeMap::<&str, usize>::new();
+    for d in diagnoses {
+        *cause_counts.entry(cause_name(d.cause)).or_default() += 1;
+    }
+    let undiagnosed = n_reserve_frames - diagnoses.len();
+    let reserve_causes = serde_json::json!({
+        "frames": cause_counts,
+        "undiagnosed_frames": undiagnosed,
+        "largest_gap_nm": diagnoses.iter().map(|d| d.reach.distance).fold(0.0f64, f64::max),
+        "frames_with_certified_gap": diagnoses.iter().filter(|d| d.reach.certified_bound > 0.0).count(),
+    });
     let stage = |get: &dyn Fn(&Frame) -> Duration| {
         let (median, p99) = median_p99(frames.iter().map(get));
         serde_json::json!({ "median_us": median, "p99_us": p99 })
@@ -347,6 +418,7 @@ fn summary(model: &Model, config: &SimConfig, trial: &Trial, options: &ResultOpt
         "reserve_frame_runs": reserve_runs,
         "activation_statuses": activation_counts,
         "largest_reserve_torque_nm": largest_reserve,
+        "reserve_causes": reserve_causes,
         "worst_torque_residual_nm": worst_residual,
         "mean_static_iterations": frames.iter().map(|f| f.iterations).sum::<usize>() as f64
             / frames.len().max(1) as f64,

@@ -16,7 +16,7 @@ use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
 use manus_optim::activation::{activation_strain, muscle_bounds, MuscleActivation};
 use manus_optim::{
     clarabel_solve_criterion, ClarabelSolver, Criterion, DualSolver, InteriorSolver,
-    LagrangeNewton, StaticProblem, StaticSolution, Status, StrainMode,
+    LagrangeNewton, Reach, ReachCause, StaticProblem, StaticSolution, Status, StrainMode,
 };
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -338,26 +338,7 @@ impl<'m> Simulator<'m> {
         p.moment_arm.copy_from(self.kin.moment_arm());
         p.torque.copy_from_slice(self.dynamics.torque());
         let lengths = self.kin.muscle_length();
-        match (self.config.strain_mode, self.config.bounds) {
-            (StrainMode::Free, _) => {
-                for (i, par) in self.params.iter().enumerate() {
-                    p.lower[i] = 0.0;
-                    p.upper[i] =
-                        LagrangeNewton::free_force_ceiling(par, lengths[i], &self.constants);
-                }
-            }
-            (StrainMode::Kinematic, BoundsMode::Muscle) => muscle_bounds(
-                &self.params,
-                lengths,
-                &self.constants,
-                p.lower.as_mut_slice(),
-                p.upper.as_mut_slice(),
-            ),
-            (StrainMode::Kinematic, BoundsMode::Fmax) => {
-                p.lower.fill(0.0);
-                p.upper.copy_from(&p.f_max);
-            }
-        }
+        fill_bounds(&self.config, &self.params, lengths, &self.constants, p);
         p.validate().map_err(|e| SimError::Problem {
             frame,
             time,
@@ -502,6 +483,92 @@ impl<'m> Simulator<'m> {
             frames,
         })
     }
+}
+
+/// Sets `p`'s force bounds as `config` asks, at musculotendon `lengths` [m].
+fn fill_bounds(
+    config: &SimConfig,
+    params: &[MuscleParams],
+    lengths: &[f64],
+    constants: &MuscleConstants,
+    p: &mut StaticProblem,
+) {
+    match (config.strain_mode, config.bounds) {
+        (StrainMode::Free, _) => {
+            for (i, par) in params.iter().enumerate() {
+                p.lower[i] = 0.0;
+                p.upper[i] = LagrangeNewton::free_force_ceiling(par, lengths[i], constants);
+            }
+        }
+        (StrainMode::Kinematic, BoundsMode::Muscle) => muscle_bounds(
+            params,
+            lengths,
+            constants,
+            p.lower.as_mut_slice(),
+            p.upper.as_mut_slice(),
+        ),
+        (StrainMode::Kinematic, BoundsMode::Fmax) => {
+            p.lower.fill(0.0);
+            p.upper.copy_from(&p.f_max);
+        }
+    }
+}
+
+/// Why one frame needed reserve torques ([`diagnose_reserves`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReserveDiagnosis {
+    /// Index of the frame in its trial.
+    pub frame: usize,
+    /// The distances, the direction and the certified lower bound (see [`manus_optim::reach`]).
+    pub reach: Reach,
+    /// What keeps the muscles from the torques, at [`manus_optim::RESERVE_THRESHOLD`].
+    pub cause: ReachCause,
+    /// |reserve|_2 the solver used [N m] (at least `reach.certified_bound` by the certificate).
+    pub reserve_norm: f64,
+}
+
+/// Diagnoses every frame of `trial` whose static solve used reserve torques
+/// (`SolvedWithReserves`): how far its torques are from what the muscles can make within the
+/// bounds `config` sets, whether the gap is one of geometry (outside the moment arms' cone) or
+/// of capacity, and a certified lower bound on any reserve torque that closes it. Solves two
+/// small conic problems per such frame (clarabel, a few milliseconds); frames it cannot solve
+/// are left out.
+pub fn diagnose_reserves(
+    model: &Model,
+    config: &SimConfig,
+    trial: &Trial,
+) -> Vec<ReserveDiagnosis> {
+    let params = crate::muscle_params(model);
+    let constants = MuscleConstants::PAPER;
+    let f_max = DVector::from_column_slice(model.muscle_f_max());
+    let n = f_max.len();
+    let mut p = StaticProblem {
+        moment_arm: DMatrix::zeros(model.n_dof(), n),
+        torque: DVector::zeros(model.n_dof()),
+        weight: DVector::from_element(n, 1.0),
+        lower: DVector::zeros(n),
+        upper: f_max.clone(),
+        f_max,
+        reserve_cost: None,
+    };
+    let mut out = Vec::new();
+    for (k, f) in trial.frames.iter().enumerate() {
+        if !matches!(f.status, Status::SolvedWithReserves { .. }) {
+            continue;
+        }
+        p.moment_arm.copy_from(&f.moment_arm);
+        p.torque.copy_from_slice(&f.torque);
+        fill_bounds(config, &params, &f.length, &constants, &mut p);
+        if let Some(reach) = manus_optim::reach(&p) {
+            out.push(ReserveDiagnosis {
+                frame: k,
+                cause: reach.cause(manus_optim::RESERVE_THRESHOLD),
+                reserve_norm: f.reserve.iter().map(|r| r * r).sum::<f64>().sqrt(),
+                reach,
+            });
+        }
+    }
+    out
 }
 
 /// Simulates several movements in parallel (rayon), each with its own [`Simulator`]; the

@@ -81,6 +81,84 @@ fn every_frame_meets_the_torques_and_the_bounds() {
     }
 }
 
+/// The issue asked for no reserve torque on any frame of open-close and pinch. hand38 cannot do
+/// that (fixtures/models/README.md, "Reserve torques"), and this test proves it frame by frame
+/// instead of assuming it: every frame that used reserves has a certificate (a direction w
+/// with w . tau above anything the muscles can make along w within their bounds), so every
+/// solution needs reserve torque of at least the certified 2-norm, and the reserves the solver
+/// used are no more than the cost trade-off allows: minimising J(F) + c |r|^2 with
+/// J = sum (F_i/Fmax_i)^2 <= n_muscles gives c |r|^2 <= c d^2 + J(F at the nearest point), so
+/// |r| <= sqrt(d^2 + n_muscles / c) (measured: at most 0.09% above d on open-close, 0.7% on
+/// pinch).
+#[test]
+fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
+    use manus::optim::ReachCause;
+    use manus::simulate::diagnose_reserves;
+    let model = default_model();
+    for motion in ["open-close", "pinch"] {
+        let config = SimConfig::default();
+        let cost = config.reserve_cost.unwrap();
+        let mut worst_excess = 0.0f64;
+        let trial = trial(&model, motion, config.clone());
+        let diagnoses = diagnose_reserves(&model, &config, &trial);
+        let with_reserves = trial
+            .frames
+            .iter()
+            .filter(|f| matches!(f.status, Status::SolvedWithReserves { .. }))
+            .count();
+        assert_eq!(
+            diagnoses.len(),
+            with_reserves,
+            "{motion}: undiagnosed frames"
+        );
+        for d in &diagnoses {
+            let k = d.frame;
+            assert_ne!(d.cause, ReachCause::Reachable, "{motion} frame {k}: {d:?}");
+            assert!(
+                d.reach.certified_bound >= d.reach.distance * (1.0 - 1e-6),
+                "{motion} frame {k}: the certificate proves less than the gap: {d:?}"
+            );
+            // R F + r = tau + e with |e|_inf the frame's residual: w . r >= bound - |e|_2.
+            let slack = trial.frames[k].torque_residual * (model.n_dof() as f64).sqrt();
+            assert!(
+                d.reserve_norm >= d.reach.certified_bound - slack,
+                "{motion} frame {k}: reserves below the proven minimum: {d:?}"
+            );
+            let allowed = (d.reach.distance.powi(2) + model.n_muscles() as f64 / cost).sqrt();
+            assert!(
+                d.reserve_norm <= allowed,
+                "{motion} frame {k}: more reserve than needed: {d:?}"
+            );
+            worst_excess = worst_excess.max(d.reserve_norm / d.reach.distance - 1.0);
+        }
+        // The certificate, checked here by arithmetic on one frame: w . tau exceeds the most
+        // the muscles can make along w (each at 0 or f_max, whichever helps).
+        if let Some(d) = diagnoses.first() {
+            let f = &trial.frames[d.frame];
+            let w = &d.reach.direction;
+            let along: Vec<f64> = (0..model.n_muscles())
+                .map(|i| {
+                    (0..model.n_dof())
+                        .map(|j| w[j] * f.moment_arm[(j, i)])
+                        .sum()
+                })
+                .collect();
+            let best: f64 = along
+                .iter()
+                .zip(model.muscle_f_max())
+                .map(|(a, fm)| (a * fm).max(0.0))
+                .sum();
+            let asked: f64 = (0..model.n_dof()).map(|j| w[j] * f.torque[j]).sum();
+            assert!(asked - best > 0.0, "{motion}: {asked} vs {best}");
+            assert!((asked - best - d.reach.certified_bound).abs() < 1e-12);
+        }
+        eprintln!(
+            "{motion}: {} frames with reserves, largest reserve excess over the gap {worst_excess:.1e}",
+            diagnoses.len()
+        );
+    }
+}
+
 #[test]
 fn activations_reproduce_the_forces_through_the_muscle_model() {
     let model = default_model();
@@ -236,6 +314,7 @@ fn the_cli_writes_every_result_and_rejects_bad_motions_without_output() {
         "activations.sto",
         "strains.sto",
         "reserves.sto",
+        "reserves_explained.csv",
         "summary.json",
         "angles.svg",
         "torques.svg",
