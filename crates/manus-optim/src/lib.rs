@@ -38,7 +38,7 @@ mod reference;
 pub use fast::DualSolver;
 pub use interior::{criterion_value, Criterion, InteriorSolver, MINMAX_REGULARISER};
 pub use lagrange::{ActivationProblem, LagrangeNewton, LagrangeReport, StrainMode};
-pub use reach::{certificate_bound, reach, Reach, ReachCause};
+pub use reach::{certificate_bound, reach, scaled_certificate_bound, Reach, ReachCause, STRONGER};
 pub use reference::{solve_criterion as clarabel_solve_criterion, ClarabelSolver};
 
 use nalgebra::{DMatrix, DVector};

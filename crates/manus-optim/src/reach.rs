@@ -15,7 +15,8 @@
 //! Two causes are told apart by projecting twice: onto S, and onto the cone
 //! C = {R F : F >= lower} (no upper bounds: muscles of unlimited strength). A torque outside C
 //! has a direction no muscle path can produce; more force would not help. A torque inside C but
-//! outside S is beyond the muscles' capacity.
+//! outside S is beyond the muscles' capacity. The cone's direction is certified the same way,
+//! with the upper bounds multiplied by [`STRONGER`].
 //!
 //! The projections are solved by clarabel (built per call: this is a diagnosis for the frames
 //! that need reserves, not the per-frame path).
@@ -39,6 +40,16 @@ pub struct Reach {
     /// amount of muscle force removes, because the torque's direction is outside what the
     /// moment arms span with F >= lower.
     pub distance_unbounded: f64,
+    /// Unit direction of the gap to the cone: no muscle pulls along it (w . r_i <= 0 for every
+    /// muscle, to the solver's accuracy) while tau has a positive component along it (zero when
+    /// tau is in the cone).
+    pub direction_unbounded: DVector<f64>,
+    /// m(w) / |w| for w = `direction_unbounded` with every upper bound multiplied by
+    /// [`STRONGER`]: a lower bound on |r|_2 of any reserve torque even with muscles that much
+    /// stronger, verified by arithmetic [N m]. (The cone's projection is harder for the solver
+    /// than the bounded one, where nearly opposed muscles cancel with large forces;
+    /// `distance_unbounded` can then overstate the gap, this bound cannot.)
+    pub certified_bound_unbounded: f64,
     /// Unit direction (n_dof) of tau - p: the combination of DoF torques the muscles fall short
     /// in (zero when the frame is reachable).
     pub direction: DVector<f64>,
@@ -52,7 +63,8 @@ pub struct Reach {
 pub enum ReachCause {
     /// The torques are within the muscles' reach.
     Reachable,
-    /// Outside the moment arms' cone: no muscle force, however large, makes them.
+    /// Outside the moment arms' cone: muscles a thousand times stronger would still leave at
+    /// least half the gap (proven).
     Geometry,
     /// Inside the cone but beyond the muscles' force bounds.
     Capacity,
@@ -60,11 +72,12 @@ pub enum ReachCause {
 
 impl Reach {
     /// The cause, with `tolerance` [N m] for "reachable" (e.g. [`crate::RESERVE_THRESHOLD`]).
-    /// Geometry when the unbounded distance is at least half the bounded one.
+    /// Geometry when at least half the gap is proven to remain with muscles [`STRONGER`] times
+    /// stronger (`certified_bound_unbounded`), capacity otherwise.
     pub fn cause(&self, tolerance: f64) -> ReachCause {
         if self.distance <= tolerance {
             ReachCause::Reachable
-        } else if self.distance_unbounded >= 0.5 * self.distance {
+        } else if self.certified_bound_unbounded >= 0.5 * self.distance {
             ReachCause::Geometry
         } else {
             ReachCause::Capacity
@@ -72,16 +85,25 @@ impl Reach {
     }
 }
 
+/// How much stronger than their bounds the muscles are taken to be for
+/// [`Reach::certified_bound_unbounded`].
+pub const STRONGER: f64 = 1e3;
+
 /// The margin m(w) / |w| of a candidate certificate `w` for problem `p` (see the module docs):
 /// a positive value proves that every reserve torque closing `p` has 2-norm at least this.
 pub fn certificate_bound(p: &StaticProblem, w: &DVector<f64>) -> f64 {
+    scaled_certificate_bound(p, w, 1.0)
+}
+
+/// [`certificate_bound`] with every upper bound multiplied by `k` (>= 1).
+pub fn scaled_certificate_bound(p: &StaticProblem, w: &DVector<f64>, k: f64) -> f64 {
     let norm = w.norm();
     if norm == 0.0 || !norm.is_finite() {
         return 0.0;
     }
     let rw = p.moment_arm.transpose() * w;
     let best: f64 = (0..p.n_muscles())
-        .map(|i| (p.upper[i] * rw[i]).max(p.lower[i] * rw[i]))
+        .map(|i| (k * p.upper[i] * rw[i]).max(p.lower[i] * rw[i]))
         .sum();
     (w.dot(&p.torque) - best) / norm
 }
@@ -92,17 +114,24 @@ pub fn certificate_bound(p: &StaticProblem, w: &DVector<f64>) -> f64 {
 pub fn reach(p: &StaticProblem) -> Option<Reach> {
     p.validate().ok()?;
     let (w, distance) = project(p, true)?;
-    let (_, distance_unbounded) = project(p, false)?;
-    let direction = if distance > 0.0 {
-        &w / w.norm()
-    } else {
-        DVector::zeros(p.n_dof())
+    let (w_cone, distance_unbounded) = project(p, false)?;
+    let unit = |w: DVector<f64>, d: f64| {
+        if d > 0.0 {
+            w / d
+        } else {
+            DVector::zeros(p.n_dof())
+        }
     };
+    let direction = unit(w, distance);
     let certified_bound = certificate_bound(p, &direction);
+    let direction_unbounded = unit(w_cone, distance_unbounded);
+    let certified_bound_unbounded = scaled_certificate_bound(p, &direction_unbounded, STRONGER);
     Some(Reach {
         distance,
         // The cone contains S, so its distance is never larger (up to solver accuracy).
         distance_unbounded: distance_unbounded.min(distance),
+        direction_unbounded,
+        certified_bound_unbounded,
         direction,
         certified_bound,
     })

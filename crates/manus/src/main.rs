@@ -432,6 +432,10 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 "{}",
                 report::capacity_table(&model, &data, &MuscleConstants::PAPER)
             );
+            match report::pure_torque_reach(&model, &data) {
+                Some(rows) => print!("{}", report::pure_torque_text(&rows)),
+                None => eprintln!("warning: the pure-torque check failed (conic solver)"),
+            }
         }
         Command::Model(ModelCommand::Render { source, q, out }) => {
             let model = source.load()?.model;

@@ -352,6 +352,82 @@ pub fn capacity_table(
     out
 }
 
+/// A pure torque about one DoF (every other DoF at zero torque) and how much of it no
+/// combination of muscle forces F >= 0 makes ([`pure_torque_reach`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PureTorque {
+    pub dof: String,
+    /// +1 or -1 (the DoF's positive or negative direction).
+    pub sign: f64,
+    /// Its name ("flexion", "extension", ...).
+    pub direction: &'static str,
+    /// The part of the unit torque no forces make even with every muscle
+    /// [`crate::optim::STRONGER`] times stronger, in [0, 1]: the certified lower bound on the
+    /// reserve it needs, over its size (0: within reach, or not proven out of it; 1: every
+    /// muscle opposes it or none crosses the DoF).
+    pub unreachable: f64,
+}
+
+/// Whether the muscles can make a pure torque about each DoF in each direction at the posture
+/// of `data` (its moment arms), with muscles a thousand times stronger than their f_max: the
+/// geometry's question, which muscle strength does not change. A direction they cannot make needs a reserve torque, or another muscle
+/// (or an extensor mechanism, a ligament) the model does not have, whenever a movement asks
+/// for it. `None` if the conic solver fails.
+pub fn pure_torque_reach(
+    model: &crate::anatomy::Model,
+    data: &crate::kinematics::KinematicsData,
+) -> Option<Vec<PureTorque>> {
+    use nalgebra::{DMatrix, DVector};
+    let (m, n) = (model.n_dof(), model.n_muscles());
+    // 1 mN m: small beside every muscle's strength, so the bounds (kept for the problem's
+    // validity) do not bind and the distance is the cone's.
+    const UNIT: f64 = 1e-3;
+    let mut p = crate::optim::StaticProblem::paper(
+        DMatrix::from_fn(m, n, |j, i| data.moment_arm()[(j, i)]),
+        DVector::zeros(m),
+        DVector::from_column_slice(model.muscle_f_max()),
+    )
+    .ok()?;
+    let mut out = Vec::with_capacity(2 * m);
+    for (j, name) in model.joint_name().iter().enumerate() {
+        let (pos, neg) = directions(name);
+        for (sign, direction) in [(1.0, pos), (-1.0, neg)] {
+            p.torque.fill(0.0);
+            p.torque[j] = sign * UNIT;
+            let reach = crate::optim::reach(&p)?;
+            out.push(PureTorque {
+                dof: name.clone(),
+                sign,
+                direction,
+                unreachable: (reach.certified_bound_unbounded / UNIT).clamp(0.0, 1.0),
+            });
+        }
+    }
+    Some(out)
+}
+
+/// The text `manus model capacity` prints under the capacity table: the pure torques the
+/// muscles cannot make (more than 0.1% of it).
+pub fn pure_torque_text(rows: &[PureTorque]) -> String {
+    let mut out = String::from(
+        "\nPure torques (one DoF, zero torque on every other) the muscles cannot make even a thousand\n\
+         times stronger: the fraction of a unit torque that needs reserve torque, proven by a\n\
+         separating direction. A movement that asks for these needs reserves.\n",
+    );
+    let missing: Vec<&PureTorque> = rows.iter().filter(|r| r.unreachable > 1e-3).collect();
+    if missing.is_empty() {
+        out.push_str("  none: every pure torque is within reach\n");
+    }
+    for r in missing {
+        let _ = writeln!(
+            out,
+            "  {:<16} {:<12} {:.3}",
+            r.dof, r.direction, r.unreachable
+        );
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -283,16 +283,17 @@ pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> Result<Vec<PathBu
     Ok(written)
 }
 
-/// One line per frame that used reserves: the gap to what the muscles can make (with and without
-/// force bounds), the certified lower bound on any reserve, the reserve used, the cause, and the
-/// DoF torques the muscles fall short in (the direction's three largest components).
+/// One line per frame that used reserves: the gap to what the muscles can make, the certified
+/// lower bounds on any reserve (with the muscles as they are, and a thousand times stronger),
+/// the reserve used, the cause, and the DoF torques the muscles fall short in (the direction's
+/// three largest components).
 fn reserves_explained_csv(
     dofs: &[String],
     trial: &Trial,
     diagnoses: &[ReserveDiagnosis],
 ) -> String {
     let mut csv = String::from(
-        "time,cause,gap_nm,gap_unbounded_nm,certified_lower_bound_nm,reserve_used_nm,direction\n",
+        "time,cause,gap_nm,certified_lower_bound_nm,certified_lower_bound_1000x_stronger_nm,reserve_used_nm,direction\n",
     );
     for d in diagnoses {
         let mut parts: Vec<(usize, f64)> = d.reach.direction.iter().copied().enumerate().collect();
@@ -309,8 +310,8 @@ fn reserves_explained_csv(
             trial.frames[d.frame].time,
             cause_name(d.cause),
             d.reach.distance,
-            d.reach.distance_unbounded,
             d.reach.certified_bound,
+            d.reach.certified_bound_unbounded,
             d.reserve_norm,
             direction.join(" ")
         );

@@ -316,6 +316,7 @@ fn model_capacity_lists_both_directions_of_every_dof() {
         );
     }
     assert!(stdout.contains("Delp"), "{stdout}");
+    assert!(stdout.contains("Pure torques"), "{stdout}");
 }
 
 #[test]

@@ -276,6 +276,29 @@ fn result_files_read_back_with_the_right_columns() {
     let statuses = summary["statuses"].as_object().unwrap();
     let total: u64 = statuses.values().map(|v| v.as_u64().unwrap()).sum();
     assert_eq!(total, 201);
+    // One line per frame with reserves, each with a cause and a positive certified bound.
+    let explained = get("reserves_explained.csv");
+    let mut lines = explained.lines();
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("time,cause,gap_nm,certified_lower_bound_nm"));
+    let with_reserves = trial
+        .frames
+        .iter()
+        .filter(|f| matches!(f.status, Status::SolvedWithReserves { .. }))
+        .count();
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), with_reserves);
+    for row in rows {
+        let cols: Vec<&str> = row.split(',').collect();
+        assert!(["geometry", "capacity"].contains(&cols[1]), "{row}");
+        assert!(cols[3].parse::<f64>().unwrap() > 0.0, "{row}");
+    }
+    assert_eq!(
+        summary["reserve_causes"]["undiagnosed_frames"].as_u64(),
+        Some(0)
+    );
     // Long-format moment arms: one row per nonzero entry per frame, values as computed.
     let csv = get("moment_arms.csv");
     let mut lines = csv.lines();

@@ -1,0 +1,59 @@
+//! `report::pure_torque_reach` on the default model: facts of single-muscle anatomy, and each
+//! "cannot make" proven by a separating direction checked here by arithmetic.
+
+use manus::anatomy::default_model;
+use manus::kinematics::KinematicsData;
+use manus::optim::{reach, StaticProblem};
+use nalgebra::{DMatrix, DVector};
+
+#[test]
+fn every_unreachable_pure_torque_has_a_separating_direction() {
+    let model = default_model();
+    let mut data = KinematicsData::new(&model);
+    manus::moment_arms::at_posture(&model, &mut data, &manus::posture::neutral(&model));
+    let rows = manus::report::pure_torque_reach(&model, &data).unwrap();
+    assert_eq!(rows.len(), 2 * model.n_dof());
+    let get = |dof: &str, sign: f64| {
+        rows.iter()
+            .find(|r| r.dof == dof && r.sign == sign)
+            .unwrap()
+            .unreachable
+    };
+    // PQ crosses pro_sup alone and pronates: pure pronation is within reach.
+    assert!(get("pro_sup", 1.0) < 1e-3);
+    let (m, n) = (model.n_dof(), model.n_muscles());
+    let r = DMatrix::from_fn(m, n, |j, i| data.moment_arm()[(j, i)]);
+    let mut unreachable = 0;
+    for row in &rows {
+        assert!((0.0..=1.0).contains(&row.unreachable), "{row:?}");
+        // (The report's threshold: the projection resolves 1e-5 of the unit torque.)
+        if row.unreachable <= 1e-3 {
+            continue;
+        }
+        unreachable += 1;
+        // The unit torque the report used (1 mN m), and the separating direction: recompute
+        // its margin with every muscle 1000 times stronger, by arithmetic.
+        let j = model.joint_id(&row.dof).unwrap().index();
+        let mut tau = DVector::zeros(m);
+        tau[j] = row.sign * 1e-3;
+        let p = StaticProblem::paper(
+            r.clone(),
+            tau.clone(),
+            DVector::from_column_slice(model.muscle_f_max()),
+        )
+        .unwrap();
+        let w = reach(&p).unwrap().direction_unbounded;
+        let best: f64 = (0..n)
+            .map(|i| (1e3 * model.muscle_f_max()[i] * w.dot(&r.column(i))).max(0.0))
+            .sum();
+        let margin = (w.dot(&tau) - best) / w.norm();
+        assert!(
+            (margin / 1e-3 - row.unreachable).abs() < 1e-9,
+            "{row:?}: margin {margin:e}"
+        );
+    }
+    // hand38's fingers cannot make most pure finger torques (fixtures/models/README.md); the
+    // count is printed for the record, not fixed.
+    eprintln!("{unreachable} of {} pure torques out of reach", rows.len());
+    assert!(unreachable > 0);
+}
