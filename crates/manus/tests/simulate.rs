@@ -28,12 +28,12 @@ fn tmp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("manus-simulate-{}-{name}", std::process::id()))
 }
 
-/// hand38 cannot produce every finger torque of these movements with F >= 0 (one EDC for four
-/// fingers, no lumbricals: issue #10), so frames are solved with reserves. These are limits on
-/// the largest reserve torque per motion [N m], above what was measured with 0..Fmax bounds
-/// (open-close 7.0e-3 at mcp4_abduction; pinch 3.0e-2 at md2_flexion under the 5 N tip
-/// force; default reserve cost 1e6), so that a regression in the model or the solver
-/// fails here.
+/// hand38 cannot produce every finger torque of these movements with F >= 0 (proven frame by
+/// frame in `reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed`), so
+/// frames are solved with reserves. These are limits on the largest reserve torque per motion
+/// [N m], above what was measured with 0..Fmax bounds (open-close 4.8e-3 at md4_flexion; pinch
+/// 3.0e-2 at md2_flexion under the 5 N tip force; default reserve cost 1e6), so that a
+/// regression in the model or the solver fails here.
 const RESERVE_LIMITS: [(&str, f64); 2] = [("open-close", 0.01), ("pinch", 0.04)];
 
 #[test]
