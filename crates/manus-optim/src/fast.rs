@@ -29,6 +29,50 @@ pub const TORQUE_TOLERANCE: f64 = 1e-10;
 /// so that the forces are as close to meeting the torques as the bounds allow).
 const PENALTY_RESERVE_COST: f64 = 1e6;
 
+/// A breakpoint of the exact line search: at step length `t` the dual's second derivative
+/// along the step changes by `curvature` (a muscle enters or leaves its free range).
+#[derive(Debug, Clone, Copy)]
+struct Break {
+    t: f64,
+    curvature: f64,
+}
+
+/// Orders `h` as a binary min-heap on `t` (Floyd's construction, O(n)).
+fn heapify(h: &mut [Break]) {
+    for i in (0..h.len() / 2).rev() {
+        sift_down(h, i);
+    }
+}
+
+fn sift_down(h: &mut [Break], mut i: usize) {
+    loop {
+        let (l, r) = (2 * i + 1, 2 * i + 2);
+        let mut m = i;
+        if l < h.len() && h[l].t < h[m].t {
+            m = l;
+        }
+        if r < h.len() && h[r].t < h[m].t {
+            m = r;
+        }
+        if m == i {
+            return;
+        }
+        h.swap(i, m);
+        i = m;
+    }
+}
+
+/// Removes and returns the breakpoint of smallest `t`.
+fn pop_min(h: &mut Vec<Break>) -> Option<Break> {
+    let last = h.pop()?;
+    if h.is_empty() {
+        return Some(last);
+    }
+    let top = std::mem::replace(&mut h[0], last);
+    sift_down(h, 0);
+    Some(top)
+}
+
 /// Fast solver for problems of one size (n_dof x n_muscles).
 #[derive(Debug, Clone)]
 pub struct DualSolver {
@@ -42,8 +86,8 @@ pub struct DualSolver {
     rt_lambda: DVector<f64>,
     /// R^T step, per muscle (line search).
     rt_step: DVector<f64>,
-    /// Breakpoints of the line search, at most two per muscle.
-    breaks: Vec<f64>,
+    /// Breakpoints of the line search, at most two per muscle (a min-heap on t).
+    breaks: Vec<Break>,
     force: DVector<f64>,
     jac: DMatrix<f64>,
     work: DMatrix<f64>,
@@ -293,7 +337,8 @@ impl DualSolver {
             }
             // J = sum over free muscles k_i R_i R_i^T (+ I / 2c), with a tiny ridge so that a
             // DoF no free muscle crosses cannot make it singular.
-            self.jac.fill(0.0);
+            // (On the slices: nalgebra's element iterators are several times slower here.)
+            self.jac.as_mut_slice().fill(0.0);
             for i in 0..self.n_muscles {
                 let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
                 let u = k * self.rt_lambda[i];
@@ -308,9 +353,15 @@ impl DualSolver {
                     &self.col_rows[base..base + len],
                     &self.col_vals[base..base + len],
                 );
+                // The upper triangle (row jb <= column ja: the rows are in increasing order),
+                // which `cholesky_upper` factors with contiguous columns.
+                let jac = self.jac.as_mut_slice();
+                let n_dof = self.n_dof;
                 for (a, (&ja, &va)) in rows.iter().zip(vals).enumerate() {
+                    let kv = k * va;
+                    let col = &mut jac[ja * n_dof..(ja + 1) * n_dof];
                     for (&jb, &vb) in rows[..=a].iter().zip(&vals[..=a]) {
-                        self.jac[(ja, jb)] += k * va * vb;
+                        col[jb] += kv * vb;
                     }
                 }
             }
@@ -325,13 +376,16 @@ impl DualSolver {
             } + 1e-12 * mean_diag.max(1e-30 * scale);
             let mut factored = false;
             for _ in 0..6 {
-                self.work.copy_from(&self.jac);
+                self.work
+                    .as_mut_slice()
+                    .copy_from_slice(self.jac.as_slice());
                 for j in 0..self.n_dof {
                     self.work[(j, j)] += ridge;
                 }
                 self.step.copy_from(&self.residual);
                 self.step.neg_mut();
-                if cholesky_solve(&mut self.work, &mut self.step) {
+                if cholesky_upper(&mut self.work) {
+                    cholesky_upper_substitute(&self.work, &mut self.step);
                     factored = true;
                     break;
                 }
@@ -400,14 +454,21 @@ impl DualSolver {
     /// (with `self.rt_lambda` and `self.force` for lambda), or None if it is not finite.
     /// The dual's derivative along the step, phi'(t) = d.tau - sum_i s_i F_i(t) - d.(lambda +
     /// t d) / 2c with s = R^T d and F_i(t) = clip(k_i (g_i + t s_i), lower_i, upper_i), is
-    /// continuous, piecewise linear and non-increasing; it changes slope only where a muscle
-    /// reaches a bound. A bisection over the sorted breakpoints finds the segment where it
-    /// crosses zero, and the root inside it is exact. No allocation.
+    /// continuous, piecewise linear and non-increasing; its slope phi'' = -sum over free
+    /// muscles k_i s_i^2 - |d|^2 / 2c changes only where a muscle reaches or leaves a bound.
+    /// The search walks those breakpoints in increasing order (a min-heap: near the optimum the
+    /// root comes after a few of them, so most are never ordered), updating phi' and phi''
+    /// by each muscle's change, and returns the root of the segment where phi' reaches zero.
+    /// No allocation.
     fn exact_step(&mut self, p: &StaticProblem, cost: Option<f64>, slope: f64) -> Option<f64> {
         if slope.is_nan() || slope <= 0.0 {
             return None;
         }
         self.breaks.clear();
+        let mut curvature = match cost {
+            Some(c) => -self.step.norm_squared() / (2.0 * c),
+            None => 0.0,
+        };
         for i in 0..self.n_muscles {
             let a = i * self.n_dof;
             let n = self.col_len[i];
@@ -417,70 +478,56 @@ impl DualSolver {
                 .map(|(&j, &v)| v * self.step[j])
                 .sum();
             self.rt_step[i] = s;
-            if s != 0.0 {
-                let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
-                for bound in [p.lower[i], p.upper[i]] {
-                    let t = (bound / k - self.rt_lambda[i]) / s;
-                    if t > 0.0 && t.is_finite() {
-                        self.breaks.push(t);
-                    }
-                }
+            if s == 0.0 {
+                continue;
+            }
+            let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
+            let (lo, hi) = (p.lower[i], p.upper[i]);
+            let u = k * self.rt_lambda[i];
+            // Free just after t = 0: strictly inside, or on a bound and moving inwards.
+            let free = (u > lo || (u == lo && s > 0.0)) && (u < hi || (u == hi && s < 0.0));
+            let ks2 = k * s * s;
+            if free {
+                curvature -= ks2;
+            }
+            // Where u + t k s meets each bound: entering the free range adds -k s^2 to phi'',
+            // leaving it removes it.
+            let ks = k * s;
+            let (enter, leave) = if s > 0.0 { (lo, hi) } else { (hi, lo) };
+            let t_enter = (enter - u) / ks;
+            let t_leave = (leave - u) / ks;
+            if t_enter > 0.0 && t_enter.is_finite() {
+                self.breaks.push(Break {
+                    t: t_enter,
+                    curvature: -ks2,
+                });
+            }
+            if t_leave > 0.0 && t_leave.is_finite() {
+                self.breaks.push(Break {
+                    t: t_leave,
+                    curvature: ks2,
+                });
             }
         }
-        self.breaks.sort_unstable_by(f64::total_cmp);
-        let d_tau = self.step.dot(&p.torque);
-        let (d_lambda, d_d) = (self.step.dot(&self.lambda), self.step.norm_squared());
-        let derivative = |t: f64| -> f64 {
-            let mut v = d_tau;
-            for i in 0..self.n_muscles {
-                let s = self.rt_step[i];
-                if s != 0.0 {
-                    let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
-                    v -= s * (k * (self.rt_lambda[i] + t * s)).clamp(p.lower[i], p.upper[i]);
-                }
+        heapify(&mut self.breaks);
+        let (mut t, mut v) = (0.0f64, slope);
+        while let Some(b) = pop_min(&mut self.breaks) {
+            let v_at = v + curvature * (b.t - t);
+            if v_at <= 0.0 {
+                break;
             }
-            if let Some(c) = cost {
-                v -= (d_lambda + t * d_d) / (2.0 * c);
-            }
-            v
-        };
-        // The last breakpoint with phi' > 0 (bisection; phi' is non-increasing).
-        let (mut lo, mut hi) = (0usize, self.breaks.len());
-        let mut t_lo = 0.0;
-        let mut v_lo = slope;
-        while lo < hi {
-            let mid = (lo + hi) / 2;
-            let v = derivative(self.breaks[mid]);
-            if v > 0.0 {
-                t_lo = self.breaks[mid];
-                v_lo = v;
-                lo = mid + 1;
-            } else {
-                hi = mid;
-            }
+            t = b.t;
+            v = v_at;
+            curvature += b.curvature;
         }
-        // phi' is linear from t_lo to the next breakpoint (or beyond the last one).
-        let t_hi = match self.breaks.get(lo) {
-            Some(&t) => t,
-            None => {
-                // Past every breakpoint: linear for ever; its slope from one more point.
-                let probe = (2.0 * t_lo).max(1.0);
-                let v = derivative(probe);
-                if v >= v_lo {
-                    // Not decreasing: the dual rises without bound along the step (no
-                    // solution within the bounds); take the full Newton step.
-                    return Some(probe);
-                }
-                return Some(t_lo + v_lo * (probe - t_lo) / (v_lo - v));
-            }
-        };
-        let v_hi = derivative(t_hi);
-        let t = if v_lo - v_hi > 0.0 {
-            t_lo + v_lo * (t_hi - t_lo) / (v_lo - v_hi)
+        let root = if curvature < 0.0 {
+            t - v / curvature
         } else {
-            t_hi
+            // No curvature past the last breakpoint and still rising: the dual rises without
+            // bound along the step (no solution within the bounds); take a long step.
+            (2.0 * t).max(1.0)
         };
-        t.is_finite().then_some(t)
+        root.is_finite().then_some(root.max(t))
     }
 
     fn finish(
@@ -507,14 +554,66 @@ impl DualSolver {
     }
 }
 
-/// Solves A x = b in place for symmetric positive definite A given by its lower triangle;
-/// false if A is not positive definite. O(n^3 / 3), no allocation.
-fn cholesky_solve(a: &mut DMatrix<f64>, b: &mut DVector<f64>) -> bool {
-    if !cholesky_factor(a) {
-        return false;
+/// Overwrites the upper triangle of symmetric positive definite A (given by its upper triangle)
+/// with U, A = U^T U; false if A is not positive definite. The strict lower triangle is not
+/// read or written. Column-major storage makes every inner product one of two contiguous column
+/// slices (the lower-triangle [`cholesky_factor`] strides across columns instead): about a third
+/// faster at n = 24. No allocation.
+pub(crate) fn cholesky_upper(a: &mut DMatrix<f64>) -> bool {
+    let n = a.nrows();
+    let s = a.as_mut_slice();
+    for j in 0..n {
+        let (left, right) = s.split_at_mut((j + 1) * n);
+        let col_j = &mut left[j * n..];
+        let d = col_j[j] - dot(&col_j[..j], &col_j[..j]);
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        col_j[j] = d;
+        let u_j = &col_j[..j];
+        for col_i in right.chunks_exact_mut(n) {
+            col_i[j] = (col_i[j] - dot(u_j, &col_i[..j])) / d;
+        }
     }
-    cholesky_substitute(a, b);
     true
+}
+
+/// Solves U^T U x = b in place, with U from [`cholesky_upper`].
+pub(crate) fn cholesky_upper_substitute(a: &DMatrix<f64>, b: &mut DVector<f64>) {
+    let n = a.nrows();
+    let s = a.as_slice();
+    let b = b.as_mut_slice();
+    // U^T y = b: row i of U^T is column i of U.
+    for i in 0..n {
+        let col = &s[i * n..i * n + i];
+        b[i] = (b[i] - dot(col, &b[..i])) / s[i * n + i];
+    }
+    // U x = y, by columns: x_i, then remove its part from the rows above.
+    for i in (0..n).rev() {
+        b[i] /= s[i * n + i];
+        let x = b[i];
+        for (bk, u) in b[..i].iter_mut().zip(&s[i * n..i * n + i]) {
+            *bk -= u * x;
+        }
+    }
+}
+
+/// a . b with four partial sums (so the compiler can keep several multiply-adds in flight).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
 /// Overwrites the lower triangle of symmetric positive definite A with its Cholesky factor L
@@ -558,5 +657,60 @@ pub(crate) fn cholesky_substitute(a: &DMatrix<f64>, b: &mut DVector<f64>) {
             s -= a[(k, i)] * b[k];
         }
         b[i] = s / a[(i, i)];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A = B B^T + n I for a seeded B: the upper-triangle factor solves A x = b to rounding,
+    /// and agrees with the lower-triangle one; an indefinite matrix is refused.
+    #[test]
+    fn the_upper_cholesky_solves_spd_systems_and_refuses_indefinite_ones() {
+        let n = 24;
+        let mut seed = 0x5eed_u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let b_mat = DMatrix::from_fn(n, n, |_, _| next());
+        let a = &b_mat * b_mat.transpose() + DMatrix::identity(n, n) * n as f64;
+        let rhs = DVector::from_fn(n, |_, _| next());
+        let (mut upper, mut lower) = (a.clone(), a.clone());
+        // Poison the triangle each factor must not read.
+        for j in 0..n {
+            for i in j + 1..n {
+                upper[(i, j)] = f64::NAN;
+                lower[(j, i)] = f64::NAN;
+            }
+        }
+        assert!(cholesky_upper(&mut upper));
+        assert!(cholesky_factor(&mut lower));
+        let (mut x_up, mut x_low) = (rhs.clone(), rhs.clone());
+        cholesky_upper_substitute(&upper, &mut x_up);
+        cholesky_substitute(&lower, &mut x_low);
+        let residual = (&a * &x_up - &rhs).amax();
+        assert!(residual < 1e-12, "{residual}");
+        assert!((&x_up - &x_low).amax() < 1e-13);
+        let mut indefinite = a.clone();
+        indefinite[(5, 5)] = -1.0;
+        assert!(!cholesky_upper(&mut indefinite));
+    }
+
+    #[test]
+    fn the_heap_yields_breakpoints_in_increasing_order() {
+        let ts = [0.5, 3.0, 0.1, 2.0, 0.1, 7.5, 1.0];
+        let mut h: Vec<Break> = ts.iter().map(|&t| Break { t, curvature: 0.0 }).collect();
+        heapify(&mut h);
+        let mut out = Vec::new();
+        while let Some(b) = pop_min(&mut h) {
+            out.push(b.t);
+        }
+        let mut sorted = ts.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        assert_eq!(out, sorted);
     }
 }
