@@ -221,6 +221,9 @@ impl MuscleParams {
         }
         // Forces within this of a target are equal (N; rounding of F_max-sized sums).
         let tol = 1e-12 * self.f_max.max(1.0);
+        if let Some(found) = self.newton_from_guess(force, l_mt, c, guess, tol) {
+            return found;
+        }
         let at = |a: f64| self.state(a, l_mt, c).force;
         let floor = at(0.0);
         if force < floor - tol {
@@ -264,6 +267,44 @@ impl MuscleParams {
             );
         }
         (InverseStatus::AboveMaximum { ceiling }, None)
+    }
+
+    /// The warm path: where F is monotone in a (so a root in [0, 1] is the only one), up to
+    /// [`GUESS_NEWTON`] plain Newton steps from the caller's previous activation. `None` (the
+    /// bracketed path decides) if there is no guess, F is not known to be monotone, or a step
+    /// leaves [0, 1] or meets a flat F. On a smooth movement the guess is a frame away and one
+    /// or two evaluations suffice, where the bracketed path also evaluates F(0) and F(1).
+    fn newton_from_guess(
+        &self,
+        force: f64,
+        l_mt: f64,
+        c: &MuscleConstants,
+        guess: Option<f64>,
+        tol: f64,
+    ) -> Option<(InverseStatus, Option<MuscleState>)> {
+        let mut a = guess.filter(|g| (0.0..=1.0).contains(g))?;
+        // monotone_in_activation without evaluating the curves: the strain at a = 1 is l/l0 - 1.
+        let (l, _, _) = self.fiber_geometry(l_mt);
+        if self.ia < MONOTONE_IA || l / self.optimal_fiber_length - 1.0 > c.strain_max {
+            return None;
+        }
+        for k in 1..=GUESS_NEWTON {
+            let s = self.state(a, l_mt, c);
+            let r = s.force - force;
+            if r.abs() <= tol {
+                let status = InverseStatus::Solved {
+                    activation: a,
+                    iterations: k,
+                };
+                return Some((status, Some(s)));
+            }
+            let next = a - r / s.d_force_d_activation;
+            if !(s.d_force_d_activation > 0.0 && (0.0..=1.0).contains(&next)) {
+                return None;
+            }
+            a = next;
+        }
+        None
     }
 
     /// Safeguarded Newton for F(a) = force on [lo, hi] with F(lo) <= force <= F(hi); the
@@ -326,6 +367,10 @@ impl MuscleParams {
 /// [-0.9, 0.5], a in [0, 1]): the least slope is 0 for ia >= 0.48 and negative (-0.027 F_max)
 /// at ia = 0.45. The property tests check it on random muscles.
 pub const MONOTONE_IA: f64 = 0.5;
+
+/// Newton steps the warm path of the inverse takes from a previous activation before leaving
+/// the answer to the bracketed solve (quadratic convergence from a frame away: 2-3 suffice).
+pub const GUESS_NEWTON: usize = 4;
 
 /// Grid points of the activation scan for muscles that are not monotone in activation.
 const SCAN_POINTS: usize = 64;

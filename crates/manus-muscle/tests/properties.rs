@@ -129,6 +129,22 @@ proptest! {
         }
     }
 
+    /// The same for any force, below the passive floor and above the ceiling too: a guess never
+    /// changes the kind of answer (the warm path's plain Newton steps, for muscles monotone in
+    /// activation, return only exact solutions), and a solved activation reproduces the force.
+    #[test]
+    fn a_warm_start_keeps_the_status_for_any_force(p in params(), guess in 0.0f64..=1.0, strain1 in -0.6f64..0.5, f in -0.2f64..1.5) {
+        let l_mt = length_for_strain(&p, 1.0, strain1);
+        let force = f * p.f_max;
+        let (cold, _) = p.activation_state_near(force, l_mt, &C, None);
+        let (warm, state) = p.activation_state_near(force, l_mt, &C, Some(guess));
+        prop_assert_eq!(std::mem::discriminant(&cold), std::mem::discriminant(&warm), "{:?} vs {:?}", cold, warm);
+        if let InverseStatus::Solved { activation, .. } = warm {
+            prop_assert!((state.force - force).abs() <= 1e-9 * p.f_max);
+            prop_assert_eq!(state, p.state(activation, l_mt, &C));
+        }
+    }
+
     /// activation_state_for gives activation_for's status and exactly the state at the
     /// activation it stands for, for forces below, inside and above what the muscle can give.
     #[test]
