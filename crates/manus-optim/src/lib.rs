@@ -91,12 +91,13 @@ pub struct StaticProblem {
 /// Default reserve cost c [1/(N m)^2]: 1 N m of reserve costs as much as a million muscles at
 /// full force, so a feasible frame uses reserve torques r = lambda / (2 c) of micro-newton-metres,
 /// below [`RESERVE_THRESHOLD`], and `SolvedWithReserves` means the muscles could not do it.
-/// Measured trade-off (static_optimisation bench; hand38 open-close, whose frames all need
-/// ~7 mN m of reserve): cheaper reserves make the reserve frames smoother and faster (c = 1e4:
-/// no single-frame activation spikes, fast solver 36 us/frame instead of 185 us, largest reserve
-/// 0.3% larger) but leak reserve torque above the threshold on feasible frames of weak muscles
-/// (random 24 x 38 trajectory: 651 of 2000 frames at 1e4, 70 at 1e5). Pass a smaller cost
-/// (`manus simulate --reserve-cost`) when the frames are known to need reserves.
+/// Measured trade-off (hand38 open-close, whose frames all need a few mN m of reserve):
+/// cheaper reserves make the reserve frames smoother and faster (c = 1e4: no single-frame
+/// activation spikes, fast solver 24-29 us/frame median in `manus simulate` instead of 51-61 us,
+/// 3.0 Newton iterations instead of 5.7) but leak reserve torque above the threshold on
+/// feasible frames of weak muscles (random 24 x 38 trajectory: 651 of 2000 frames at 1e4, 70 at
+/// 1e5). Pass a smaller cost (`manus simulate --reserve-cost`) when the frames are known to need
+/// reserves.
 pub const DEFAULT_RESERVE_COST: f64 = 1e6;
 
 /// Reserve torques above this [N m] mean a frame needed them.
