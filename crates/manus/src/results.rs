@@ -13,7 +13,9 @@ use manus_optim::{ReachCause, Status};
 use crate::anatomy::Model;
 use crate::output::{write_atomic, WriteError};
 use crate::plot::{self, PlotError};
-use crate::simulate::{diagnose_reserves, Frame, ReserveDiagnosis, SimConfig, Trial};
+use crate::simulate::{
+    diagnose_reserves, Frame, ReserveDiagnosis, SimConfig, Trial, MAX_DIAGNOSED_FRAMES,
+};
 use crate::sto::StoTable;
 
 /// The index finger's muscles, plotted by default (the paper's figures show the index finger).
@@ -158,7 +160,7 @@ pub fn result_files(
         }
         files.push(("moment_arms.csv".into(), csv.into()));
     }
-    let diagnoses = diagnose_reserves(model, config, trial);
+    let diagnoses = diagnose_reserves(model, config, trial, MAX_DIAGNOSED_FRAMES);
     if !diagnoses.is_empty() {
         files.push((
             "reserves_explained.csv".into(),
@@ -372,7 +374,8 @@ fn summary(
         .collect();
     // Why reserves were needed (reserves_explained.csv has each frame): frames whose gap is of
     // geometry or capacity, frames the solver put reserves on although the muscles could reach
-    // the torques ("reachable", a solver weakness), and those the diagnosis could not solve.
+    // the torques ("reachable", a solver weakness), and those not diagnosed (beyond
+    // MAX_DIAGNOSED_FRAMES, or the conic solve failed).
     let mut cause_counts = BTreeMap::<&str, usize>::new();
     for d in diagnoses {
         *cause_counts.entry(cause_name(d.cause)).or_default() += 1;

@@ -527,22 +527,29 @@ pub struct ReserveDiagnosis {
     pub reserve_norm: f64,
 }
 
-/// Diagnoses every frame of `trial` whose static solve used reserve torques
+/// Most frames [`diagnose_reserves`] diagnoses by default (`manus simulate`): about a second of
+/// conic solves on two cores. Longer movements get evenly spaced frames.
+pub const MAX_DIAGNOSED_FRAMES: usize = 500;
+
+/// Diagnoses the frames of `trial` whose static solve used reserve torques
 /// (`SolvedWithReserves`): how far its torques are from what the muscles can make within the
 /// bounds `config` sets, whether the gap is one of geometry (outside the moment arms' cone) or
-/// of capacity, and a certified lower bound on any reserve torque that closes it. Solves two
-/// small conic problems per such frame (clarabel, a few milliseconds); frames it cannot solve
-/// are left out.
+/// of capacity, and a certified lower bound on any reserve torque that closes it. Two small
+/// conic problems per frame (clarabel, a few milliseconds; frames in parallel with rayon), so
+/// at most `limit` frames, evenly spaced over those with reserves; frames it cannot solve are
+/// left out. In frame order.
 pub fn diagnose_reserves(
     model: &Model,
     config: &SimConfig,
     trial: &Trial,
+    limit: usize,
 ) -> Vec<ReserveDiagnosis> {
+    use rayon::prelude::*;
     let params = crate::muscle_params(model);
     let constants = MuscleConstants::PAPER;
     let f_max = DVector::from_column_slice(model.muscle_f_max());
     let n = f_max.len();
-    let mut p = StaticProblem {
+    let template = StaticProblem {
         moment_arm: DMatrix::zeros(model.n_dof(), n),
         torque: DVector::zeros(model.n_dof()),
         weight: DVector::from_element(n, 1.0),
@@ -551,24 +558,33 @@ pub fn diagnose_reserves(
         f_max,
         reserve_cost: None,
     };
-    let mut out = Vec::new();
-    for (k, f) in trial.frames.iter().enumerate() {
-        if !matches!(f.status, Status::SolvedWithReserves { .. }) {
-            continue;
-        }
-        p.moment_arm.copy_from(&f.moment_arm);
-        p.torque.copy_from_slice(&f.torque);
-        fill_bounds(config, &params, &f.length, &constants, &mut p);
-        if let Some(reach) = manus_optim::reach(&p) {
-            out.push(ReserveDiagnosis {
+    let with_reserves: Vec<usize> = (0..trial.frames.len())
+        .filter(|&k| matches!(trial.frames[k].status, Status::SolvedWithReserves { .. }))
+        .collect();
+    let chosen: Vec<usize> = if with_reserves.len() <= limit {
+        with_reserves
+    } else {
+        (0..limit)
+            .map(|s| with_reserves[s * with_reserves.len() / limit])
+            .collect()
+    };
+    chosen
+        .par_iter()
+        .filter_map(|&k| {
+            let f = &trial.frames[k];
+            let mut p = template.clone();
+            p.moment_arm.copy_from(&f.moment_arm);
+            p.torque.copy_from_slice(&f.torque);
+            fill_bounds(config, &params, &f.length, &constants, &mut p);
+            let reach = manus_optim::reach(&p)?;
+            Some(ReserveDiagnosis {
                 frame: k,
                 cause: reach.cause(manus_optim::RESERVE_THRESHOLD),
                 reserve_norm: f.reserve.iter().map(|r| r * r).sum::<f64>().sqrt(),
                 reach,
-            });
-        }
-    }
-    out
+            })
+        })
+        .collect()
 }
 
 /// Simulates several movements in parallel (rayon), each with its own [`Simulator`]; the

@@ -100,7 +100,7 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
         let cost = config.reserve_cost.unwrap();
         let mut worst_excess = 0.0f64;
         let trial = trial(&model, motion, config.clone());
-        let diagnoses = diagnose_reserves(&model, &config, &trial);
+        let diagnoses = diagnose_reserves(&model, &config, &trial, usize::MAX);
         let with_reserves = trial
             .frames
             .iter()
