@@ -111,6 +111,14 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
             with_reserves,
             "{motion}: undiagnosed frames"
         );
+        // With a limit: that many frames, in order, spread over the movement, the same answers.
+        let some = diagnose_reserves(&model, &config, &trial, 10);
+        assert_eq!(some.len(), 10, "{motion}");
+        assert!(some.windows(2).all(|w| w[0].frame < w[1].frame));
+        assert!(some[9].frame >= diagnoses[with_reserves * 9 / 10].frame);
+        for d in &some {
+            assert_eq!(Some(d), diagnoses.iter().find(|e| e.frame == d.frame));
+        }
         for d in &diagnoses {
             let k = d.frame;
             assert_ne!(d.cause, ReachCause::Reachable, "{motion} frame {k}: {d:?}");
