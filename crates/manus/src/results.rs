@@ -28,6 +28,9 @@ pub const INDEX_FINGER_DOFS: [&str; 4] = [
     "md2_flexion",
 ];
 
+/// DoF drawn in `reserves.svg` (those with the largest peaks).
+const RESERVE_PLOT_DOFS: usize = 6;
+
 /// What to write beside the standard files.
 #[derive(Debug, Clone, Default)]
 pub struct ResultOptions {
@@ -270,6 +273,55 @@ pub fn result_files(
     ];
     for (name, svg) in plots {
         files.push((name.into(), svg.into()));
+    }
+    // The reserve torques of the DoF that needed them, beside the certified least reserve of
+    // each diagnosed frame (its 2-norm over all DoF): where the model falls short, and that no
+    // solver could do with less.
+    let peak = |j: usize| {
+        frames
+            .iter()
+            .map(|f| f.reserve[j].abs())
+            .fold(0.0, f64::max)
+    };
+    let mut reserve_dofs: Vec<usize> = (0..dofs.len())
+        .filter(|&j| peak(j) > manus_optim::RESERVE_THRESHOLD)
+        .collect();
+    let n_reserve_dofs = reserve_dofs.len();
+    // The six largest, for a readable plot (reserves.sto has them all).
+    reserve_dofs.sort_by(|&a, &b| peak(b).total_cmp(&peak(a)));
+    reserve_dofs.truncate(RESERVE_PLOT_DOFS);
+    reserve_dofs.sort_unstable();
+    if !reserve_dofs.is_empty() {
+        let mut lines = series(&reserve_dofs, &dofs, &|k, j| frames[k].reserve[j] * 1e3);
+        let with_reserves = frames
+            .iter()
+            .filter(|f| matches!(f.status, Status::SolvedWithReserves { .. }))
+            .count();
+        if diagnoses.len() == with_reserves {
+            let mut least = vec![0.0; frames.len()];
+            for d in diagnoses.iter() {
+                least[d.frame] = d.reach.certified_bound.max(0.0) * 1e3;
+            }
+            lines.push(("certified least |reserve|".to_string(), least));
+        }
+        files.push((
+            "reserves.svg".into(),
+            plot::time_series_svg(
+                &if n_reserve_dofs > reserve_dofs.len() {
+                    format!(
+                        "{}: reserve torques ({} largest of {n_reserve_dofs} DoF)",
+                        trial.name,
+                        reserve_dofs.len()
+                    )
+                } else {
+                    format!("{}: reserve torques", trial.name)
+                },
+                "reserve torque [mN m]",
+                &time,
+                &lines,
+            )?
+            .into(),
+        ));
     }
     Ok(files)
 }

@@ -346,6 +346,7 @@ fn the_cli_writes_every_result_and_rejects_bad_motions_without_output() {
         "strains.sto",
         "reserves.sto",
         "reserves_explained.csv",
+        "reserves.svg",
         "summary.json",
         "angles.svg",
         "torques.svg",
