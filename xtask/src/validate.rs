@@ -231,6 +231,28 @@ pub fn run() -> Result<()> {
             .count() as f64,
     );
 
+    // Each reserve frame's certificate (manus_optim::reach): the reserves are proven needed.
+    let diagnoses = manus::simulate::diagnose_reserves(
+        &model,
+        &manus::simulate::SimConfig::default(),
+        oc,
+        usize::MAX,
+    );
+    metrics.insert(
+        "open_close_frames_proven_to_need_reserves".into(),
+        diagnoses
+            .iter()
+            .filter(|d| d.reach.certified_bound > manus::optim::RESERVE_THRESHOLD)
+            .count() as f64,
+    );
+    metrics.insert(
+        "open_close_frames_geometry_limited".into(),
+        diagnoses
+            .iter()
+            .filter(|d| d.cause == manus::optim::ReachCause::Geometry)
+            .count() as f64,
+    );
+
     let _ = writeln!(report, "## The paper's expectations (section 6)\n");
     let _ = writeln!(
         report,
@@ -280,12 +302,16 @@ pub fn run() -> Result<()> {
     let _ = writeln!(
         report,
         "\nWhy the model can disagree: hand38 needs reserve torque at finger joints on every frame of \
-         these movements ({} of {} open-close frames; fixtures/models/README.md, \"Reserve torques\"), \
-         and on such frames the optimum leans on whichever muscle best trades off the infeasible \
+         these movements ({} of {} open-close frames; fixtures/models/README.md, \"Reserve torques\"). \
+         On {} of them a certificate proves that no forces within the bounds make the torques (at \
+         least 0.1 mN m of reserve is needed whatever the solver), and on {} the gap is one of \
+         geometry: at least half of it stays with muscles a thousand times stronger. On such frames the optimum leans on whichever muscle best trades off the infeasible \
          directions, EIP among them; and the movements are slow, so gravity, not extension \
          effort, sets most of the finger torques.\n",
         m("open_close_frames_with_reserves"),
-        oc.frames.len()
+        oc.frames.len(),
+        m("open_close_frames_proven_to_need_reserves"),
+        m("open_close_frames_geometry_limited"),
     );
 
     // 3. UniBo-INAIL.
