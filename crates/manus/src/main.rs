@@ -789,7 +789,13 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 eprintln!("error: {e}");
                 ExitCode::from(1)
             })?;
-            print!("{}", simulation_report(model, &trial, &written));
+            // The reserve diagnosis, as summary.json has it.
+            let causes = files
+                .iter()
+                .find(|(name, _)| name == "summary.json")
+                .and_then(|(_, bytes)| serde_json::from_slice::<serde_json::Value>(bytes).ok())
+                .map(|v| v["reserve_causes"]["frames"].clone());
+            print!("{}", simulation_report(model, &trial, &written, causes));
         }
         Command::Stream {
             source,
@@ -1042,7 +1048,12 @@ fn transfer_summary(
 }
 
 /// What a simulation produced, for the terminal.
-fn simulation_report(model: &Model, trial: &manus::simulate::Trial, written: &[PathBuf]) -> String {
+fn simulation_report(
+    model: &Model,
+    trial: &manus::simulate::Trial,
+    written: &[PathBuf],
+    causes: Option<serde_json::Value>,
+) -> String {
     use manus::optim::Status;
     use manus::results::{median_p99, status_counts};
     use std::fmt::Write as _;
@@ -1075,6 +1086,16 @@ fn simulation_report(model: &Model, trial: &manus::simulate::Trial, written: &[P
             "largest reserve torque: {torque:.3e} N m at {} (t = {time:.2} s); see reserves.sto",
             model.joint_name()[dof]
         );
+    }
+    if let Some(serde_json::Value::Object(c)) = causes {
+        if !c.is_empty() {
+            let list: Vec<String> = c.iter().map(|(k, v)| format!("{k} {v}")).collect();
+            let _ = writeln!(
+                s,
+                "why the muscles fall short (frames): {}; proofs in reserves_explained.csv",
+                list.join(", ")
+            );
+        }
     }
     let (median, p99) = median_p99(frames.iter().map(|f| f.times.total()));
     let _ = writeln!(

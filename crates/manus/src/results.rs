@@ -293,11 +293,16 @@ pub fn result_files(
     reserve_dofs.sort_unstable();
     if !reserve_dofs.is_empty() {
         let mut lines = series(&reserve_dofs, &dofs, &|k, j| frames[k].reserve[j] * 1e3);
-        let with_reserves = frames
+        let short = frames
             .iter()
-            .filter(|f| matches!(f.status, Status::SolvedWithReserves { .. }))
+            .filter(|f| {
+                matches!(
+                    f.status,
+                    Status::SolvedWithReserves { .. } | Status::Infeasible { .. }
+                )
+            })
             .count();
-        if diagnoses.len() == with_reserves {
+        if diagnoses.len() == short {
             let mut least = vec![0.0; frames.len()];
             for d in diagnoses.iter() {
                 least[d.frame] = d.reach.certified_bound.max(0.0) * 1e3;
@@ -337,9 +342,10 @@ pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> Result<Vec<PathBu
     Ok(written)
 }
 
-/// One line per frame that used reserves: the gap to what the muscles can make, the certified
-/// lower bounds on any reserve (with the muscles as they are, and a thousand times stronger),
-/// the reserve used, the cause, and the DoF torques the muscles fall short in (the direction's
+/// One line per frame that used reserves (or was infeasible without them): the gap to what the
+/// muscles can make, the certified lower bounds on any reserve (with the muscles as they are,
+/// and a thousand times stronger), the shortfall |tau - R F| of the frame's forces (the reserve
+/// used, or the torque left unmet), the cause, and the DoF torques the muscles fall short in (the direction's
 /// three largest components).
 fn reserves_explained_csv(
     dofs: &[String],
@@ -347,7 +353,7 @@ fn reserves_explained_csv(
     diagnoses: &[ReserveDiagnosis],
 ) -> String {
     let mut csv = String::from(
-        "time,cause,gap_nm,certified_lower_bound_nm,certified_lower_bound_1000x_stronger_nm,reserve_used_nm,direction\n",
+        "time,cause,gap_nm,certified_lower_bound_nm,certified_lower_bound_1000x_stronger_nm,shortfall_nm,direction\n",
     );
     for d in diagnoses {
         let mut parts: Vec<(usize, f64)> = d.reach.direction.iter().copied().enumerate().collect();
@@ -366,7 +372,7 @@ fn reserves_explained_csv(
             d.reach.distance,
             d.reach.certified_bound,
             d.reach.certified_bound_unbounded,
-            d.reserve_norm,
+            d.shortfall,
             direction.join(" ")
         );
     }
@@ -424,7 +430,8 @@ fn summary(
                 .then(|| (d.clone(), serde_json::json!(worst)))
         })
         .collect();
-    // Why reserves were needed (reserves_explained.csv has each frame): frames whose gap is of
+    // Why reserves were needed, or frames infeasible without them (reserves_explained.csv has
+    // each frame): frames whose gap is of
     // geometry or capacity, frames the solver put reserves on although the muscles could reach
     // the torques ("reachable", a solver weakness), and those not diagnosed (beyond
     // MAX_DIAGNOSED_FRAMES, or the conic solve failed).
@@ -432,7 +439,16 @@ fn summary(
     for d in diagnoses {
         *cause_counts.entry(cause_name(d.cause)).or_default() += 1;
     }
-    let undiagnosed = n_reserve_frames - diagnoses.len();
+    let short_frames = frames
+        .iter()
+        .filter(|f| {
+            matches!(
+                f.status,
+                Status::SolvedWithReserves { .. } | Status::Infeasible { .. }
+            )
+        })
+        .count();
+    let undiagnosed = short_frames.saturating_sub(diagnoses.len());
     let reserve_causes = serde_json::json!({
         "frames": cause_counts,
         "undiagnosed_frames": undiagnosed,

@@ -514,7 +514,7 @@ fn fill_bounds(
     }
 }
 
-/// Why one frame needed reserve torques ([`diagnose_reserves`]).
+/// Why one frame needed reserve torques, or was infeasible without them ([`diagnose_reserves`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReserveDiagnosis {
     /// Index of the frame in its trial.
@@ -523,8 +523,10 @@ pub struct ReserveDiagnosis {
     pub reach: Reach,
     /// What keeps the muscles from the torques, at [`manus_optim::RESERVE_THRESHOLD`].
     pub cause: ReachCause,
-    /// |reserve|_2 the solver used [N m] (at least `reach.certified_bound` by the certificate).
-    pub reserve_norm: f64,
+    /// |tau - R F|_2 for the frame's forces [N m]: the reserve torque used, or (without
+    /// reserves) the torque the forces leave unmet. At least `reach.certified_bound`, by the
+    /// certificate.
+    pub shortfall: f64,
 }
 
 /// Most frames [`diagnose_reserves`] diagnoses by default (`manus simulate`): about a second of
@@ -532,7 +534,8 @@ pub struct ReserveDiagnosis {
 pub const MAX_DIAGNOSED_FRAMES: usize = 500;
 
 /// Diagnoses the frames of `trial` whose static solve used reserve torques
-/// (`SolvedWithReserves`): how far its torques are from what the muscles can make within the
+/// (`SolvedWithReserves`) or, without reserves, found no forces that make the torques
+/// (`Infeasible`): how far its torques are from what the muscles can make within the
 /// bounds `config` sets, whether the gap is one of geometry (outside the moment arms' cone) or
 /// of capacity, and a certified lower bound on any reserve torque that closes it. Two small
 /// conic problems per frame (clarabel, a few milliseconds; frames in parallel with rayon), so
@@ -559,7 +562,12 @@ pub fn diagnose_reserves(
         reserve_cost: None,
     };
     let with_reserves: Vec<usize> = (0..trial.frames.len())
-        .filter(|&k| matches!(trial.frames[k].status, Status::SolvedWithReserves { .. }))
+        .filter(|&k| {
+            matches!(
+                trial.frames[k].status,
+                Status::SolvedWithReserves { .. } | Status::Infeasible { .. }
+            )
+        })
         .collect();
     let chosen: Vec<usize> = if with_reserves.len() <= limit {
         with_reserves
@@ -580,7 +588,15 @@ pub fn diagnose_reserves(
             Some(ReserveDiagnosis {
                 frame: k,
                 cause: reach.cause(manus_optim::RESERVE_THRESHOLD),
-                reserve_norm: f.reserve.iter().map(|r| r * r).sum::<f64>().sqrt(),
+                shortfall: (0..f.torque.len())
+                    .map(|j| {
+                        let rf: f64 = (0..f.force.len())
+                            .map(|i| f.moment_arm[(j, i)] * f.force[i])
+                            .sum();
+                        (f.torque[j] - rf).powi(2)
+                    })
+                    .sum::<f64>()
+                    .sqrt(),
                 reach,
             })
         })

@@ -129,15 +129,15 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
             // R F + r = tau + e with |e|_inf the frame's residual: w . r >= bound - |e|_2.
             let slack = trial.frames[k].torque_residual * (model.n_dof() as f64).sqrt();
             assert!(
-                d.reserve_norm >= d.reach.certified_bound - slack,
+                d.shortfall >= d.reach.certified_bound - slack,
                 "{motion} frame {k}: reserves below the proven minimum: {d:?}"
             );
             let allowed = (d.reach.distance.powi(2) + model.n_muscles() as f64 / cost).sqrt();
             assert!(
-                d.reserve_norm <= allowed,
+                d.shortfall <= allowed,
                 "{motion} frame {k}: more reserve than needed: {d:?}"
             );
-            worst_excess = worst_excess.max(d.reserve_norm / d.reach.distance - 1.0);
+            worst_excess = worst_excess.max(d.shortfall / d.reach.distance - 1.0);
         }
         // The certificate, checked here by arithmetic on one frame: w . tau exceeds the most
         // the muscles can make along w (each at 0 or f_max, whichever helps).
