@@ -167,6 +167,37 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
     }
 }
 
+/// Without reserves the same frames are `Infeasible`, and each gets the same proof: the torque
+/// its forces leave unmet is at least the certified bound, and close to the least possible
+/// (the penalised solve's forces are the nearest the bounds allow, to its cost's accuracy).
+#[test]
+fn infeasible_frames_without_reserves_are_diagnosed_too() {
+    use manus::simulate::diagnose_reserves;
+    let model = default_model();
+    let config = SimConfig {
+        reserve_cost: None,
+        ..SimConfig::default()
+    };
+    let trial = trial(&model, "open-close", config.clone());
+    let infeasible = trial
+        .frames
+        .iter()
+        .filter(|f| matches!(f.status, Status::Infeasible { .. }))
+        .count();
+    assert!(infeasible > 0);
+    let diagnoses = diagnose_reserves(&model, &config, &trial, usize::MAX);
+    assert_eq!(diagnoses.len(), infeasible);
+    for d in &diagnoses {
+        assert!(d.reach.certified_bound > 0.0, "{d:?}");
+        // F within its bounds to 1e-12 Fmax: |tau - R F| >= bound up to that rounding.
+        assert!(
+            d.shortfall >= d.reach.certified_bound * (1.0 - 1e-9),
+            "{d:?}"
+        );
+        assert!(d.shortfall <= d.reach.distance * 1.01, "{d:?}");
+    }
+}
+
 #[test]
 fn activations_reproduce_the_forces_through_the_muscle_model() {
     let model = default_model();
