@@ -408,14 +408,36 @@ pub fn study_files(
     }
     files.push((
         "report.md".into(),
-        report(procedure, arms, &focus, &verdicts, !affected.is_empty())
-            .map_err(|message| StudyError::Model {
-                which: "original",
-                message,
-            })?
-            .into(),
+        report(
+            procedure,
+            arms,
+            &focus,
+            &verdicts,
+            !affected.is_empty(),
+            &reserve_causes(&files, arms),
+        )
+        .map_err(|message| StudyError::Model {
+            which: "original",
+            message,
+        })?
+        .into(),
     ));
     Ok(files)
+}
+
+/// Each model's `reserve_causes` from its summary.json among `files` (Null where missing).
+fn reserve_causes(files: &[(String, Vec<u8>)], arms: &[Arm]) -> Vec<serde_json::Value> {
+    arms.iter()
+        .map(|arm| {
+            let name = format!("{}/summary.json", arm.which);
+            files
+                .iter()
+                .find(|(n, _)| *n == name)
+                .and_then(|(_, b)| serde_json::from_slice::<serde_json::Value>(b).ok())
+                .map(|v| v["reserve_causes"].clone())
+                .unwrap_or(serde_json::Value::Null)
+        })
+        .collect()
 }
 
 fn report(
@@ -424,6 +446,7 @@ fn report(
     focus: &[String],
     verdicts: &[(String, [f64; 3], Verdict)],
     reserve_plot: bool,
+    causes: &[serde_json::Value],
 ) -> Result<String, String> {
     let mut s = String::new();
     let original = &arms[0].model;
@@ -592,6 +615,30 @@ fn report(
         frames_with(&arms[1]),
         frames_with(&arms[2])
     );
+    let _ = writeln!(
+        s,
+        "\nReserves proven unavoidable (a certificate per frame, in each model's \
+         `reserves_explained.csv`; geometry: at least half the gap stays with muscles a thousand \
+         times stronger):\n"
+    );
+    for (arm, c) in arms.iter().zip(causes) {
+        let frames = c["frames"]
+            .as_object()
+            .map(|m| {
+                m.iter()
+                    .map(|(k, v)| format!("{k} {v}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            })
+            .filter(|t| !t.is_empty())
+            .unwrap_or_else(|| "none".into());
+        let _ = writeln!(
+            s,
+            "- {}: frames {frames}; largest gap to what the muscles can make {:.2} mN m",
+            arm.which,
+            c["largest_gap_nm"].as_f64().unwrap_or(0.0) * 1e3
+        );
+    }
 
     // Donor and recipient over the movement.
     let _ = writeln!(
