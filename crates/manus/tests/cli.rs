@@ -342,6 +342,8 @@ fn transfer_preset_writes_the_report_and_three_result_sets() {
         "## Reserve torque over `thumb-extension`",
         "| ip_flexion |",
         "EIP transferred",
+        "Reserves proven unavoidable",
+        "- lesioned: frames geometry",
     ] {
         assert!(report.contains(section), "{section}");
     }
