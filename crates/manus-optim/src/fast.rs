@@ -469,6 +469,8 @@ impl DualSolver {
             Some(c) => -self.step.norm_squared() / (2.0 * c),
             None => 0.0,
         };
+        // The largest single change of phi'', for telling a rounding residue from curvature.
+        let mut largest = -curvature;
         for i in 0..self.n_muscles {
             let a = i * self.n_dof;
             let n = self.col_len[i];
@@ -487,6 +489,7 @@ impl DualSolver {
             // Free just after t = 0: strictly inside, or on a bound and moving inwards.
             let free = (u > lo || (u == lo && s > 0.0)) && (u < hi || (u == hi && s < 0.0));
             let ks2 = k * s * s;
+            largest = largest.max(ks2);
             if free {
                 curvature -= ks2;
             }
@@ -520,7 +523,9 @@ impl DualSolver {
             v = v_at;
             curvature += b.curvature;
         }
-        let root = if curvature < 0.0 {
+        // phi'' is a running sum of +-k s^2 terms: below 1e-12 of the largest it is their
+        // rounding, not curvature.
+        let root = if curvature < -1e-12 * largest {
             t - v / curvature
         } else {
             // No curvature past the last breakpoint and still rising: the dual rises without
