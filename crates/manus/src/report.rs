@@ -370,17 +370,17 @@ pub struct PureTorque {
 
 /// Whether the muscles can make a pure torque about each DoF in each direction at the posture
 /// of `data` (its moment arms), with muscles a thousand times stronger than their f_max: the
-/// geometry's question, which muscle strength does not change. A direction they cannot make needs a reserve torque, or another muscle
-/// (or an extensor mechanism, a ligament) the model does not have, whenever a movement asks
-/// for it. `None` if the conic solver fails.
+/// geometry's question, which muscle strength does not change. A direction they cannot make
+/// needs a reserve torque, or another muscle (or an extensor mechanism, a ligament) the model
+/// does not have, whenever a movement asks for it. `None` if the conic solver fails.
 pub fn pure_torque_reach(
     model: &crate::anatomy::Model,
     data: &crate::kinematics::KinematicsData,
 ) -> Option<Vec<PureTorque>> {
     use nalgebra::{DMatrix, DVector};
     let (m, n) = (model.n_dof(), model.n_muscles());
-    // 1 mN m: small beside every muscle's strength, so the bounds (kept for the problem's
-    // validity) do not bind and the distance is the cone's.
+    // 1 mN m, small beside every muscle's strength: what is out of reach is a matter of
+    // direction (the certificate is taken with muscles STRONGER times stronger).
     const UNIT: f64 = 1e-3;
     let mut p = crate::optim::StaticProblem::paper(
         DMatrix::from_fn(m, n, |j, i| data.moment_arm()[(j, i)]),

@@ -430,11 +430,10 @@ fn summary(
                 .then(|| (d.clone(), serde_json::json!(worst)))
         })
         .collect();
-    // Why reserves were needed, or frames infeasible without them (reserves_explained.csv has
-    // each frame): frames whose gap is of
-    // geometry or capacity, frames the solver put reserves on although the muscles could reach
-    // the torques ("reachable", a solver weakness), and those not diagnosed (beyond
-    // MAX_DIAGNOSED_FRAMES, or the conic solve failed).
+    // Why frames needed reserves, or were infeasible without them (reserves_explained.csv has
+    // each frame): frames whose gap is of geometry or capacity, frames the solver put reserves
+    // on although the muscles could reach the torques ("reachable", a solver weakness), and
+    // those not diagnosed (beyond MAX_DIAGNOSED_FRAMES, or the conic solve failed).
     let mut cause_counts = BTreeMap::<&str, usize>::new();
     for d in diagnoses {
         *cause_counts.entry(cause_name(d.cause)).or_default() += 1;
