@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""An independent check of hand38's reserve torques on the first (static) open-close frame.
+
+Solves, with scipy's HiGHS LP, min sum_j |s_j| subject to R F + s = tau and 0 <= F <= f_max, on
+manus's own moment arms (`manus moment-arms --q elbow_flexion=90 --format csv`, the frame's
+posture) and torques (`manus simulate`'s torques.sto, first row). A positive minimum means no
+muscle forces make the torques (manus proves the same per frame with a certificate:
+reserves_explained.csv). It then repeats the LP with hypothetical changes, to see what the
+reserves hinge on:
+- the four MCP abduction torques set to zero (no gravity across the ab/adduction axes);
+- EDC's four slips replaced by MyoArm's four independent EDC muscles;
+- MyoArm's lumped intrinsics (RI, LU_RB, UI_UB of each finger) added as extra free muscles
+  (50 N each), from ../shared/data/myoarm/moment_arms_neutral.csv (skipped without it).
+
+Figures of 2026-12-13 (fixtures/models/README.md, "Reserve torques"): 13.7, 0.0, 11.2 and
+4.8 mN m. Run from the repository root after `cargo build --release -p manus`; needs numpy and
+scipy. Not used by the tests.
+"""
+import csv
+import io
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+from scipy.optimize import linprog
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..")
+MANUS = os.path.join(ROOT, "target", "release", "manus")
+MYOARM = os.path.join(ROOT, "..", "shared", "data", "myoarm", "moment_arms_neutral.csv")
+
+
+def manus(*args):
+    return subprocess.run([MANUS, *args], check=True, capture_output=True, text=True).stdout
+
+
+def moment_arms():
+    rows = list(csv.reader(io.StringIO(manus("moment-arms", "--q", "elbow_flexion=90", "--format", "csv"))))
+    dofs = rows[0][2:]
+    names = [r[0] for r in rows[1:]]
+    r = np.array([[float(x) for x in row[2:]] for row in rows[1:]]).T  # dof x muscle
+    return dofs, names, r
+
+
+def first_torques(dofs):
+    with tempfile.TemporaryDirectory() as out:
+        manus("simulate", "--motion", "open-close", "--out", out)
+        lines = open(os.path.join(out, "torques.sto")).read().splitlines()
+    header = lines.index("endheader")
+    columns = lines[header + 1].split("\t")[1:]
+    assert columns == dofs, "torques.sto and moment-arms disagree on the DoF order"
+    return np.array([float(x) for x in lines[header + 2].split("\t")[1:]])
+
+
+def f_max(names):
+    """Each muscle's f_max from the generated muscle table of fixtures/models/README.md."""
+    table = {}
+    for line in open(os.path.join(ROOT, "fixtures", "models", "README.md")):
+        m = re.match(r"\| (\w+) \| [^|]+\| [^|]+\| ([\d.]+) \|", line)
+        if m and m.group(1) not in table:
+            table[m.group(1)] = float(m.group(2))
+    return np.array([table[n] for n in names])
+
+
+def lp_minimum(r, tau, upper):
+    n_dof, n = r.shape
+    c = np.r_[np.zeros(n), np.ones(2 * n_dof)]
+    a_eq = np.c_[r, np.eye(n_dof), -np.eye(n_dof)]
+    bounds = [(0.0, u) for u in upper] + [(0.0, None)] * (2 * n_dof)
+    res = linprog(c, A_eq=a_eq, b_eq=tau, bounds=bounds, method="highs")
+    if res.status != 0:
+        sys.exit(f"linprog failed: {res.message}")
+    return res.fun
+
+
+def main():
+    dofs, names, r = moment_arms()
+    tau = first_torques(dofs)
+    upper = f_max(names)
+    print(f"first open-close frame, min sum |residual|: {lp_minimum(r, tau, upper) * 1e3:.1f} mN m")
+    no_abduction = tau.copy()
+    for j, d in enumerate(dofs):
+        if d.endswith("_abduction") and d.startswith("mcp"):
+            no_abduction[j] = 0.0
+    print(f"  MCP abduction torques zeroed: {lp_minimum(r, no_abduction, upper) * 1e3:.1f} mN m")
+    if not os.path.isfile(MYOARM):
+        print(f"  skipped the MyoArm variants: {MYOARM} not found (it is in ../shared/data)")
+        return
+    ref = list(csv.reader(open(MYOARM)))
+    assert ref[0][2:] == dofs, "MyoArm's reference and hand38 disagree on the DoF order"
+    col = {row[0]: np.array([float(x) for x in row[2:]]) for row in ref[1:]}
+    # EDC as MyoArm's four muscles (Holzbaur's belly forces, fixtures/models/README.md).
+    edc = names.index("EDC")
+    bellies = {"EDC2": 48.8, "EDC3": 94.4, "EDC4": 109.2, "EDC5": 39.4}
+    r_split = np.c_[np.delete(r, edc, axis=1), np.array([col[k] for k in bellies]).T]
+    u_split = np.r_[np.delete(upper, edc), list(bellies.values())]
+    print(f"  EDC as four free muscles: {lp_minimum(r_split, tau, u_split) * 1e3:.1f} mN m")
+    extra = [col[m + k] for k in "2345" for m in ("RI", "LU_RB", "UI_UB")]
+    r_more = np.c_[r, np.array(extra).T]
+    u_more = np.r_[upper, [50.0] * len(extra)]
+    print(f"  with MyoArm's RI, LU_RB, UI_UB added: {lp_minimum(r_more, tau, u_more) * 1e3:.1f} mN m")
+
+
+if __name__ == "__main__":
+    main()
