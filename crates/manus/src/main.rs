@@ -13,7 +13,8 @@ use manus::kinematics::{forward, inverse_dynamics, DynamicsData, KinematicsData}
 use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::output::write_atomic;
-use manus::results::{result_files, write_files, ResultError, ResultOptions};
+use manus::results::{result_files_diagnosed, write_files, ResultError, ResultOptions};
+use manus::simulate::{diagnose_reserves, MAX_DIAGNOSED_FRAMES};
 use manus::simulate::{BoundsMode, SimConfig, Simulator, SolverKind};
 use manus::sto::StoTable;
 use manus::trajectory::Trajectory;
@@ -778,24 +779,20 @@ fn run(cli: Cli) -> Result<(), ExitCode> {
                 muscles,
                 model_origin: loaded.origin.clone(),
             };
-            let files = result_files(model, &config, &trial, &options).map_err(|e| match e {
-                ResultError::UnknownMuscle(..) => invalid(e),
-                _ => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(1)
-                }
-            })?;
+            let diagnoses = diagnose_reserves(model, &config, &trial, MAX_DIAGNOSED_FRAMES);
+            let files = result_files_diagnosed(model, &config, &trial, &options, &diagnoses)
+                .map_err(|e| match e {
+                    ResultError::UnknownMuscle(..) => invalid(e),
+                    _ => {
+                        eprintln!("error: {e}");
+                        ExitCode::from(1)
+                    }
+                })?;
             let written = write_files(&out, &files).map_err(|e| {
                 eprintln!("error: {e}");
                 ExitCode::from(1)
             })?;
-            // The reserve diagnosis, as summary.json has it.
-            let causes = files
-                .iter()
-                .find(|(name, _)| name == "summary.json")
-                .and_then(|(_, bytes)| serde_json::from_slice::<serde_json::Value>(bytes).ok())
-                .map(|v| v["reserve_causes"]["frames"].clone());
-            print!("{}", simulation_report(model, &trial, &written, causes));
+            print!("{}", simulation_report(model, &trial, &written, &diagnoses));
         }
         Command::Stream {
             source,
@@ -1052,7 +1049,7 @@ fn simulation_report(
     model: &Model,
     trial: &manus::simulate::Trial,
     written: &[PathBuf],
-    causes: Option<serde_json::Value>,
+    diagnoses: &[manus::simulate::ReserveDiagnosis],
 ) -> String {
     use manus::optim::Status;
     use manus::results::{median_p99, status_counts};
@@ -1087,15 +1084,12 @@ fn simulation_report(
             model.joint_name()[dof]
         );
     }
-    if let Some(serde_json::Value::Object(c)) = causes {
-        if !c.is_empty() {
-            let list: Vec<String> = c.iter().map(|(k, v)| format!("{k} {v}")).collect();
-            let _ = writeln!(
-                s,
-                "why the muscles fall short (frames): {}; proofs in reserves_explained.csv",
-                list.join(", ")
-            );
-        }
+    if !diagnoses.is_empty() {
+        let _ = writeln!(
+            s,
+            "why the muscles fall short (frames): {}; proofs in reserves_explained.csv",
+            manus::results::cause_counts_text(diagnoses)
+        );
     }
     let (median, p99) = median_p99(frames.iter().map(|f| f.times.total()));
     let _ = writeln!(

@@ -95,12 +95,26 @@ pub fn inverse_status_name(s: &InverseStatus) -> &'static str {
     }
 }
 
-/// The files of `trial` as (file name, bytes), in the order they are written.
+/// The files of `trial` as (file name, bytes), in the order they are written; the frames that
+/// fell short are diagnosed here (at most [`MAX_DIAGNOSED_FRAMES`]).
 pub fn result_files(
     model: &Model,
     config: &SimConfig,
     trial: &Trial,
     options: &ResultOptions,
+) -> Result<Vec<(String, Vec<u8>)>, ResultError> {
+    let diagnoses = diagnose_reserves(model, config, trial, MAX_DIAGNOSED_FRAMES);
+    result_files_diagnosed(model, config, trial, options, &diagnoses)
+}
+
+/// [`result_files`] with the reserve diagnosis already made (by [`diagnose_reserves`] with the
+/// same model, configuration and trial), for callers that also use it.
+pub fn result_files_diagnosed(
+    model: &Model,
+    config: &SimConfig,
+    trial: &Trial,
+    options: &ResultOptions,
+    diagnoses: &[ReserveDiagnosis],
 ) -> Result<Vec<(String, Vec<u8>)>, ResultError> {
     let frames = &trial.frames;
     let time: Vec<f64> = frames.iter().map(|f| f.time).collect();
@@ -163,16 +177,15 @@ pub fn result_files(
         }
         files.push(("moment_arms.csv".into(), csv.into()));
     }
-    let diagnoses = diagnose_reserves(model, config, trial, MAX_DIAGNOSED_FRAMES);
     if !diagnoses.is_empty() {
         files.push((
             "reserves_explained.csv".into(),
-            reserves_explained_csv(&dofs, trial, &diagnoses).into(),
+            reserves_explained_csv(&dofs, trial, diagnoses).into(),
         ));
     }
     files.push((
         "summary.json".into(),
-        summary(model, config, trial, options, &diagnoses).into(),
+        summary(model, config, trial, options, diagnoses).into(),
     ));
 
     // Plots.
@@ -293,16 +306,7 @@ pub fn result_files(
     reserve_dofs.sort_unstable();
     if !reserve_dofs.is_empty() {
         let mut lines = series(&reserve_dofs, &dofs, &|k, j| frames[k].reserve[j] * 1e3);
-        let short = frames
-            .iter()
-            .filter(|f| {
-                matches!(
-                    f.status,
-                    Status::SolvedWithReserves { .. } | Status::Infeasible { .. }
-                )
-            })
-            .count();
-        if diagnoses.len() == short {
+        if diagnoses.len() == frames.iter().filter(|f| f.fell_short()).count() {
             let mut least = vec![0.0; frames.len()];
             for d in diagnoses.iter() {
                 least[d.frame] = d.reach.certified_bound.max(0.0) * 1e3;
@@ -379,6 +383,28 @@ fn reserves_explained_csv(
     csv
 }
 
+/// How many diagnosed frames have each cause, by [`cause_name`].
+pub fn cause_counts(diagnoses: &[ReserveDiagnosis]) -> BTreeMap<&'static str, usize> {
+    let mut counts = BTreeMap::new();
+    for d in diagnoses {
+        *counts.entry(cause_name(d.cause)).or_default() += 1;
+    }
+    counts
+}
+
+/// [`cause_counts`] as text, "geometry 199, capacity 2" ("none" if no frame was diagnosed).
+pub fn cause_counts_text(diagnoses: &[ReserveDiagnosis]) -> String {
+    let list: Vec<String> = cause_counts(diagnoses)
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    if list.is_empty() {
+        "none".into()
+    } else {
+        list.join(", ")
+    }
+}
+
 /// The name of a [`ReachCause`] in the result files.
 pub fn cause_name(c: ReachCause) -> &'static str {
     match c {
@@ -434,22 +460,10 @@ fn summary(
     // each frame): frames whose gap is of geometry or capacity, frames the solver put reserves
     // on although the muscles could reach the torques ("reachable", a solver weakness), and
     // those not diagnosed (beyond MAX_DIAGNOSED_FRAMES, or the conic solve failed).
-    let mut cause_counts = BTreeMap::<&str, usize>::new();
-    for d in diagnoses {
-        *cause_counts.entry(cause_name(d.cause)).or_default() += 1;
-    }
-    let short_frames = frames
-        .iter()
-        .filter(|f| {
-            matches!(
-                f.status,
-                Status::SolvedWithReserves { .. } | Status::Infeasible { .. }
-            )
-        })
-        .count();
+    let short_frames = frames.iter().filter(|f| f.fell_short()).count();
     let undiagnosed = short_frames.saturating_sub(diagnoses.len());
     let reserve_causes = serde_json::json!({
-        "frames": cause_counts,
+        "frames": cause_counts(diagnoses),
         "undiagnosed_frames": undiagnosed,
         "largest_gap_nm": diagnoses.iter().map(|d| d.reach.distance).fold(0.0f64, f64::max),
         "frames_with_certified_gap": diagnoses.iter().filter(|d| d.reach.certified_bound > 0.0).count(),

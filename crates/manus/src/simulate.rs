@@ -190,6 +190,16 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// Whether the muscles fell short of the torques: the static solve used reserve torques, or
+    /// (without reserves) found no forces that make them. The frames [`diagnose_reserves`]
+    /// explains.
+    pub fn fell_short(&self) -> bool {
+        matches!(
+            self.status,
+            Status::SolvedWithReserves { .. } | Status::Infeasible { .. }
+        )
+    }
+
     fn new(n_dof: usize, n_muscles: usize) -> Frame {
         Frame {
             time: 0.0,
@@ -562,12 +572,7 @@ pub fn diagnose_reserves(
         reserve_cost: None,
     };
     let with_reserves: Vec<usize> = (0..trial.frames.len())
-        .filter(|&k| {
-            matches!(
-                trial.frames[k].status,
-                Status::SolvedWithReserves { .. } | Status::Infeasible { .. }
-            )
-        })
+        .filter(|&k| trial.frames[k].fell_short())
         .collect();
     let chosen: Vec<usize> = if with_reserves.len() <= limit {
         with_reserves

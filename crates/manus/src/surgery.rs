@@ -16,8 +16,11 @@ use crate::anatomy::surgery::{self, Operation, SurgeryError, Tension};
 use crate::anatomy::{compile, AnatomySpec, Model};
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
 use crate::plot::{styled_time_series_svg, Dash, PlotError, Styled};
-use crate::results::{result_files, ResultError, ResultOptions};
-use crate::simulate::{SimConfig, SimError, Simulator, Trial};
+use crate::results::{cause_counts_text, result_files_diagnosed, ResultError, ResultOptions};
+use crate::simulate::{
+    diagnose_reserves, ReserveDiagnosis, SimConfig, SimError, Simulator, Trial,
+    MAX_DIAGNOSED_FRAMES,
+};
 use crate::trajectory::Trajectory;
 
 /// (name, RON text) of the built-in procedures.
@@ -302,6 +305,7 @@ pub fn study_files(
             }
         }
     }
+    let mut diagnoses = Vec::with_capacity(arms.len());
     for arm in arms {
         let plotted: Vec<String> = focus
             .iter()
@@ -313,9 +317,12 @@ pub fn study_files(
             muscles: plotted,
             model_origin: format!("{model_origin} ({} by manus transfer)", arm.which),
         };
-        for (name, bytes) in result_files(&arm.model, config, &arm.trial, &options)? {
+        let diagnosed = diagnose_reserves(&arm.model, config, &arm.trial, MAX_DIAGNOSED_FRAMES);
+        let made = result_files_diagnosed(&arm.model, config, &arm.trial, &options, &diagnosed)?;
+        for (name, bytes) in made {
             files.push((format!("{}/{name}", arm.which), bytes));
         }
+        diagnoses.push(diagnosed);
     }
     for arm in &arms[1..] {
         files.push((
@@ -414,7 +421,7 @@ pub fn study_files(
             &focus,
             &verdicts,
             !affected.is_empty(),
-            &reserve_causes(&files, arms),
+            &diagnoses,
         )
         .map_err(|message| StudyError::Model {
             which: "original",
@@ -425,28 +432,13 @@ pub fn study_files(
     Ok(files)
 }
 
-/// Each model's `reserve_causes` from its summary.json among `files` (Null where missing).
-fn reserve_causes(files: &[(String, Vec<u8>)], arms: &[Arm]) -> Vec<serde_json::Value> {
-    arms.iter()
-        .map(|arm| {
-            let name = format!("{}/summary.json", arm.which);
-            files
-                .iter()
-                .find(|(n, _)| *n == name)
-                .and_then(|(_, b)| serde_json::from_slice::<serde_json::Value>(b).ok())
-                .map(|v| v["reserve_causes"].clone())
-                .unwrap_or(serde_json::Value::Null)
-        })
-        .collect()
-}
-
 fn report(
     procedure: &Procedure,
     arms: &[Arm],
     focus: &[String],
     verdicts: &[(String, [f64; 3], Verdict)],
     reserve_plot: bool,
-    causes: &[serde_json::Value],
+    diagnoses: &[Vec<ReserveDiagnosis>],
 ) -> Result<String, String> {
     let mut s = String::new();
     let original = &arms[0].model;
@@ -621,22 +613,13 @@ fn report(
          `reserves_explained.csv`; geometry: at least half the gap stays with muscles a thousand \
          times stronger):\n"
     );
-    for (arm, c) in arms.iter().zip(causes) {
-        let frames = c["frames"]
-            .as_object()
-            .map(|m| {
-                m.iter()
-                    .map(|(k, v)| format!("{k} {v}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            })
-            .filter(|t| !t.is_empty())
-            .unwrap_or_else(|| "none".into());
+    for (arm, d) in arms.iter().zip(diagnoses) {
         let _ = writeln!(
             s,
-            "- {}: frames {frames}; largest gap to what the muscles can make {:.2} mN m",
+            "- {}: frames {}; largest gap to what the muscles can make {:.2} mN m",
             arm.which,
-            c["largest_gap_nm"].as_f64().unwrap_or(0.0) * 1e3
+            cause_counts_text(d),
+            d.iter().map(|d| d.reach.distance).fold(0.0f64, f64::max) * 1e3
         );
     }
 
