@@ -560,16 +560,13 @@ pub fn diagnose_reserves(
     use rayon::prelude::*;
     let params = crate::muscle_params(model);
     let constants = MuscleConstants::PAPER;
-    let f_max = DVector::from_column_slice(model.muscle_f_max());
-    let n = f_max.len();
-    let template = StaticProblem {
-        moment_arm: DMatrix::zeros(model.n_dof(), n),
-        torque: DVector::zeros(model.n_dof()),
-        weight: DVector::from_element(n, 1.0),
-        lower: DVector::zeros(n),
-        upper: f_max.clone(),
-        f_max,
-        reserve_cost: None,
+    // The paper's problem shape (weights 1, bounds 0..f_max until fill_bounds), no reserves.
+    let Ok(template) = StaticProblem::paper(
+        DMatrix::zeros(model.n_dof(), model.n_muscles()),
+        DVector::zeros(model.n_dof()),
+        DVector::from_column_slice(model.muscle_f_max()),
+    ) else {
+        return Vec::new();
     };
     let with_reserves: Vec<usize> = (0..trial.frames.len())
         .filter(|&k| trial.frames[k].fell_short())
