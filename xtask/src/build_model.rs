@@ -842,11 +842,7 @@ fn neutral_lengths(spec: &AnatomySpec) -> Result<HashMap<String, f64>> {
 }
 
 pub(crate) fn neutral(model: &Model) -> Vec<f64> {
-    model
-        .joint_range()
-        .iter()
-        .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
-        .collect()
+    model.neutral_posture()
 }
 
 /// Lengths at neutral and at both ends of each DoF's range (others neutral):

@@ -77,7 +77,7 @@ fn fnv1a(bytes: &[u8]) -> String {
 }
 
 fn simulate(model: &Model, motion: &manus::trajectory::Trajectory) -> Result<Trial> {
-    let mut sim = Simulator::new(model, SimConfig::default()).map_err(|e| e.to_string())?;
+    let mut sim = Simulator::new(model.clone(), SimConfig::default()).map_err(|e| e.to_string())?;
     sim.run(motion).map_err(|e| e.to_string())
 }
 

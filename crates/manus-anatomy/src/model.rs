@@ -325,6 +325,15 @@ impl Model {
 
     /// Whether angle `q` [rad] lies in joint `j`'s range, allowing [`RANGE_SLACK`] beyond
     /// either end. The one range check every posture input uses.
+    /// The neutral posture [rad]: every DoF at 0 clipped into its range (what MuJoCo's
+    /// `qpos = 0` gives); the posture commands and motions start from.
+    pub fn neutral_posture(&self) -> Vec<f64> {
+        self.joint_range
+            .iter()
+            .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
+            .collect()
+    }
+
     pub fn joint_in_range(&self, j: JointId, q: f64) -> bool {
         let [lo, hi] = self.joint_range[j.index()];
         q >= lo - RANGE_SLACK && q <= hi + RANGE_SLACK

@@ -234,11 +234,7 @@ impl Motion {
         if spec.phases.is_empty() {
             faults.push(MotionFault::NoPhases);
         }
-        let neutral: Vec<f64> = model
-            .joint_range()
-            .iter()
-            .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
-            .collect();
+        let neutral = model.neutral_posture();
         let apply = |name: &str,
                      angles: &BTreeMap<String, f64>,
                      q: &mut Vec<f64>,

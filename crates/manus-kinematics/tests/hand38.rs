@@ -21,11 +21,7 @@ fn csv(name: &str) -> Vec<Vec<String>> {
 }
 
 fn neutral(model: &Model) -> Vec<f64> {
-    model
-        .joint_range()
-        .iter()
-        .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
-        .collect()
+    model.neutral_posture()
 }
 
 fn at(model: &Model, data: &mut KinematicsData, q: &[f64]) {

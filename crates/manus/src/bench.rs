@@ -2,6 +2,7 @@
 //! solver against clarabel (kept across frames) on the same frames, measured in the same run.
 
 use std::fmt::Write as _;
+use std::sync::Arc;
 use std::time::Duration;
 
 use crate::anatomy::Model;
@@ -87,7 +88,7 @@ impl BenchReport {
 /// Runs `t` through the simulator `passes` times with the fast solver (after one warm-up pass)
 /// and once with clarabel, and reports the latencies.
 pub fn run(
-    model: &Model,
+    model: &Arc<Model>,
     t: &Trajectory,
     config: &SimConfig,
     passes: usize,
@@ -96,7 +97,7 @@ pub fn run(
         solver: SolverKind::Fast,
         ..config.clone()
     };
-    let mut sim = Simulator::new(model, fast_config)?;
+    let mut sim = Simulator::new(Arc::clone(model), fast_config)?;
     sim.run(t)?;
     let mut frames: Vec<Frame> = Vec::with_capacity(passes * t.n_frames());
     for _ in 0..passes.max(1) {
@@ -106,7 +107,7 @@ pub fn run(
         solver: SolverKind::Clarabel,
         ..config.clone()
     };
-    let mut reference = Simulator::new(model, clarabel_config)?;
+    let mut reference = Simulator::new(Arc::clone(model), clarabel_config)?;
     let clarabel = reference.run(t)?;
     let stage = |name: &'static str, get: fn(&Frame) -> Duration| {
         let (median, p99) = median_p99(frames.iter().map(get));

@@ -11,8 +11,12 @@ pub use manus_muscle as muscle;
 pub use manus_optim as optim;
 
 pub mod bench;
+pub mod error;
 pub mod force_set;
 pub mod moment_arms;
+
+pub use error::{Error, ErrorKind};
+pub use source::{LoadedModel, ModelSource};
 
 /// Each muscle's Hill-model parameters, as manus-muscle takes them, from a compiled model.
 pub fn muscle_params(model: &anatomy::Model) -> Vec<muscle::MuscleParams> {
@@ -41,6 +45,7 @@ pub mod render;
 pub mod report;
 pub mod results;
 pub mod simulate;
+pub mod source;
 pub mod sto;
 pub mod stream;
 pub mod surgery;

@@ -13,6 +13,7 @@ use std::collections::BTreeMap;
 use serde::Deserialize;
 
 use crate::anatomy::Model;
+use crate::error::{read_text, Error};
 use crate::kinematics::motion::{resolve_load, scaled, LoadSpec};
 use crate::kinematics::ExternalLoad;
 use crate::trajectory::Trajectory;
@@ -108,4 +109,14 @@ impl Loads {
     pub fn is_empty(&self) -> bool {
         self.entries.is_empty()
     }
+}
+
+/// Reads a RON loads file and resolves it against `model`.
+pub fn read(path: &std::path::Path, model: &Model) -> Result<Loads, Error> {
+    LoadsFile::from_ron(&read_text(path)?)
+        .and_then(|f| f.resolve(model))
+        .map_err(|reason| Error::InvalidFile {
+            path: path.to_path_buf(),
+            reason,
+        })
 }

@@ -434,6 +434,55 @@ pub fn force_set_svg(title: &str, planes: &[ForcePlane]) -> Result<String, PlotE
     Ok(svg)
 }
 
+/// A movement's figures: the angles of the DoF that move (more than 0.5 deg) [deg] and every
+/// DoF's joint torque `tau` [frame][dof] (N m), as two SVG documents.
+pub fn motion_figures(
+    model: &crate::anatomy::Model,
+    t: &crate::trajectory::Trajectory,
+    tau: &[Vec<f64>],
+) -> Result<(String, String), PlotError> {
+    let moving: Vec<usize> = (0..model.n_dof())
+        .filter(|&j| {
+            let (lo, hi) =
+                t.q.iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+                        (a.min(q[j]), b.max(q[j]))
+                    });
+            hi - lo > 0.5f64.to_radians()
+        })
+        .collect();
+    let angles: Vec<(String, Vec<f64>)> = moving
+        .iter()
+        .map(|&j| {
+            (
+                model.joint_name()[j].clone(),
+                t.q.iter().map(|q| q[j].to_degrees()).collect(),
+            )
+        })
+        .collect();
+    let torques: Vec<(String, Vec<f64>)> = (0..model.n_dof())
+        .map(|j| {
+            (
+                model.joint_name()[j].clone(),
+                tau.iter().map(|r| r[j]).collect(),
+            )
+        })
+        .collect();
+    let a = time_series_svg(
+        &format!("{}: joint angles (DoF that move)", t.name),
+        "angle [deg]",
+        &t.time,
+        &angles,
+    )?;
+    let b = time_series_svg(
+        &format!("{}: joint torques (inverse dynamics, gravity -z)", t.name),
+        "torque [N m]",
+        &t.time,
+        &torques,
+    )?;
+    Ok((a, b))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

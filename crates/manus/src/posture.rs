@@ -19,18 +19,19 @@ pub enum PostureSpecError {
     },
 }
 
-/// Every DoF at 0 clipped into its range (the posture MuJoCo's `qpos = 0` gives) [rad].
+/// Every DoF at 0 clipped into its range (the posture MuJoCo's `qpos = 0` gives) [rad]:
+/// [`Model::neutral_posture`].
 pub fn neutral(model: &Model) -> Vec<f64> {
-    model
-        .joint_range()
-        .iter()
-        .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
-        .collect()
+    model.neutral_posture()
 }
 
-/// Parses `name=deg,name=deg` over the neutral posture; each angle must be finite and in range.
-pub fn parse_assignments(model: &Model, text: &str) -> Result<Vec<f64>, PostureSpecError> {
-    let mut q = neutral(model);
+/// The `name=deg` items of `text` (comma-separated, blanks ignored) in order, each angle
+/// finite; `neutral` alone gives none. Names are not checked against a model.
+pub fn parse_degrees(text: &str) -> Result<Vec<(String, f64)>, PostureSpecError> {
+    if text.trim() == "neutral" {
+        return Ok(Vec::new());
+    }
+    let mut out = Vec::new();
     for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let syntax = || PostureSpecError::Syntax { item: item.into() };
         let (name, value) = item.split_once('=').ok_or_else(syntax)?;
@@ -38,7 +39,16 @@ pub fn parse_assignments(model: &Model, text: &str) -> Result<Vec<f64>, PostureS
         if !deg.is_finite() {
             return Err(syntax());
         }
-        let name = name.trim();
+        out.push((name.trim().to_string(), deg));
+    }
+    Ok(out)
+}
+
+/// Parses `name=deg,name=deg` over the neutral posture; each angle must be finite and in range.
+pub fn parse_assignments(model: &Model, text: &str) -> Result<Vec<f64>, PostureSpecError> {
+    let mut q = neutral(model);
+    for (name, deg) in parse_degrees(text)? {
+        let name = name.as_str();
         let id = model
             .joint_id(name)
             .ok_or_else(|| PostureSpecError::UnknownDof {

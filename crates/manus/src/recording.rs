@@ -4,7 +4,8 @@
 
 use std::path::Path;
 
-use crate::emg::process::Recording;
+use crate::emg::process::{self, ChannelMap, Recording};
+use crate::error::{read_text, Error};
 use crate::sto::StoTable;
 
 /// A recording and, when the file has a `label` column, one class label per sample.
@@ -29,8 +30,14 @@ pub enum RecordingError {
 
 /// Reads a `.csv` or `.sto`/`.mot` recording.
 pub fn read(path: &Path) -> Result<EmgFile, RecordingError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| RecordingError::Io(format!("{}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::InvalidData {
+            // Bytes that are not UTF-8: the file's content is at fault, not the machine.
+            RecordingError::Invalid(format!("{}: not UTF-8 text: {e}", path.display()))
+        } else {
+            RecordingError::Io(format!("{}: {e}", path.display()))
+        }
+    })?;
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -147,4 +154,71 @@ pub fn parse_csv(text: &str) -> Result<EmgFile, String> {
         recording: Recording { time, channels },
         labels,
     })
+}
+
+/// Reads a RON channel map (`manus_emg::process::ChannelMap`: which column is which muscle, how
+/// to normalise and process it).
+pub fn read_channel_map(path: &Path) -> Result<ChannelMap, Error> {
+    ChannelMap::from_ron(&read_text(path)?).map_err(|reason| Error::InvalidFile {
+        path: path.to_path_buf(),
+        reason,
+    })
+}
+
+/// Activations from a recording, as `manus emg process` writes them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmgActivations {
+    /// One column per mapped muscle, at the asked rate over the recording's span shifted by the
+    /// processing delay (the activation at t is the EMG at t - delay).
+    pub table: StoTable,
+    /// Per channel (its column name), the share of samples above the MVC value, clipped to 1.
+    pub clipped: Vec<(String, f64)>,
+}
+
+/// Processes `file` with `map` (filters, normalisation, eq. 3) and resamples the activations at
+/// `rate` [Hz]; `name` titles the table.
+pub fn activations(
+    file: &EmgFile,
+    map: &ChannelMap,
+    rate: f64,
+    name: &str,
+) -> Result<EmgActivations, Error> {
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(Error::invalid_value(
+            "--rate",
+            format!("{rate} is not a positive frequency"),
+        ));
+    }
+    let processed = process::process(&file.recording, map)?;
+    let time = &file.recording.time;
+    let delay = map.processing.delay;
+    let (start, end) = match (time.first(), time.last()) {
+        (Some(a), Some(b)) => (a + delay, b + delay),
+        _ => return Err(RecordingError::Invalid("the recording has no samples".into()).into()),
+    };
+    let n = ((end - start) * rate).floor() as usize + 1;
+    let frames: Vec<f64> = (0..n)
+        .map(|k| start + k as f64 / rate)
+        .filter(|t| *t <= end)
+        .collect();
+    let mut columns = Vec::new();
+    let mut series = Vec::new();
+    let mut clipped = Vec::new();
+    for p in &processed {
+        columns.push(p.muscle.clone());
+        series.push(process::resample(time, &p.activation, &frames, delay)?);
+        if p.clipped > 0.0 {
+            clipped.push((p.column.clone(), p.clipped));
+        }
+    }
+    let table = StoTable {
+        name: name.to_string(),
+        in_degrees: false,
+        columns,
+        rows: (0..frames.len())
+            .map(|k| series.iter().map(|s| s[k]).collect())
+            .collect(),
+        time: frames,
+    };
+    Ok(EmgActivations { table, clipped })
 }

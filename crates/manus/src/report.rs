@@ -246,7 +246,7 @@ const PUBLISHED_SOURCE: &str = "Delp SL, Grierson AE, Buchanan TS (1996), Maximu
 pub fn muscle_paths(
     spec: &crate::anatomy::AnatomySpec,
     muscle: Option<&str>,
-) -> Result<String, String> {
+) -> Result<String, crate::Error> {
     use crate::anatomy::PathElement;
     let muscles: Vec<&crate::anatomy::MuscleSpec> = match muscle {
         Some(name) => vec![spec
@@ -255,10 +255,11 @@ pub fn muscle_paths(
             .find(|m| m.name == name)
             .ok_or_else(|| {
                 let known: Vec<&str> = spec.muscles.iter().map(|m| m.name.as_str()).collect();
-                format!(
-                    "no muscle named `{name}`; the model's muscles are: {}",
-                    known.join(", ")
-                )
+                crate::Error::UnknownName {
+                    what: "muscle",
+                    name: name.to_string(),
+                    known: known.join(", "),
+                }
             })?],
         None => spec.muscles.iter().collect(),
     };
@@ -443,6 +444,100 @@ pub fn pure_torque_text(rows: &[PureTorque]) -> String {
         );
     }
     out
+}
+
+/// What a transfer study found, for the terminal.
+pub fn transfer_summary(
+    procedure: &crate::surgery::Procedure,
+    arms: &[crate::surgery::Arm],
+    out: &std::path::Path,
+) -> String {
+    use crate::surgery::{verdicts, Verdict};
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "transfer `{}` on `{}` ({} frames)",
+        procedure.name,
+        arms[0].trial.name,
+        arms[0].trial.frames.len()
+    );
+    let mut any = false;
+    for (dof, v, verdict) in verdicts(arms) {
+        let word = match verdict {
+            Verdict::Unaffected => continue,
+            Verdict::Restored => "function restored",
+            Verdict::StillLost => "still needs reserve",
+            Verdict::Worsened => "worse after the transfer",
+        };
+        any = true;
+        let _ = writeln!(
+            s,
+            "  {dof:<16} largest reserve: original {:.2}, lesioned {:.2}, transferred {:.2} mN m: {word}",
+            v[0] * 1e3,
+            v[1] * 1e3,
+            v[2] * 1e3
+        );
+    }
+    if !any {
+        let _ = writeln!(
+            s,
+            "  the lesion changes no DoF's reserve torque by more than {:.1} mN m on this movement",
+            crate::surgery::RESERVE_MARGIN * 1e3
+        );
+    }
+    let _ = writeln!(s, "wrote {}", out.join("report.md").display());
+    s
+}
+
+/// What a simulation produced, for the terminal.
+pub fn simulation_summary(
+    model: &Model,
+    trial: &crate::simulate::Trial,
+    written: &[std::path::PathBuf],
+    diagnoses: &[crate::simulate::ReserveDiagnosis],
+) -> String {
+    use crate::results::median_p99;
+    let frames = &trial.frames;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "simulated `{}`: {} frames on `{}` ({} DoF, {} muscles)",
+        trial.name,
+        frames.len(),
+        model.name(),
+        model.n_dof(),
+        model.n_muscles()
+    );
+    let list: Vec<String> = trial
+        .status_counts()
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    let _ = writeln!(s, "static solve: {}", list.join(", "));
+    if let Some((time, dof, torque)) = trial.worst_reserve() {
+        let _ = writeln!(
+            s,
+            "largest reserve torque: {torque:.3e} N m at {} (t = {time:.2} s); see reserves.sto",
+            model.joint_name()[dof]
+        );
+    }
+    if !diagnoses.is_empty() {
+        let _ = writeln!(
+            s,
+            "why the muscles fall short (frames): {}; proofs in reserves_explained.csv",
+            crate::results::cause_counts_text(diagnoses)
+        );
+    }
+    let (median, p99) = median_p99(frames.iter().map(|f| f.times.total()));
+    let _ = writeln!(
+        s,
+        "per frame: median {median:.1} us, p99 {p99:.1} us ({:.0}x real time at 100 Hz)",
+        if median > 0.0 { 1e4 / median } else { 0.0 }
+    );
+    for p in written {
+        let _ = writeln!(s, "wrote {}", p.display());
+    }
+    s
 }
 
 #[cfg(test)]

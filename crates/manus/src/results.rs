@@ -76,15 +76,6 @@ pub fn status_name(s: &Status) -> &'static str {
     }
 }
 
-/// How many frames ended with each static status, by [`status_name`].
-pub fn status_counts(frames: &[Frame]) -> BTreeMap<&'static str, usize> {
-    let mut counts = BTreeMap::new();
-    for f in frames {
-        *counts.entry(status_name(&f.status)).or_default() += 1;
-    }
-    counts
-}
-
 /// A short name of how an activation was found.
 pub fn inverse_status_name(s: &InverseStatus) -> &'static str {
     match s {
@@ -425,29 +416,6 @@ pub fn cause_name(c: ReachCause) -> &'static str {
     }
 }
 
-/// Per DoF (those `keep` accepts), the value of `get` largest in magnitude over the frames, with
-/// its sign.
-fn largest_per_dof(
-    dofs: &[String],
-    frames: &[Frame],
-    get: &dyn Fn(&Frame, usize) -> f64,
-    keep: &dyn Fn(usize) -> bool,
-) -> Vec<(String, f64)> {
-    (0..dofs.len())
-        .filter(|&j| keep(j))
-        .map(|j| {
-            let worst = frames.iter().map(|f| get(f, j)).fold(0.0f64, |a, r| {
-                if r.abs() > a.abs() {
-                    r
-                } else {
-                    a
-                }
-            });
-            (dofs[j].clone(), worst)
-        })
-        .collect()
-}
-
 fn summary(
     model: &Model,
     config: &SimConfig,
@@ -457,7 +425,7 @@ fn summary(
 ) -> String {
     let frames = &trial.frames;
     let dofs = model.joint_name();
-    let counts = status_counts(frames);
+    let counts = trial.status_counts();
     // Frames that needed reserves, as [first, last] runs.
     let mut reserve_runs: Vec<[usize; 2]> = Vec::new();
     for (k, f) in frames.iter().enumerate() {
@@ -468,27 +436,27 @@ fn summary(
             }
         }
     }
-    let n_reserve_frames: usize = reserve_runs.iter().map(|r| r[1] - r[0] + 1).sum();
+    let n_reserve_frames = trial.frames_with_reserves();
     let mut activation_counts = BTreeMap::<&str, usize>::new();
     for f in frames {
         for s in &f.activation_status {
             *activation_counts.entry(inverse_status_name(s)).or_default() += 1;
         }
     }
-    let largest_reserve: serde_json::Map<String, serde_json::Value> =
-        largest_per_dof(dofs, frames, &|f, j| f.reserve[j], &|_| true)
-            .into_iter()
-            .filter(|(_, v)| v.abs() > manus_optim::RESERVE_THRESHOLD)
-            .map(|(d, v)| (d, serde_json::json!(v)))
-            .collect();
+    let largest_reserve: serde_json::Map<String, serde_json::Value> = dofs
+        .iter()
+        .zip(trial.largest_reserve())
+        .filter(|(_, v)| v.abs() > manus_optim::RESERVE_THRESHOLD)
+        .map(|(d, v)| (d.clone(), serde_json::json!(v)))
+        .collect();
     // The passive moment of every joint that has a passive element: its largest value (signed)
     // over the movement (passive_torques.sto has every frame).
-    let passive: serde_json::Map<String, serde_json::Value> =
-        largest_per_dof(dofs, frames, &|f, j| f.passive_torque[j], &|j| {
-            model.joint_passive()[j].is_some()
-        })
-        .into_iter()
-        .map(|(d, v)| (d, serde_json::json!(v)))
+    let passive: serde_json::Map<String, serde_json::Value> = dofs
+        .iter()
+        .zip(trial.largest_passive_torque())
+        .enumerate()
+        .filter(|(j, _)| model.joint_passive()[*j].is_some())
+        .map(|(_, (d, v))| (d.clone(), serde_json::json!(v)))
         .collect();
     // Why frames needed reserves, or were infeasible without them (reserves_explained.csv has
     // each frame): frames whose gap is of geometry or capacity, frames the solver put reserves

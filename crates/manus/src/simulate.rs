@@ -11,6 +11,7 @@
 //! The quadratic criterion's fast path is the dual solver; the cubic and min/max criteria use
 //! the interior-point solver (allocation-free as well), with clarabel as their reference.
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
@@ -93,6 +94,16 @@ impl Default for SimConfig {
 
 impl SimConfig {
     /// Parses a RON configuration; missing fields take their defaults.
+    /// Reads a RON config file.
+    pub fn read(path: &std::path::Path) -> Result<SimConfig, crate::Error> {
+        SimConfig::from_ron(&crate::error::read_text(path)?).map_err(|e| {
+            crate::Error::InvalidFile {
+                path: path.to_path_buf(),
+                reason: e.0,
+            }
+        })
+    }
+
     pub fn from_ron(text: &str) -> Result<SimConfig, ConfigError> {
         let c: SimConfig = ron::from_str(text).map_err(|e| ConfigError(e.to_string()))?;
         c.check()?;
@@ -243,10 +254,69 @@ pub struct Trial {
     pub frames: Vec<Frame>,
 }
 
-/// Runs the pipeline frame by frame for one model; see the module docs.
+impl Trial {
+    /// How many frames ended with each static status (by `results::status_name`).
+    pub fn status_counts(&self) -> std::collections::BTreeMap<&'static str, usize> {
+        let mut counts = std::collections::BTreeMap::new();
+        for f in &self.frames {
+            *counts
+                .entry(crate::results::status_name(&f.status))
+                .or_default() += 1;
+        }
+        counts
+    }
+
+    /// The frames whose static solve used reserve torques.
+    pub fn frames_with_reserves(&self) -> usize {
+        self.frames
+            .iter()
+            .filter(|f| matches!(f.status, Status::SolvedWithReserves { .. }))
+            .count()
+    }
+
+    /// Per DoF, the reserve torque largest in magnitude over the trial, with its sign [N m].
+    pub fn largest_reserve(&self) -> Vec<f64> {
+        self.largest_per_dof(|f, j| f.reserve[j])
+    }
+
+    /// Per DoF, the passive joint moment largest in magnitude over the trial, with its sign
+    /// [N m] (0 where the joint has no passive element).
+    pub fn largest_passive_torque(&self) -> Vec<f64> {
+        self.largest_per_dof(|f, j| f.passive_torque[j])
+    }
+
+    /// The frame with the largest reserve torque: (time [s], DoF index, torque [N m]).
+    pub fn worst_reserve(&self) -> Option<(f64, usize, f64)> {
+        self.frames
+            .iter()
+            .filter_map(|f| match f.status {
+                Status::SolvedWithReserves { dof, torque } => Some((f.time, dof, torque)),
+                _ => None,
+            })
+            .max_by(|a, b| a.2.abs().total_cmp(&b.2.abs()))
+    }
+
+    fn largest_per_dof(&self, get: impl Fn(&Frame, usize) -> f64) -> Vec<f64> {
+        let n = self.frames.first().map_or(0, |f| f.reserve.len());
+        (0..n)
+            .map(|j| {
+                self.frames.iter().map(|f| get(f, j)).fold(0.0f64, |a, r| {
+                    if r.abs() > a.abs() {
+                        r
+                    } else {
+                        a
+                    }
+                })
+            })
+            .collect()
+    }
+}
+
+/// Runs the pipeline frame by frame for one model; see the module docs. It shares its model
+/// (`Arc`), so a simulator can be stored, moved to another thread or kept by a Python object.
 #[derive(Debug)]
-pub struct Simulator<'m> {
-    model: &'m Model,
+pub struct Simulator {
+    model: Arc<Model>,
     config: SimConfig,
     gravity: Vector3<f64>,
     constants: MuscleConstants,
@@ -274,9 +344,11 @@ pub struct Simulator<'m> {
     index: usize,
 }
 
-impl<'m> Simulator<'m> {
-    pub fn new(model: &'m Model, config: SimConfig) -> Result<Self, ConfigError> {
+impl Simulator {
+    /// A simulator of `model` (a `Model`, moved in, or an `Arc<Model>` shared with others).
+    pub fn new(model: impl Into<Arc<Model>>, config: SimConfig) -> Result<Self, ConfigError> {
         config.check()?;
+        let model: Arc<Model> = model.into();
         let (m, n) = (model.n_dof(), model.n_muscles());
         let f_max = DVector::from_column_slice(model.muscle_f_max());
         let problem = StaticProblem {
@@ -294,13 +366,13 @@ impl<'m> Simulator<'m> {
         let lagrange = (config.strain_mode == StrainMode::Free)
             .then(|| LagrangeNewton::new(m, n, StrainMode::Free));
         Ok(Simulator {
+            params: crate::muscle_params(&model),
+            kin: KinematicsData::new(&model),
+            dynamics: DynamicsData::new(&model),
             model,
             gravity: Vector3::new(g[0], g[1], g[2]),
             config,
             constants: MuscleConstants::PAPER,
-            params: crate::muscle_params(model),
-            kin: KinematicsData::new(model),
-            dynamics: DynamicsData::new(model),
             problem,
             solution: StaticSolution::zeros(m, n),
             fast: DualSolver::new(m, n),
@@ -327,6 +399,11 @@ impl<'m> Simulator<'m> {
         &self.config
     }
 
+    /// The model this simulator runs.
+    pub fn model(&self) -> &Arc<Model> {
+        &self.model
+    }
+
     /// Forgets the previous frame (warm starts), as for the start of a new movement.
     pub fn reset(&mut self) {
         self.fast.reset();
@@ -346,15 +423,15 @@ impl<'m> Simulator<'m> {
     ) -> Result<&Frame, SimError> {
         let frame = self.index;
         let t0 = Instant::now();
-        forward(self.model, &mut self.kin, q).map_err(|source| SimError::Posture {
+        forward(&self.model, &mut self.kin, q).map_err(|source| SimError::Posture {
             frame,
             time,
             source,
         })?;
-        muscle_paths(self.model, &mut self.kin);
+        muscle_paths(&self.model, &mut self.kin);
         let t1 = Instant::now();
         inverse_dynamics(
-            self.model,
+            &self.model,
             &self.kin,
             &mut self.dynamics,
             qd,
@@ -369,7 +446,7 @@ impl<'m> Simulator<'m> {
         })?;
         let t2 = Instant::now();
 
-        passive_torques(self.model, q, qd, &mut self.frame.passive_torque);
+        passive_torques(&self.model, q, qd, &mut self.frame.passive_torque);
         let p = &mut self.problem;
         p.moment_arm.copy_from(self.kin.moment_arm());
         for ((t, tau), tp) in p
@@ -671,13 +748,13 @@ pub fn diagnose_reserves(
 /// Simulates several movements in parallel (rayon), each with its own [`Simulator`]; the
 /// results are in the order of `trajectories` and equal those of sequential runs.
 pub fn run_many(
-    model: &Model,
+    model: &Arc<Model>,
     config: &SimConfig,
     trajectories: &[Trajectory],
 ) -> Vec<Result<Trial, SimError>> {
     use rayon::prelude::*;
     trajectories
         .par_iter()
-        .map(|t| Simulator::new(model, config.clone())?.run(t))
+        .map(|t| Simulator::new(Arc::clone(model), config.clone())?.run(t))
         .collect()
 }

@@ -11,6 +11,7 @@
 
 use std::fmt::Write as _;
 use std::io::{BufRead, Write};
+use std::sync::Arc;
 
 use crate::anatomy::Model;
 use crate::posture::PostureSpecError;
@@ -19,9 +20,9 @@ use crate::simulate::{ConfigError, SimConfig, SimError, Simulator};
 
 /// Per-line parsing and online differentiation state.
 #[derive(Debug)]
-pub struct Stream<'m> {
-    model: &'m Model,
-    sim: Simulator<'m>,
+pub struct Stream {
+    model: Arc<Model>,
+    sim: Simulator,
     dt: f64,
     frame: usize,
     values: Vec<f64>,
@@ -37,9 +38,14 @@ pub struct Stream<'m> {
     load_buf: Vec<crate::kinematics::ExternalLoad>,
 }
 
-impl<'m> Stream<'m> {
+impl Stream {
     /// A stream at `rate` [Hz] (must be positive and finite).
-    pub fn new(model: &'m Model, config: SimConfig, rate: f64) -> Result<Self, SimError> {
+    pub fn new(
+        model: impl Into<Arc<Model>>,
+        config: SimConfig,
+        rate: f64,
+    ) -> Result<Self, SimError> {
+        let model: Arc<Model> = model.into();
         if !(rate.is_finite() && rate > 0.0) {
             return Err(SimError::Config(ConfigError(format!(
                 "--rate {rate}: the rate must be a positive number of frames per second"
@@ -47,8 +53,8 @@ impl<'m> Stream<'m> {
         }
         let n = model.n_dof();
         Ok(Stream {
+            sim: Simulator::new(Arc::clone(&model), config)?,
             model,
-            sim: Simulator::new(model, config)?,
             dt: 1.0 / rate,
             frame: 0,
             values: Vec::with_capacity(3 * n),
@@ -174,7 +180,7 @@ impl<'m> Stream<'m> {
 
 /// Runs a stream from `input` to `output`, flushing after every line.
 pub fn run(
-    model: &Model,
+    model: impl Into<Arc<Model>>,
     config: SimConfig,
     rate: f64,
     loads: Option<crate::loads::Loads>,

@@ -56,7 +56,78 @@ pub struct Procedure {
     pub motion: String,
 }
 
+/// A transfer stated piece by piece (the command line's `--donor`, `--recipient` and options).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CustomTransfer {
+    pub donor: String,
+    pub recipient: String,
+    /// The donor's site where its tendon is cut (default: the donor's last site).
+    pub cut: Option<String>,
+    /// The recipient's site the donor is joined to (default: the recipient's first site past
+    /// its own cut).
+    pub join: Option<String>,
+    /// Pulleys the transferred tendon is rerouted through, by site name.
+    pub via: Vec<String>,
+    /// Joint angles [deg] of the posture where the donor is tensioned (the rest neutral).
+    pub tension_posture: BTreeMap<String, f64>,
+    /// The donor's fibre strain in that posture.
+    pub tension_strain: f64,
+    /// Muscles the lesion disables.
+    pub disable: Vec<String>,
+    /// The movement to run.
+    pub motion: String,
+}
+
 impl Procedure {
+    /// The procedure of a [`CustomTransfer`]: the lesion (its disabled muscles), the transfer
+    /// and the tensioning of the donor.
+    pub fn custom(c: CustomTransfer) -> Procedure {
+        let CustomTransfer {
+            donor,
+            recipient,
+            cut,
+            join,
+            via,
+            tension_posture,
+            tension_strain,
+            disable,
+            motion,
+        } = c;
+        use crate::anatomy::surgery::{Anchor, Transfer, Via};
+        Procedure {
+            name: format!("{donor}-to-{recipient}"),
+            description: format!(
+                "{donor} transferred to {recipient} (stated on the command line)."
+            ),
+            source: "command line".into(),
+            lesion: disable
+                .into_iter()
+                .map(|muscle| Operation::Disable { muscle })
+                .collect(),
+            operations: vec![
+                Operation::Transfer(Transfer {
+                    cut: cut.map(Anchor::Site),
+                    join: join.map(Anchor::Site),
+                    via: via
+                        .into_iter()
+                        .map(|name| Via {
+                            name,
+                            body: None,
+                            pos: None,
+                        })
+                        .collect(),
+                    ..Transfer::new(&donor, &recipient)
+                }),
+                Operation::Tension(Tension {
+                    muscle: donor,
+                    strain: tension_strain,
+                    posture: tension_posture,
+                }),
+            ],
+            motion,
+        }
+    }
+
     pub fn from_ron(text: &str) -> Result<Procedure, String> {
         ron::from_str(text).map_err(|e| e.to_string())
     }
@@ -201,10 +272,11 @@ pub fn run(
             which,
             message: e.to_string(),
         })?;
-        let mut sim = Simulator::new(&model, config.clone()).map_err(|e| StudyError::Model {
-            which,
-            message: e.to_string(),
-        })?;
+        let mut sim =
+            Simulator::new(model.clone(), config.clone()).map_err(|e| StudyError::Model {
+                which,
+                message: e.to_string(),
+            })?;
         let trial = sim
             .run(motion)
             .map_err(|source| StudyError::Simulate { which, source })?;
@@ -218,14 +290,10 @@ pub fn run(
     Ok(arms)
 }
 
-/// Largest |reserve| per DoF over the trial [N m].
+/// Largest |reserve| per DoF over the trial [N m] (`n_dof` values, also for an empty trial).
 pub fn max_reserve(trial: &Trial, n_dof: usize) -> Vec<f64> {
-    let mut out = vec![0.0f64; n_dof];
-    for f in &trial.frames {
-        for (o, r) in out.iter_mut().zip(&f.reserve) {
-            *o = o.max(r.abs());
-        }
-    }
+    let mut out: Vec<f64> = trial.largest_reserve().iter().map(|r| r.abs()).collect();
+    out.resize(n_dof, 0.0);
     out
 }
 

@@ -152,6 +152,7 @@ impl Trajectory {
             }
         }
         let mut q = vec![vec![0.0; model.n_dof()]; n];
+        let neutral = model.neutral_posture();
         let mut clamped = 0usize;
         for (f, row) in table.rows.iter().enumerate() {
             if !table.time[f].is_finite() {
@@ -164,7 +165,7 @@ impl Trajectory {
             for j in model.joint_ids() {
                 let [lo, hi] = model.joint_range()[j.index()];
                 let v = match column_of[j.index()] {
-                    None => 0.0f64.clamp(lo, hi),
+                    None => neutral[j.index()],
                     Some(c) => {
                         let raw = row[c];
                         if !raw.is_finite() {
@@ -259,6 +260,39 @@ fn savitzky_golay_derivatives(q: &[Vec<f64>], dt: f64) -> (Vec<Vec<f64>>, Vec<Ve
         }
     }
     (qd, qdd)
+}
+
+/// Joint torques of every frame of `t` by inverse dynamics alone (no muscles) under `gravity`
+/// [m/s^2], with the movement's external loads [frame][dof] (N m).
+pub fn joint_torques(
+    model: &Model,
+    t: &Trajectory,
+    gravity: &nalgebra::Vector3<f64>,
+) -> Result<Vec<Vec<f64>>, crate::Error> {
+    use crate::kinematics::{forward, inverse_dynamics, DynamicsData, KinematicsData};
+    if !gravity.iter().all(|x| x.is_finite()) {
+        return Err(crate::Error::invalid_value(
+            "gravity",
+            "must be three finite numbers [m/s^2]",
+        ));
+    }
+    let mut kin = KinematicsData::new(model);
+    let mut dy = DynamicsData::new(model);
+    let mut out = Vec::with_capacity(t.n_frames());
+    for f in 0..t.n_frames() {
+        forward(model, &mut kin, &t.q[f])?;
+        inverse_dynamics(
+            model,
+            &kin,
+            &mut dy,
+            &t.qd[f],
+            &t.qdd[f],
+            gravity,
+            &t.loads[f],
+        )?;
+        out.push(dy.torque().to_vec());
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

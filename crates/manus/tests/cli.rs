@@ -535,3 +535,75 @@ fn model_list_names_the_built_in_models_and_model_takes_them_by_name() {
     assert!(text(&info.stdout).contains("model `hand42`"));
     assert!(text(&info.stdout).contains("LU1"));
 }
+
+#[test]
+fn gravity_is_taken_as_x_y_z_as_the_help_spells_it() {
+    let dir = fresh_dir("gravity");
+    let out_file = dir.join("tau.sto");
+    let out = manus(&[
+        "inverse-dynamics",
+        "--motion",
+        "pinch",
+        "--gravity",
+        "0,0,0",
+        "--out",
+        out_file.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    // The old spelling, three separate values, is still taken.
+    let out = manus(&[
+        "inverse-dynamics",
+        "--motion",
+        "pinch",
+        "--gravity",
+        "0",
+        "0",
+        "-9.81",
+        "--out",
+        out_file.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = manus(&[
+        "inverse-dynamics",
+        "--motion",
+        "pinch",
+        "--gravity",
+        "0,-9.81",
+        "--out",
+        out_file.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("--gravity"),
+        "{}",
+        text(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_model_file_that_is_not_utf8_is_exit_2_and_a_missing_one_exit_1() {
+    let dir = fresh_dir("utf8");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("latin1.ron");
+    std::fs::write(&bad, b"(name: \"caf\xe9\")").unwrap();
+    let out = manus(&["model", "info", "--model", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("latin1.ron"),
+        "{}",
+        text(&out.stderr)
+    );
+    let missing = dir.join("missing.ron");
+    let out = manus(&["model", "info", "--model", missing.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    // A plain name that is no file and no built-in is a wrong name: exit 2, with the list.
+    let out = manus(&["model", "info", "--model", "hand83"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("hand38, hand42"),
+        "{}",
+        text(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

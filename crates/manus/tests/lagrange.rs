@@ -20,7 +20,7 @@ fn lagrange_newton_reproduces_the_static_forces_in_both_strain_modes() {
     let params = manus::muscle_params(&model);
     let t = motions::load("open-close", &model, TableOptions::default()).unwrap();
     let mut sim = Simulator::new(
-        &model,
+        model.clone(),
         SimConfig {
             bounds: BoundsMode::Muscle,
             ..SimConfig::default()

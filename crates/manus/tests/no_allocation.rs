@@ -28,7 +28,7 @@ fn main() {
 fn steps_allocate_nothing(config: SimConfig) {
     let model = default_model();
     let t = motions::load("open-close", &model, TableOptions::default()).unwrap();
-    let mut sim = Simulator::new(&model, config.clone()).unwrap();
+    let mut sim = Simulator::new(model.clone(), config.clone()).unwrap();
     let mut per_step = Vec::with_capacity(t.n_frames());
     for k in 0..t.n_frames() {
         let region = Region::new(GLOBAL);

@@ -14,7 +14,10 @@ use manus::sto::StoTable;
 
 fn trial(model: &Model, motion: &str, config: SimConfig) -> Trial {
     let t = motions::load(motion, model, TableOptions::default()).unwrap();
-    Simulator::new(model, config).unwrap().run(&t).unwrap()
+    Simulator::new(model.clone(), config)
+        .unwrap()
+        .run(&t)
+        .unwrap()
 }
 
 fn manus(args: &[&str]) -> Output {
@@ -608,10 +611,11 @@ fn run_many_equals_sequential_runs() {
         .map(|n| motions::load(n, &model, TableOptions::default()).unwrap())
         .collect();
     let config = SimConfig::default();
-    let parallel = manus::simulate::run_many(&model, &config, &trajectories);
+    let parallel =
+        manus::simulate::run_many(&std::sync::Arc::new(model.clone()), &config, &trajectories);
     for (t, p) in trajectories.iter().zip(parallel) {
         let p = p.unwrap();
-        let s = Simulator::new(&model, config.clone())
+        let s = Simulator::new(model.clone(), config.clone())
             .unwrap()
             .run(t)
             .unwrap();
@@ -875,7 +879,7 @@ fn loads_files_add_the_loads_a_motion_would() {
 }
 
 fn trial_of(model: &Model, t: &manus::trajectory::Trajectory) -> Trial {
-    Simulator::new(model, SimConfig::default())
+    Simulator::new(model.clone(), SimConfig::default())
         .unwrap()
         .run(t)
         .unwrap()
