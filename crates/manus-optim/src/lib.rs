@@ -18,6 +18,9 @@
 //!   data-update API; [`clarabel_solve_criterion`] for every criterion.
 //! - [`LagrangeNewton`]: the activation/strain problem by Lagrange multipliers and a damped
 //!   Newton method, strain mode Kinematic or Free ([`StrainMode`]).
+//! - [`StaticStage`]: a simulation's static-optimisation stage: the solver a configuration
+//!   names ([`SolverKind`], [`Criterion`]), the re-solve without reserves of frames the cost
+//!   trade-off left reserve on, and the clarabel fallback (`Status::FellBack`).
 //! - [`reach`]: why a frame needs reserves, with a proof: the distance from the torques to
 //!   what the muscles can make (with and without force bounds: capacity or geometry) and a
 //!   certified lower bound on any reserve torque.
@@ -35,6 +38,7 @@ mod interior;
 mod lagrange;
 mod reach;
 mod reference;
+mod stage;
 
 pub use fast::DualSolver;
 pub use force_set::{max_along, ForceSetError, MaxAlong};
@@ -42,6 +46,7 @@ pub use interior::{criterion_value, Criterion, InteriorSolver, MINMAX_REGULARISE
 pub use lagrange::{ActivationProblem, LagrangeNewton, LagrangeReport, StrainMode};
 pub use reach::{certificate_bound, reach, scaled_certificate_bound, Reach, ReachCause, STRONGER};
 pub use reference::{solve_criterion as clarabel_solve_criterion, ClarabelSolver};
+pub use stage::{SolverKind, StaticStage};
 
 use nalgebra::{DMatrix, DVector};
 

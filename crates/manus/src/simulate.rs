@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
 use manus_optim::activation::{activation_strain, muscle_bounds, MuscleActivation};
 use manus_optim::{
-    clarabel_solve_criterion, ClarabelSolver, Criterion, DualSolver, InteriorSolver,
-    LagrangeNewton, Reach, ReachCause, StaticProblem, StaticSolution, Status, StrainMode,
+    Criterion, LagrangeNewton, Reach, ReachCause, StaticProblem, StaticSolution, StaticStage,
+    Status, StrainMode,
 };
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -31,16 +31,7 @@ use crate::kinematics::{
 };
 use crate::trajectory::Trajectory;
 
-/// Which static-optimisation solver answers each frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub enum SolverKind {
-    /// Semismooth Newton on the dual ([`DualSolver`]); if it does not converge, the frame is
-    /// solved again by clarabel and its status says `FellBack`.
-    #[default]
-    Fast,
-    /// clarabel, kept across frames ([`ClarabelSolver`]).
-    Clarabel,
-}
+pub use manus_optim::SolverKind;
 
 /// Force bounds of the static problem.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -325,17 +316,8 @@ pub struct Simulator {
     dynamics: DynamicsData,
     problem: StaticProblem,
     solution: StaticSolution,
-    fast: DualSolver,
-    /// The same solver without reserves, for frames the reserves' cost left reserve on
-    /// ([`DualSolver::solve_without_reserves`]).
-    exact: DualSolver,
-    /// Built on first use (the reference solver, or the fast solver's fallback).
-    clarabel: Option<ClarabelSolver>,
-    /// The reference solver without reserves and its answer, for `SolverKind::Clarabel`'s
-    /// frames with reserves (as `exact` for the fast solver); built on first use.
-    clarabel_exact: Option<(ClarabelSolver, StaticSolution)>,
-    /// The cubic and min/max criteria's solver (made by `new` when the criterion needs it).
-    interior: Option<InteriorSolver>,
+    /// The static-optimisation stage: the configured solver, its re-solves and fallback.
+    stage: StaticStage,
     /// The Free strain mode's solver (made by `new` in that mode) and its starting pairs.
     lagrange: Option<LagrangeNewton>,
     free_start: (Vec<f64>, Vec<f64>),
@@ -361,11 +343,10 @@ impl Simulator {
             reserve_cost: config.reserve_cost,
         };
         let g = config.gravity;
-        let interior = (config.criterion != Criterion::Quadratic)
-            .then(|| InteriorSolver::new(m, n, config.criterion));
         let lagrange = (config.strain_mode == StrainMode::Free)
             .then(|| LagrangeNewton::new(m, n, StrainMode::Free));
         Ok(Simulator {
+            stage: StaticStage::new(m, n, config.solver, config.criterion),
             params: crate::muscle_params(&model),
             kin: KinematicsData::new(&model),
             dynamics: DynamicsData::new(&model),
@@ -375,11 +356,6 @@ impl Simulator {
             constants: MuscleConstants::PAPER,
             problem,
             solution: StaticSolution::zeros(m, n),
-            fast: DualSolver::new(m, n),
-            exact: DualSolver::new(m, n),
-            clarabel: None,
-            clarabel_exact: None,
-            interior,
             lagrange,
             free_start: (vec![0.0; n], vec![0.0; n]),
             activations: vec![
@@ -406,8 +382,7 @@ impl Simulator {
 
     /// Forgets the previous frame (warm starts), as for the start of a new movement.
     pub fn reset(&mut self) {
-        self.fast.reset();
-        self.exact.reset();
+        self.stage.reset();
         self.index = 0;
     }
 
@@ -445,7 +420,30 @@ impl Simulator {
             source,
         })?;
         let t2 = Instant::now();
+        self.build_problem(q, qd).map_err(|e| SimError::Problem {
+            frame,
+            time,
+            message: e.to_string(),
+        })?;
+        self.stage.solve(&mut self.problem, &mut self.solution);
+        let t3 = Instant::now();
+        self.activations_and_strains();
+        let t4 = Instant::now();
+        self.record_frame(time, q);
+        self.frame.times = StageTimes {
+            kinematics: t1 - t0,
+            inverse_dynamics: t2 - t1,
+            static_optimisation: t3 - t2,
+            activation: t4 - t3,
+        };
+        self.index += 1;
+        Ok(&self.frame)
+    }
 
+    /// The frame's static problem from the kinematics and dynamics just computed: R, the
+    /// torques the muscles must make (inverse dynamics less the passive joint moments, which
+    /// go into the frame) and the force bounds.
+    fn build_problem(&mut self, q: &[f64], qd: &[f64]) -> Result<(), manus_optim::ProblemError> {
         passive_torques(&self.model, q, qd, &mut self.frame.passive_torque);
         let p = &mut self.problem;
         p.moment_arm.copy_from(self.kin.moment_arm());
@@ -459,87 +457,13 @@ impl Simulator {
         }
         let lengths = self.kin.muscle_length();
         fill_bounds(&self.config, &self.params, lengths, &self.constants, p);
-        p.validate().map_err(|e| SimError::Problem {
-            frame,
-            time,
-            message: e.to_string(),
-        })?;
-        match (self.config.solver, self.interior.as_mut()) {
-            (SolverKind::Fast, Some(interior)) => {
-                interior.solve(p, &mut self.solution);
-                if matches!(
-                    self.solution.status,
-                    Status::MaxIterations | Status::NumericalError
-                ) {
-                    clarabel_solve_criterion(p, self.config.criterion, &mut self.solution);
-                    if !matches!(self.solution.status, Status::NumericalError) {
-                        self.solution.status = Status::FellBack;
-                    }
-                }
-            }
-            (SolverKind::Clarabel, Some(_)) => {
-                // The reference for these criteria is built per frame (it is for checking).
-                clarabel_solve_criterion(p, self.config.criterion, &mut self.solution);
-            }
-            (SolverKind::Fast, None) => {
-                self.fast.solve(p, &mut self.solution);
-                if matches!(self.solution.status, Status::SolvedWithReserves { .. }) {
-                    // Reserve where the muscles may make the torques: the cost trade-off's
-                    // (r = lambda / 2c), or a frame that really needs them. Without reserves
-                    // the first gets its exact optimum; the second does not converge and
-                    // keeps the reserves.
-                    self.exact.solve_without_reserves(p, &mut self.solution);
-                }
-                if matches!(
-                    self.solution.status,
-                    Status::MaxIterations | Status::NumericalError
-                ) {
-                    let c = self.clarabel.get_or_insert_with(|| {
-                        ClarabelSolver::new(p.n_dof(), p.n_muscles(), p.reserve_cost.is_some())
-                    });
-                    c.solve(p, &mut self.solution);
-                    if !matches!(self.solution.status, Status::NumericalError) {
-                        self.solution.status = Status::FellBack;
-                    }
-                    // The fast solver's multipliers are not this frame's: start it cold next.
-                    self.fast.reset();
-                }
-            }
-            (SolverKind::Clarabel, None) => {
-                let c = self.clarabel.get_or_insert_with(|| {
-                    ClarabelSolver::new(p.n_dof(), p.n_muscles(), p.reserve_cost.is_some())
-                });
-                c.solve(p, &mut self.solution);
-                if matches!(self.solution.status, Status::SolvedWithReserves { .. }) {
-                    // As for the fast solver: where the muscles can make the torques, the
-                    // answer without reserves replaces the trade-off's.
-                    let (c, exact) = self.clarabel_exact.get_or_insert_with(|| {
-                        (
-                            ClarabelSolver::new(p.n_dof(), p.n_muscles(), false),
-                            StaticSolution::zeros(p.n_dof(), p.n_muscles()),
-                        )
-                    });
-                    let cost = p.reserve_cost.take();
-                    c.solve(p, exact);
-                    p.reserve_cost = cost;
-                    if matches!(exact.status, Status::Solved) {
-                        self.solution.clone_from(exact);
-                    }
-                }
-            }
-        }
-        let s = &mut self.solution;
-        if s.force
-            .iter()
-            .chain(s.reserve.iter())
-            .any(|x| !x.is_finite())
-        {
-            // Never let a failed solve put NaN into results: zero forces, say so.
-            s.force.fill(0.0);
-            s.reserve.fill(0.0);
-            s.status = Status::NumericalError;
-        }
-        let t3 = Instant::now();
+        p.validate()
+    }
+
+    /// Activations and strains of the static forces (the Hill model's inverse); in strain
+    /// mode `Free`, the paper's Lagrange-Newton answer where it converges to the same forces.
+    fn activations_and_strains(&mut self) {
+        let (s, lengths) = (&self.solution, self.kin.muscle_length());
         activation_strain(
             &self.params,
             lengths,
@@ -547,44 +471,47 @@ impl Simulator {
             &self.constants,
             &mut self.activations,
         );
-        if let Some(ln) = self.lagrange.as_mut() {
-            // The paper's Free formulation from the static solution: (a, eps) nearest the
-            // kinematic strain. Kept only if it converged to the static forces; otherwise the
-            // kinematic answer stands.
-            for (i, x) in self.activations.iter().enumerate() {
-                self.free_start.0[i] = x.activation;
-                self.free_start.1[i] = x.strain;
-            }
-            ln.start(&self.free_start.0, &self.free_start.1, &s.multiplier);
-            let report = ln.solve(&manus_optim::ActivationProblem {
-                params: &self.params,
-                lengths,
-                moment_arm: &self.problem.moment_arm,
-                torque: &self.problem.torque,
-                // A frame re-solved without reserves (all exactly zero) is solved so here too.
-                reserve_cost: if s.reserve.iter().all(|r| *r == 0.0) {
-                    None
-                } else {
-                    self.problem.reserve_cost
-                },
-                constants: &self.constants,
-            });
-            let same = (0..self.params.len())
-                .all(|i| (ln.force[i] - s.force[i]).abs() <= 1e-6 * self.params[i].f_max);
-            if report.converged && same {
-                for (i, x) in self.activations.iter_mut().enumerate() {
-                    x.activation = ln.activation[i];
-                    x.strain = ln.strain[i];
-                }
+        let Some(ln) = self.lagrange.as_mut() else {
+            return;
+        };
+        // The paper's Free formulation from the static solution: (a, eps) nearest the
+        // kinematic strain. Kept only if it converged to the static forces; otherwise the
+        // kinematic answer stands.
+        for (i, x) in self.activations.iter().enumerate() {
+            self.free_start.0[i] = x.activation;
+            self.free_start.1[i] = x.strain;
+        }
+        ln.start(&self.free_start.0, &self.free_start.1, &s.multiplier);
+        let report = ln.solve(&manus_optim::ActivationProblem {
+            params: &self.params,
+            lengths,
+            moment_arm: &self.problem.moment_arm,
+            torque: &self.problem.torque,
+            // A frame re-solved without reserves (all exactly zero) is solved so here too.
+            reserve_cost: if s.reserve.iter().all(|r| *r == 0.0) {
+                None
+            } else {
+                self.problem.reserve_cost
+            },
+            constants: &self.constants,
+        });
+        let same = (0..self.params.len())
+            .all(|i| (ln.force[i] - s.force[i]).abs() <= 1e-6 * self.params[i].f_max);
+        if report.converged && same {
+            for (i, x) in self.activations.iter_mut().enumerate() {
+                x.activation = ln.activation[i];
+                x.strain = ln.strain[i];
             }
         }
-        let t4 = Instant::now();
+    }
 
-        let out = &mut self.frame;
+    /// Copies the frame's inputs and answers into `self.frame` (no allocation).
+    fn record_frame(&mut self, time: f64, q: &[f64]) {
+        let (s, out) = (&self.solution, &mut self.frame);
         out.time = time;
         out.q.copy_from_slice(q);
         out.torque.copy_from_slice(self.dynamics.torque());
-        out.length.copy_from_slice(lengths);
+        out.length.copy_from_slice(self.kin.muscle_length());
         out.moment_arm.copy_from(self.kin.moment_arm());
         out.force.copy_from_slice(s.force.as_slice());
         out.reserve.copy_from_slice(s.reserve.as_slice());
@@ -596,14 +523,6 @@ impl Simulator {
         out.status = s.status;
         out.iterations = s.iterations;
         out.torque_residual = s.torque_residual;
-        out.times = StageTimes {
-            kinematics: t1 - t0,
-            inverse_dynamics: t2 - t1,
-            static_optimisation: t3 - t2,
-            activation: t4 - t3,
-        };
-        self.index += 1;
-        Ok(&self.frame)
     }
 
     /// Simulates every frame of `t` from a cold start.
