@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 use manus::anatomy::{default_model, Model, DEFAULT_MODEL_RON};
 use manus::emg::metrics::{class_means, spearman};
-use manus::kinematics::motion::{LoadSpec, MotionSpec, PhaseSpec};
+use manus::motion::{LoadSpec, MotionSpec, PhaseSpec};
 use manus::motions::{self, TableOptions};
 use manus::plot::time_series_svg;
 use manus::results::INDEX_FINGER_MUSCLES;

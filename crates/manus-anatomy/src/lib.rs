@@ -9,6 +9,10 @@
 //! This crate knows nothing about kinematics, muscle mechanics, optimisation or output files:
 //! it is the bottom layer, and depends on no other manus crate.
 
+/// The nalgebra this crate's signatures use (matrices and vectors), re-exported so that
+/// callers need not pin the same version.
+pub use nalgebra;
+
 mod compile;
 mod error;
 pub mod mjcf;

@@ -6,6 +6,8 @@
 //!
 //! Units are SI (m, kg, N, rad). Quaternions are `[w, x, y, z]`, the order MuJoCo uses.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 /// A whole model as a person writes it.
@@ -34,7 +36,7 @@ pub struct AnatomySpec {
     /// The surgical operations that produced this model from its source model, in order
     /// ([`crate::surgery::operate`] appends them); empty for a model as built.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub operations: Vec<crate::surgery::Operation>,
+    pub operations: Vec<Operation>,
 }
 
 /// A rigid body and where its frame sits in its parent's frame.
@@ -268,5 +270,137 @@ impl AnatomySpec {
             .indentor("  ".to_string());
         // Serialising plain data with only string keys cannot fail.
         ron::ser::to_string_pretty(self, config).expect("AnatomySpec serialises to RON")
+    }
+}
+
+// Surgical operations: plain data, recorded in the spec they produced; applied by
+// `crate::surgery::operate`.
+
+/// One operation on a model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Operation {
+    /// Remove the muscle from the model (rupture, palsy).
+    Disable { muscle: String },
+    /// Multiply the muscle's f_max by `factor` (> 0; use `Disable` for 0).
+    Scale { muscle: String, factor: f64 },
+    /// Reroute a donor tendon; see [`Transfer`].
+    Transfer(Transfer),
+    /// Set a tendon slack length from a strain at a posture; see [`Tension`].
+    Tension(Tension),
+}
+
+/// A tendon transfer: the donor keeps its path from its origin up to the `cut`, then passes
+/// through the `via` sites, then follows the recipient's path from the `join` to the
+/// recipient's insertion (every slip of it, with the recipient's shares), or ends on `attach`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Transfer {
+    pub donor: String,
+    pub recipient: String,
+    /// The last element of the donor's own path that is kept. Default: the donor's last element
+    /// on a body from which both insertions descend (typically the last one at the wrist).
+    #[serde(default)]
+    pub cut: Option<Anchor>,
+    /// Where the donor joins the recipient's path. Default: the recipient's first element on a
+    /// body strictly distal of that common body.
+    #[serde(default)]
+    pub join: Option<Anchor>,
+    /// End on this site instead of following the recipient's path (the recipient is then only
+    /// named for the record).
+    #[serde(default)]
+    pub attach: Option<String>,
+    /// Pulley sites the rerouted tendon passes through between the cut and the join, in order.
+    #[serde(default)]
+    pub via: Vec<Via>,
+}
+
+impl Transfer {
+    /// `donor` to `recipient` with the default cut and join, no pulley, no attachment site.
+    pub fn new(donor: &str, recipient: &str) -> Transfer {
+        Transfer {
+            donor: donor.to_string(),
+            recipient: recipient.to_string(),
+            cut: None,
+            join: None,
+            attach: None,
+            via: Vec::new(),
+        }
+    }
+}
+
+/// A point on a path: a named site, or a body (the cut: the donor's last element on it; the
+/// join: the recipient's first element on it or on a body distal of it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Anchor {
+    Site(String),
+    Body(String),
+}
+
+/// A pulley: an existing site (`body` and `pos` omitted) or a new one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Via {
+    pub name: String,
+    #[serde(default)]
+    pub body: Option<String>,
+    /// Position in the body frame [m].
+    #[serde(default)]
+    pub pos: Option<[f64; 3]>,
+}
+
+/// Intra-operative tensioning: the tendon slack length that puts `muscle`'s fibre at `strain`
+/// (at full activation, where the optimal fibre length is l0) at `posture`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tension {
+    pub muscle: String,
+    /// Fibre strain (l - l0) / l0; 0 puts the fibre at its optimal length.
+    #[serde(default)]
+    pub strain: f64,
+    /// DoF angles in degrees; every DoF not named is at 0 clipped into its range.
+    #[serde(default)]
+    pub posture: BTreeMap<String, f64>,
+}
+
+impl Operation {
+    /// One line for reports: `transfer EIP -> EPL`, `disable EPL`, ...
+    pub fn summary(&self) -> String {
+        match self {
+            Operation::Disable { muscle } => format!("disable {muscle}"),
+            Operation::Scale { muscle, factor } => format!("scale {muscle} f_max x {factor}"),
+            Operation::Transfer(t) => {
+                let via: Vec<&str> = t.via.iter().map(|v| v.name.as_str()).collect();
+                let via = if via.is_empty() {
+                    String::new()
+                } else {
+                    format!(" via {}", via.join(", "))
+                };
+                match &t.attach {
+                    Some(site) => format!("transfer {} -> site {site}{via}", t.donor),
+                    None => format!("transfer {} -> {}{via}", t.donor, t.recipient),
+                }
+            }
+            Operation::Tension(t) => {
+                let posture: Vec<String> =
+                    t.posture.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                let posture = if posture.is_empty() {
+                    "neutral".to_string()
+                } else {
+                    format!("{} deg", posture.join(","))
+                };
+                format!("tension {} to strain {} at {posture}", t.muscle, t.strain)
+            }
+        }
+    }
+
+    /// The muscles the operation names (donor and recipient for a transfer).
+    pub fn muscles(&self) -> Vec<&str> {
+        match self {
+            Operation::Disable { muscle } | Operation::Scale { muscle, .. } => vec![muscle],
+            Operation::Transfer(t) => vec![&t.donor, &t.recipient],
+            Operation::Tension(t) => vec![&t.muscle],
+        }
     }
 }

@@ -30,8 +30,9 @@ pub struct EmgToActivation {
 }
 
 impl EmgToActivation {
-    /// The paper's A = -1 (see [`manus_muscle::MuscleConstants::emg_shape`] for its source).
-    pub const PAPER_SHAPE: f64 = manus_muscle::MuscleConstants::PAPER.emg_shape;
+    /// The paper's shape factor A = -1 (section 6.1): the mean of Lloyd & Besier's (2003) six
+    /// subjects (-1.0105), rounded.
+    pub const PAPER_SHAPE: f64 = -1.0;
 
     /// Checks -3 < A <= 0; A = 0 is the linear limit a = u.
     pub fn new(shape: f64) -> Result<Self, InvalidShapeFactor> {

@@ -103,8 +103,8 @@ pub struct ChannelMap {
 }
 
 impl ChannelMap {
-    pub fn from_ron(text: &str) -> Result<ChannelMap, String> {
-        ron::from_str(text).map_err(|e| e.to_string())
+    pub fn from_ron(text: &str) -> Result<ChannelMap, ron::error::SpannedError> {
+        ron::from_str(text)
     }
 }
 

@@ -12,8 +12,11 @@
 //! Neither allocates: all storage is made once by [`KinematicsData::new`].
 //! This crate knows nothing about muscle mechanics, solvers or files.
 
+/// The nalgebra this crate's signatures use (matrices and vectors), re-exported so that
+/// callers need not pin the same version.
+pub use nalgebra;
+
 pub mod dynamics;
-pub mod motion;
 pub mod passive;
 mod path;
 pub mod wrap;

@@ -34,19 +34,15 @@ pub struct MuscleConstants {
     pub strain_min: f64,
     /// Strain above which no active force is produced: 0.5, i.e. 1.5 l0 (same source).
     pub strain_max: f64,
-    /// Shape factor A of the EMG-to-activation map a = (e^(A u) - 1)/(e^A - 1) (paper eq. 3):
-    /// -1, the mean of Lloyd & Besier's (2003) six subjects (-1.0105) rounded (paper, 6.1).
-    pub emg_shape: f64,
 }
 
 impl MuscleConstants {
-    /// The paper's values (section 4 and 6.1); see each field for its source.
+    /// The paper's values (section 4); see each field for its source.
     pub const PAPER: MuscleConstants = MuscleConstants {
         gamma: 0.15,
         passive_b1: 0.03,
         passive_b2: 7.0,
         strain_min: -0.5,
         strain_max: 0.5,
-        emg_shape: -1.0,
     };
 }

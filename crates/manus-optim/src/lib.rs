@@ -31,6 +31,10 @@
 //! solvable; a frame that needed them, or that is infeasible without them, says so in its
 //! [`Status`] with the torques involved, never as an error.
 
+/// The nalgebra this crate's signatures use (matrices and vectors), re-exported so that
+/// callers need not pin the same version.
+pub use nalgebra;
+
 pub mod activation;
 mod fast;
 pub mod force_set;

@@ -78,8 +78,9 @@ pub enum Error {
     Emg(#[from] EmgError),
     #[error(transparent)]
     Surgery(#[from] SurgeryError),
+    /// Boxed: a study's error is large, and every `Result` of this crate carries `Error`.
     #[error(transparent)]
-    Study(#[from] StudyError),
+    Study(Box<StudyError>),
     #[error(transparent)]
     Stream(#[from] StreamError),
     #[error(transparent)]
@@ -121,12 +122,30 @@ impl Error {
             Error::Model(LoadError::Io { source, .. })
             | Error::Mjcf(MjcfError::Io { source, .. })
             | Error::Read { source, .. } => io_kind(source),
-            Error::Recording(RecordingError::Io(_)) => Io,
-            Error::Results(e) | Error::Study(StudyError::Results(e)) => results_kind(e),
-            Error::Write(_) | Error::Plot(_) | Error::Study(StudyError::Plot(_)) => Io,
+            Error::Recording(RecordingError::Io { source, .. }) => io_kind(source),
+            // A motion name that is neither built in nor a file is a wrong name; a file that
+            // exists but cannot be read is the machine's.
+            Error::Motion(MotionLoadError::Read { source, .. })
+                if source.kind() != std::io::ErrorKind::NotFound =>
+            {
+                io_kind(source)
+            }
+            Error::Results(e) => results_kind(e),
+            Error::Study(e) => match e.as_ref() {
+                StudyError::Results(e) => results_kind(e),
+                StudyError::Plot(_) => Io,
+                _ => Input,
+            },
+            Error::Write(_) | Error::Plot(_) => Io,
             Error::Stream(StreamError::Io(_)) => Io,
             _ => Input,
         }
+    }
+}
+
+impl From<StudyError> for Error {
+    fn from(e: StudyError) -> Error {
+        Error::Study(Box::new(e))
     }
 }
 

@@ -4,6 +4,10 @@
 //! `manus::kinematics` etc. can be used directly, and holds what a user runs (reports, the
 //! simulator, file output and plots). Nothing below this crate depends on it.
 
+/// The nalgebra this crate's signatures use (matrices and vectors), re-exported so that
+/// callers need not pin the same version.
+pub use nalgebra;
+
 pub use manus_anatomy as anatomy;
 pub use manus_emg as emg;
 pub use manus_kinematics as kinematics;
@@ -36,6 +40,7 @@ pub fn muscle_params(model: &anatomy::Model) -> Vec<muscle::MuscleParams> {
 }
 
 pub mod loads;
+pub mod motion;
 pub mod motions;
 pub mod output;
 pub mod plot;

@@ -14,8 +14,8 @@ use serde::Deserialize;
 
 use crate::anatomy::Model;
 use crate::error::{read_text, Error};
-use crate::kinematics::motion::{resolve_load, scaled, LoadSpec};
 use crate::kinematics::ExternalLoad;
+use crate::motion::{resolve_load, scaled, LoadSpec};
 use crate::trajectory::Trajectory;
 
 /// The file: loads by name.
@@ -40,6 +40,26 @@ pub struct TimedLoad {
     pub ramp: f64,
 }
 
+/// A loads file that cannot be used, naming the load.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum LoadsError {
+    /// The RON text does not parse as a loads file.
+    #[error("{0}")]
+    Syntax(ron::error::SpannedError),
+    /// A load that does not fit the model (an unknown site or body, a number not finite).
+    #[error("{reason}")]
+    Load { load: String, reason: String },
+    /// A time window that cannot be used.
+    #[error("load `{load}`: the window start {start} s, end {end:?} s, ramp {ramp} s is not usable (finite start, ramp >= 0, end after start, two ramps fit inside)")]
+    Window {
+        load: String,
+        start: f64,
+        end: Option<f64>,
+        ramp: f64,
+    },
+}
+
 /// Loads resolved against a model, ready to be scaled by time.
 #[derive(Debug, Clone)]
 pub struct Loads {
@@ -47,28 +67,33 @@ pub struct Loads {
 }
 
 impl LoadsFile {
-    pub fn from_ron(text: &str) -> Result<LoadsFile, String> {
-        ron::from_str(text).map_err(|e| e.to_string())
+    pub fn from_ron(text: &str) -> Result<LoadsFile, LoadsError> {
+        ron::from_str(text).map_err(LoadsError::Syntax)
     }
 
     /// Resolves every load against `model`; an unknown site or body, a non-finite number or a
     /// bad window is an error naming the load.
-    pub fn resolve(&self, model: &Model) -> Result<Loads, String> {
+    pub fn resolve(&self, model: &Model) -> Result<Loads, LoadsError> {
         let mut entries = Vec::new();
         for (name, t) in &self.loads {
             let mut faults = Vec::new();
             let load = resolve_load(name, &t.load, model, &mut faults);
             if let Some(f) = faults.first() {
-                return Err(f.to_string());
+                return Err(LoadsError::Load {
+                    load: name.clone(),
+                    reason: f.to_string(),
+                });
             }
             let end = t.end.unwrap_or(f64::INFINITY);
             if !(t.start.is_finite() && t.ramp.is_finite() && t.ramp >= 0.0 && end > t.start)
                 || 2.0 * t.ramp > end - t.start
             {
-                return Err(format!(
-                    "load `{name}`: the window start {} s, end {:?} s, ramp {} s is not usable (finite start, ramp >= 0, end after start, two ramps fit inside)",
-                    t.start, t.end, t.ramp
-                ));
+                return Err(LoadsError::Window {
+                    load: name.clone(),
+                    start: t.start,
+                    end: t.end,
+                    ramp: t.ramp,
+                });
             }
             if let Some(l) = load {
                 entries.push((l, t.start, end, t.ramp));
@@ -115,8 +140,8 @@ impl Loads {
 pub fn read(path: &std::path::Path, model: &Model) -> Result<Loads, Error> {
     LoadsFile::from_ron(&read_text(path)?)
         .and_then(|f| f.resolve(model))
-        .map_err(|reason| Error::InvalidFile {
+        .map_err(|e| Error::InvalidFile {
             path: path.to_path_buf(),
-            reason,
+            reason: e.to_string(),
         })
 }

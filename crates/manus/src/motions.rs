@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use crate::anatomy::Model;
-use crate::kinematics::motion::{Motion, MotionFault, MotionSpec};
+use crate::motion::{Motion, MotionFault, MotionSpec};
 use crate::sto::StoTable;
 use crate::trajectory::Trajectory;
 
@@ -40,8 +40,52 @@ pub fn builtin(name: &str) -> Option<MotionSpec> {
 
 /// A movement that cannot be loaded, said so a user can act on it.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct MotionLoadError(pub String);
+#[non_exhaustive]
+pub enum MotionLoadError {
+    /// Neither a built-in name nor a file that can be read.
+    #[error("`{name}` is not a built-in motion ({known}) and cannot be read as a file: {source}")]
+    Read {
+        name: String,
+        known: String,
+        source: std::io::Error,
+    },
+    /// A `.ron` motion that does not parse.
+    #[error("{}: {source}", path.display())]
+    Ron {
+        path: std::path::PathBuf,
+        source: crate::anatomy::ParseError,
+    },
+    /// A `.mot`/`.sto` table that does not parse.
+    #[error("{}: {source}", path.display())]
+    Sto {
+        path: std::path::PathBuf,
+        source: crate::sto::StoError,
+    },
+    /// A `.csv` table that does not parse.
+    #[error("{}: {reason}", path.display())]
+    Csv {
+        path: std::path::PathBuf,
+        reason: String,
+    },
+    /// A file type manus does not read as a motion.
+    #[error("{}: unknown motion file type `.{extension}`; use .ron, .mot, .sto or .csv", path.display())]
+    UnknownFormat {
+        path: std::path::PathBuf,
+        extension: String,
+    },
+    /// A table that does not fit the model (a column, a time, an angle).
+    #[error("{}: {source}", path.display())]
+    Table {
+        path: std::path::PathBuf,
+        source: crate::trajectory::TrajectoryError,
+    },
+    /// A motion spec that does not fit the model, with a hint where its DoF are unknown.
+    #[error("{source}{hint}")]
+    Motion {
+        source: crate::motion::MotionError,
+        hint: &'static str,
+    },
+}
 
 /// Options for tables of angles.
 #[derive(Debug, Clone, Copy, Default)]
@@ -63,11 +107,10 @@ pub fn load(
         return compile(&spec, model);
     }
     let path = Path::new(name_or_file);
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        MotionLoadError(format!(
-            "`{name_or_file}` is not a built-in motion ({}) and cannot be read as a file: {e}",
-            BUILTIN.map(|(n, _)| n).join(", ")
-        ))
+    let text = std::fs::read_to_string(path).map_err(|source| MotionLoadError::Read {
+        name: name_or_file.to_string(),
+        known: BUILTIN.map(|(n, _)| n).join(", "),
+        source,
     })?;
     let ext = path
         .extension()
@@ -76,23 +119,33 @@ pub fn load(
         .to_ascii_lowercase();
     let table = match ext.as_str() {
         "ron" => {
-            let spec = MotionSpec::from_ron(&text)
-                .map_err(|e| MotionLoadError(format!("{}: {e}", path.display())))?;
+            let spec = MotionSpec::from_ron(&text).map_err(|source| MotionLoadError::Ron {
+                path: path.to_path_buf(),
+                source,
+            })?;
             return compile(&spec, model);
         }
-        "mot" | "sto" => StoTable::parse(&text)
-            .map_err(|e| MotionLoadError(format!("{}: {e}", path.display())))?,
-        "csv" => parse_csv(&text, options.csv_in_degrees)
-            .map_err(|e| MotionLoadError(format!("{}: {e}", path.display())))?,
+        "mot" | "sto" => StoTable::parse(&text).map_err(|source| MotionLoadError::Sto {
+            path: path.to_path_buf(),
+            source,
+        })?,
+        "csv" => {
+            parse_csv(&text, options.csv_in_degrees).map_err(|reason| MotionLoadError::Csv {
+                path: path.to_path_buf(),
+                reason,
+            })?
+        }
         other => {
-            return Err(MotionLoadError(format!(
-                "{}: unknown motion file type `.{other}`; use .ron, .mot, .sto or .csv",
-                path.display()
-            )))
+            return Err(MotionLoadError::UnknownFormat {
+                path: path.to_path_buf(),
+                extension: other.to_string(),
+            })
         }
     };
-    Trajectory::from_table(&table, model, options.clamp)
-        .map_err(|e| MotionLoadError(format!("{}: {e}", path.display())))
+    Trajectory::from_table(&table, model, options.clamp).map_err(|source| MotionLoadError::Table {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Compiles a motion spec against `model` into frames (what a built-in name or a `.ron` file resolves to).
@@ -109,7 +162,7 @@ pub fn compile(spec: &MotionSpec, model: &Model) -> Result<Trajectory, MotionLoa
         } else {
             ""
         };
-        MotionLoadError(format!("{e}{hint}"))
+        MotionLoadError::Motion { source: e, hint }
     })?;
     Ok(Trajectory::from_motion(&motion))
 }

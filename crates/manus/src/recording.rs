@@ -19,23 +19,33 @@ pub struct EmgFile {
 pub const TIME_COLUMNS: [&str; 4] = ["time", "t", "t_s", "time_s"];
 
 /// A recording that cannot be read (the file) or used (its content).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RecordingError {
-    #[error("cannot read {0}")]
-    Io(String),
-    #[error("{0}")]
-    Invalid(String),
+    /// The file cannot be read (a read that fails on bytes that are not UTF-8 is `Invalid`).
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
+    /// The content is not a recording manus reads, and why.
+    #[error("{reason}")]
+    Invalid { reason: String },
 }
 
 /// Reads a `.csv` or `.sto`/`.mot` recording.
 pub fn read(path: &Path) -> Result<EmgFile, RecordingError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        if e.kind() == std::io::ErrorKind::InvalidData {
+    let text = std::fs::read_to_string(path).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::InvalidData {
             // Bytes that are not UTF-8: the file's content is at fault, not the machine.
-            RecordingError::Invalid(format!("{}: not UTF-8 text: {e}", path.display()))
+            RecordingError::Invalid {
+                reason: format!("{}: not UTF-8 text: {source}", path.display()),
+            }
         } else {
-            RecordingError::Io(format!("{}: {e}", path.display()))
+            RecordingError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
         }
     })?;
     let ext = path
@@ -52,7 +62,9 @@ pub fn read(path: &Path) -> Result<EmgFile, RecordingError> {
             "`.{other}` is not a recording format manus reads; use .csv or .sto"
         )),
     };
-    parsed.map_err(|e| RecordingError::Invalid(format!("{}: {e}", path.display())))
+    parsed.map_err(|e| RecordingError::Invalid {
+        reason: format!("{}: {e}", path.display()),
+    })
 }
 
 fn from_sto(t: StoTable) -> EmgFile {
@@ -159,9 +171,9 @@ pub fn parse_csv(text: &str) -> Result<EmgFile, String> {
 /// Reads a RON channel map (`manus_emg::process::ChannelMap`: which column is which muscle, how
 /// to normalise and process it).
 pub fn read_channel_map(path: &Path) -> Result<ChannelMap, Error> {
-    ChannelMap::from_ron(&read_text(path)?).map_err(|reason| Error::InvalidFile {
+    ChannelMap::from_ron(&read_text(path)?).map_err(|e| Error::InvalidFile {
         path: path.to_path_buf(),
-        reason,
+        reason: e.to_string(),
     })
 }
 
@@ -194,7 +206,10 @@ pub fn activations(
     let delay = map.processing.delay;
     let (start, end) = match (time.first(), time.last()) {
         (Some(a), Some(b)) => (a + delay, b + delay),
-        _ => return Err(RecordingError::Invalid("the recording has no samples".into()).into()),
+        _ => {
+            let reason = "the recording has no samples".to_string();
+            return Err(RecordingError::Invalid { reason }.into());
+        }
     };
     let n = ((end - start) * rate).floor() as usize + 1;
     let frames: Vec<f64> = (0..n)

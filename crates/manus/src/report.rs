@@ -149,7 +149,7 @@ pub fn csv_field(s: &str) -> String {
 }
 
 /// Phases, postures and loads of a motion spec, for `manus motion show`.
-pub fn motion_summary(spec: &crate::kinematics::motion::MotionSpec) -> String {
+pub fn motion_summary(spec: &crate::motion::MotionSpec) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,

@@ -90,13 +90,13 @@ impl SimConfig {
         SimConfig::from_ron(&crate::error::read_text(path)?).map_err(|e| {
             crate::Error::InvalidFile {
                 path: path.to_path_buf(),
-                reason: e.0,
+                reason: e.to_string(),
             }
         })
     }
 
     pub fn from_ron(text: &str) -> Result<SimConfig, ConfigError> {
-        let c: SimConfig = ron::from_str(text).map_err(|e| ConfigError(e.to_string()))?;
+        let c: SimConfig = ron::from_str(text).map_err(ConfigError::Syntax)?;
         c.check()?;
         Ok(c)
     }
@@ -104,16 +104,17 @@ impl SimConfig {
     /// Checks the numbers (finite gravity, a positive finite reserve cost).
     pub fn check(&self) -> Result<(), ConfigError> {
         if !self.gravity.iter().all(|g| g.is_finite()) {
-            return Err(ConfigError(format!(
-                "gravity {:?} must be three finite numbers",
-                self.gravity
-            )));
+            return Err(ConfigError::Invalid {
+                setting: "gravity",
+                reason: format!("{:?} must be three finite numbers", self.gravity),
+            });
         }
         if let Some(c) = self.reserve_cost {
             if !(c.is_finite() && c > 0.0) {
-                return Err(ConfigError(format!(
-                    "reserve_cost {c} must be a positive number (or None for no reserves)"
-                )));
+                return Err(ConfigError::Invalid {
+                    setting: "reserve_cost",
+                    reason: format!("{c} must be a positive number (or None for no reserves)"),
+                });
             }
         }
         Ok(())
@@ -122,8 +123,18 @@ impl SimConfig {
 
 /// A configuration that cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("simulation config: {0}")]
-pub struct ConfigError(pub String);
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The RON text does not parse as a `SimConfig`.
+    #[error("simulation config: {0}")]
+    Syntax(ron::error::SpannedError),
+    /// A setting's value cannot be used.
+    #[error("simulation config: {setting} {reason}")]
+    Invalid {
+        setting: &'static str,
+        reason: String,
+    },
+}
 
 /// A frame that cannot be simulated, naming the frame.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -143,11 +154,11 @@ pub enum SimError {
         time: f64,
         source: DynamicsError,
     },
-    #[error("frame {frame} (t = {time} s): the static problem is invalid: {message}")]
+    #[error("frame {frame} (t = {time} s): the static problem is invalid: {source}")]
     Problem {
         frame: usize,
         time: f64,
-        message: String,
+        source: manus_optim::ProblemError,
     },
 }
 
@@ -420,11 +431,12 @@ impl Simulator {
             source,
         })?;
         let t2 = Instant::now();
-        self.build_problem(q, qd).map_err(|e| SimError::Problem {
-            frame,
-            time,
-            message: e.to_string(),
-        })?;
+        self.build_problem(q, qd)
+            .map_err(|source| SimError::Problem {
+                frame,
+                time,
+                source,
+            })?;
         self.stage.solve(&mut self.problem, &mut self.solution);
         let t3 = Instant::now();
         self.activations_and_strains();

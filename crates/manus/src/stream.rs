@@ -47,9 +47,10 @@ impl Stream {
     ) -> Result<Self, SimError> {
         let model: Arc<Model> = model.into();
         if !(rate.is_finite() && rate > 0.0) {
-            return Err(SimError::Config(ConfigError(format!(
-                "--rate {rate}: the rate must be a positive number of frames per second"
-            ))));
+            return Err(SimError::Config(ConfigError::Invalid {
+                setting: "rate",
+                reason: format!("{rate} must be a positive number of frames per second"),
+            }));
         }
         let n = model.n_dof();
         Ok(Stream {

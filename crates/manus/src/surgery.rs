@@ -128,8 +128,8 @@ impl Procedure {
         }
     }
 
-    pub fn from_ron(text: &str) -> Result<Procedure, String> {
-        ron::from_str(text).map_err(|e| e.to_string())
+    pub fn from_ron(text: &str) -> Result<Procedure, ron::error::SpannedError> {
+        ron::from_str(text)
     }
 
     /// (donor, recipient) of each transfer, in order.
@@ -166,7 +166,7 @@ pub fn tension_slack_length(spec: &AnatomySpec, t: &Tension) -> Result<f64, Stri
     let m = model
         .muscle_id(&t.muscle)
         .ok_or_else(|| format!("no muscle `{}`", t.muscle))?;
-    let q = posture(&model, &t.posture)?;
+    let q = posture(&model, &t.posture).map_err(|e| e.to_string())?;
     let mut data = KinematicsData::new(&model);
     forward(&model, &mut data, &q).map_err(|e| e.to_string())?;
     muscle_paths(&model, &mut data);
@@ -183,9 +183,12 @@ pub fn tension_slack_length(spec: &AnatomySpec, t: &Tension) -> Result<f64, Stri
 }
 
 /// DoF angles in degrees over the neutral posture, each checked against the model.
-pub fn posture(model: &Model, degrees: &BTreeMap<String, f64>) -> Result<Vec<f64>, String> {
+pub fn posture(
+    model: &Model,
+    degrees: &BTreeMap<String, f64>,
+) -> Result<Vec<f64>, crate::posture::PostureSpecError> {
     let text: Vec<String> = degrees.iter().map(|(k, v)| format!("{k}={v}")).collect();
-    crate::posture::parse_assignments(model, &text.join(",")).map_err(|e| e.to_string())
+    crate::posture::parse_assignments(model, &text.join(","))
 }
 
 /// The three models of a study.
@@ -223,10 +226,20 @@ pub fn models(original: &AnatomySpec, procedure: &Procedure) -> Result<Models, S
 pub enum StudyError {
     #[error(transparent)]
     Surgery(#[from] SurgeryError),
-    #[error("the {which} model: {message}")]
+    #[error("the {which} model: {source}")]
     Model {
         which: &'static str,
-        message: String,
+        source: crate::anatomy::ModelError,
+    },
+    #[error("the {which} model: {source}")]
+    Config {
+        which: &'static str,
+        source: crate::simulate::ConfigError,
+    },
+    /// The neutral posture does not fit a model of the study (its report's moment arms).
+    #[error("the report's moment arms at the neutral posture: {source}")]
+    Posture {
+        source: crate::kinematics::PostureError,
     },
     #[error("simulating the {which} model: {source}")]
     Simulate {
@@ -268,15 +281,9 @@ pub fn run(
         ("lesioned", &models.lesioned),
         ("transferred", &models.transferred),
     ] {
-        let model = compile(spec).map_err(|e| StudyError::Model {
-            which,
-            message: e.to_string(),
-        })?;
-        let mut sim =
-            Simulator::new(model.clone(), config.clone()).map_err(|e| StudyError::Model {
-                which,
-                message: e.to_string(),
-            })?;
+        let model = compile(spec).map_err(|source| StudyError::Model { which, source })?;
+        let mut sim = Simulator::new(model.clone(), config.clone())
+            .map_err(|source| StudyError::Config { which, source })?;
         let trial = sim
             .run(motion)
             .map_err(|source| StudyError::Simulate { which, source })?;
@@ -334,9 +341,12 @@ pub fn verdicts(arms: &[Arm]) -> Vec<(String, [f64; 3], Verdict)> {
 }
 
 /// Moment arms [m] of every muscle at posture `q`, n_dof x n_muscles.
-fn moment_arms(model: &Model, q: &[f64]) -> Result<nalgebra::DMatrix<f64>, String> {
+fn moment_arms(
+    model: &Model,
+    q: &[f64],
+) -> Result<nalgebra::DMatrix<f64>, crate::kinematics::PostureError> {
     let mut data = KinematicsData::new(model);
-    forward(model, &mut data, q).map_err(|e| e.to_string())?;
+    forward(model, &mut data, q)?;
     muscle_paths(model, &mut data);
     Ok(data.moment_arm().clone())
 }
@@ -491,10 +501,7 @@ pub fn study_files(
             !affected.is_empty(),
             &diagnoses,
         )
-        .map_err(|message| StudyError::Model {
-            which: "original",
-            message,
-        })?
+        .map_err(|source| StudyError::Posture { source })?
         .into(),
     ));
     Ok(files)
@@ -507,7 +514,7 @@ fn report(
     verdicts: &[(String, [f64; 3], Verdict)],
     reserve_plot: bool,
     diagnoses: &[Vec<ReserveDiagnosis>],
-) -> Result<String, String> {
+) -> Result<String, crate::kinematics::PostureError> {
     let mut s = String::new();
     let original = &arms[0].model;
     let motion = &arms[0].trial.name;

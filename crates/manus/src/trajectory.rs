@@ -9,8 +9,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::anatomy::Model;
-use crate::kinematics::motion::Motion;
 use crate::kinematics::ExternalLoad;
+use crate::motion::Motion;
 use crate::sto::StoTable;
 
 /// Frames of a movement, ready for the pipeline.

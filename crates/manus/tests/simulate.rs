@@ -795,8 +795,8 @@ fn free_strain_mode_keeps_the_forces_and_moves_only_the_strains_it_must() {
 /// none is added, and the ramp is half way at its midpoint.
 #[test]
 fn loads_files_add_the_loads_a_motion_would() {
-    use manus::kinematics::motion::{LoadSpec, MotionSpec};
     use manus::loads::LoadsFile;
+    use manus::motion::{LoadSpec, MotionSpec};
     let model = default_model();
     let text = r#"(loads: {"press": (load: SiteForce(site: "IFtip", force: (0.0, 0.0, -3.0)), ramp: 0.0)})"#;
     let loads = LoadsFile::from_ron(text).unwrap().resolve(&model).unwrap();
@@ -809,7 +809,7 @@ fn loads_files_add_the_loads_a_motion_would() {
         LoadSpec::SiteForce {
             site: "IFtip".into(),
             force: [0.0, 0.0, -3.0],
-            frame: manus::kinematics::motion::FrameSpec::World,
+            frame: manus::motion::FrameSpec::World,
         },
     );
     let hold = MotionSpec {
@@ -873,7 +873,8 @@ fn loads_files_add_the_loads_a_motion_would() {
         let err = LoadsFile::from_ron(bad)
             .unwrap()
             .resolve(&model)
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(err.contains(needle), "{err}");
     }
 }

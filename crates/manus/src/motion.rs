@@ -10,11 +10,11 @@
 
 use std::collections::BTreeMap;
 
-use manus_anatomy::Model;
+use crate::anatomy::Model;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::{ExternalLoad, LoadFrame};
+use crate::kinematics::{ExternalLoad, LoadFrame};
 
 /// The default sampling step [s] (the paper's, section 3.2).
 pub const DEFAULT_DT: f64 = 0.01;
@@ -202,7 +202,7 @@ pub struct MotionSample {
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
     pub qdd: Vec<f64>,
-    /// The loads at this time (scaled), ready for [`crate::inverse_dynamics`].
+    /// The loads at this time (scaled), ready for [`crate::kinematics::inverse_dynamics`].
     pub loads: Vec<ExternalLoad>,
 }
 

@@ -10,17 +10,17 @@
 //! force through the Hill model); and for the cubic and min/max criteria the interior-point
 //! solver (and, on open-close, clarabel's formulation of them, built per frame). Criterion times whole trajectories; the per-frame median and
 //! p99 are printed from a separate timed pass. Run:
-//! `cargo bench -p manus-optim --bench static_optimisation`.
+//! `cargo bench -p manus --bench static_optimisation`.
 
 use std::path::Path;
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use manus_kinematics::motion::{Motion, MotionSpec};
-use manus_kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
-use manus_muscle::{MuscleConstants, MuscleParams};
-use manus_optim::activation::{activation_strain, MuscleActivation};
-use manus_optim::{
+use manus::kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
+use manus::motion::{Motion, MotionSpec};
+use manus::muscle::{MuscleConstants, MuscleParams};
+use manus::optim::activation::{activation_strain, MuscleActivation};
+use manus::optim::{
     clarabel_solve_criterion, ClarabelSolver, Criterion as Criterion_, DualSolver, InteriorSolver,
     StaticProblem, StaticSolution,
 };
@@ -35,7 +35,7 @@ struct Trajectory {
 }
 
 fn open_close() -> Trajectory {
-    let model = manus_anatomy::default_model();
+    let model = manus::anatomy::default_model();
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/motions/open-close.ron"),
     )
@@ -59,7 +59,7 @@ fn open_close() -> Trajectory {
             f_max.clone(),
         )
         .expect("valid");
-        frames.push(p.with_reserves(manus_optim::DEFAULT_RESERVE_COST));
+        frames.push(p.with_reserves(manus::optim::DEFAULT_RESERVE_COST));
         lengths.push(kin.muscle_length().to_vec());
     }
     let params = (0..model.n_muscles())
@@ -112,7 +112,7 @@ fn random() -> Trajectory {
             let tau = &r * f;
             StaticProblem::paper(r, tau, f_max.clone())
                 .expect("valid")
-                .with_reserves(manus_optim::DEFAULT_RESERVE_COST)
+                .with_reserves(manus::optim::DEFAULT_RESERVE_COST)
         })
         .collect();
     Trajectory {
@@ -184,7 +184,7 @@ fn per_frame_table(t: &Trajectory) {
             method(t, &mut fast, &mut clar, &mut out, k);
             times.push(start.elapsed().as_secs_f64() * 1e6);
             iterations += out.iterations;
-            if matches!(out.status, manus_optim::Status::SolvedWithReserves { .. }) {
+            if matches!(out.status, manus::optim::Status::SolvedWithReserves { .. }) {
                 with_reserves += 1;
             }
         }
@@ -244,7 +244,7 @@ fn per_frame_table(t: &Trajectory) {
             MuscleActivation {
                 activation: 0.0,
                 strain: 0.0,
-                status: manus_muscle::InverseStatus::InvalidInput
+                status: manus::muscle::InverseStatus::InvalidInput
             };
             n
         ];

@@ -3,13 +3,13 @@
 
 use std::path::Path;
 
-use manus_anatomy::mjcf::{import_file, MjcfOptions};
-use manus_anatomy::{compile, Model};
-use manus_kinematics::motion::{Motion, MotionFault, MotionSpec};
-use manus_kinematics::{forward, inverse_dynamics, DynamicsData, ExternalLoad, KinematicsData};
+use manus::anatomy::mjcf::{import_file, MjcfOptions};
+use manus::anatomy::{compile, Model};
+use manus::kinematics::{forward, inverse_dynamics, DynamicsData, ExternalLoad, KinematicsData};
+use manus::motion::{Motion, MotionFault, MotionSpec};
 use nalgebra::Vector3;
 
-const DOFS: [&str; 24] = manus_anatomy::HAND24_DOFS;
+const DOFS: [&str; 24] = manus::anatomy::HAND24_DOFS;
 
 fn repo() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -152,7 +152,7 @@ fn a_motion_that_does_not_fit_reports_every_fault() {
         assert!(text.contains(needle), "no `{needle}` in: {text}");
     }
     // The two-link test model has none of the hand's DoF.
-    let two_link = manus_anatomy::load(&repo().join("fixtures/models/test/two_link_finger.ron"))
+    let two_link = manus::anatomy::load(&repo().join("fixtures/models/test/two_link_finger.ron"))
         .unwrap()
         .1;
     let err = Motion::compile(&spec("open-close"), &two_link).unwrap_err();
