@@ -150,6 +150,18 @@ pub enum Command {
         #[arg(long, value_name = "FILE.ron")]
         loads: Option<PathBuf>,
     },
+    /// Run a study of many jobs (a model, operations on it, a movement, a config) on all cores:
+    /// one file per job in DIR (`<name>.json`: summary and arrays), a summary.csv of all, and
+    /// jobs already finished in DIR skipped (a re-run resumes). See `manus::batch` for the
+    /// job file's format.
+    Batch {
+        /// The RON job file.
+        #[arg(long, value_name = "FILE.ron")]
+        jobs: PathBuf,
+        /// Folder for the job files and summary.csv.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Latency of every stage on this machine, and the fast static solver against clarabel.
     Bench {
         #[command(flatten)]

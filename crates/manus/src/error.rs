@@ -85,6 +85,8 @@ pub enum Error {
     Stream(#[from] StreamError),
     #[error(transparent)]
     ForceSet(#[from] ForceSetQueryError),
+    #[error(transparent)]
+    Jobs(#[from] crate::batch::JobError),
     /// A name (of a muscle, a DoF, a site) the model does not have.
     #[error("no {what} named `{name}`; the model's {what}s are: {known}")]
     UnknownName {

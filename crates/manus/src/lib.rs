@@ -14,6 +14,7 @@ pub use manus_kinematics as kinematics;
 pub use manus_muscle as muscle;
 pub use manus_optim as optim;
 
+pub mod batch;
 pub mod bench;
 pub mod error;
 pub mod force_set;

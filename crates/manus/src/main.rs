@@ -19,8 +19,7 @@ use manus::motion::MotionSpec;
 use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::output::write_atomic;
-use manus::results::{result_files_diagnosed, write_files, ResultOptions};
-use manus::simulate::{diagnose_reserves, MAX_DIAGNOSED_FRAMES};
+use manus::results::{write_files, ResultOptions};
 use manus::simulate::{BoundsMode, SimConfig, Simulator, SolverKind};
 use manus::sto::StoTable;
 use manus::trajectory::{joint_torques, Trajectory};
@@ -228,9 +227,8 @@ fn run(cli: Cli) -> Result<(), Error> {
                 muscles,
                 model_origin: loaded.origin.clone(),
             };
-            let diagnoses = diagnose_reserves(model, &config, &trial, MAX_DIAGNOSED_FRAMES);
-            let files = result_files_diagnosed(model, &config, &trial, &options, &diagnoses)?;
-            let written = write_files(&out, &files)?;
+            let (written, diagnoses) =
+                manus::results::write_simulation(&out, model, &config, &trial, &options)?;
             print!(
                 "{}",
                 report::simulation_summary(model, &trial, &written, &diagnoses)
@@ -255,6 +253,59 @@ fn run(cli: Cli) -> Result<(), Error> {
             let (stdin, stdout) = (std::io::stdin().lock(), std::io::stdout().lock());
             manus::stream::run(model, config, rate, loads, stdin, stdout)?;
             Ok(())
+        }
+        Command::Batch { jobs, out } => {
+            let file = manus::batch::JobFile::read(&jobs)?;
+            let total = file.jobs.len();
+            let bar = std::io::IsTerminal::is_terminal(&std::io::stderr()).then(|| {
+                let bar = indicatif::ProgressBar::new(total as u64);
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{spinner} {pos}/{len} jobs [{elapsed_precise}, {eta} left] {wide_bar}",
+                    )
+                    .expect("a valid progress template"),
+                );
+                bar
+            });
+            let outcomes = manus::batch::run_batch(&out, &file.jobs, &|done, _| {
+                if let Some(b) = &bar {
+                    b.set_position(done as u64);
+                }
+            });
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            write_file(
+                &out.join("summary.csv"),
+                manus::batch::summary_csv(&outcomes).as_bytes(),
+            )?;
+            let failed: Vec<&manus::batch::Outcome> =
+                outcomes.iter().filter(|o| o.result.is_err()).collect();
+            let resumed = outcomes
+                .iter()
+                .filter(|o| matches!(o.result, Ok((_, true))))
+                .count();
+            println!(
+                "{total} jobs: {} run, {resumed} already finished, {} failed",
+                total - resumed - failed.len(),
+                failed.len()
+            );
+            for o in &failed {
+                if let Err(e) = &o.result {
+                    eprintln!("job `{}`: {e}", o.name);
+                }
+            }
+            match failed.iter().find_map(|o| o.result.as_ref().err()) {
+                None => Ok(()),
+                Some(_) => Err(Error::invalid_value(
+                    "--jobs",
+                    format!(
+                        "{} of {total} jobs failed (above); the others are in {}",
+                        failed.len(),
+                        out.display()
+                    ),
+                )),
+            }
         }
         Command::Bench {
             source,

@@ -348,6 +348,26 @@ pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> Result<Vec<PathBu
     Ok(written)
 }
 
+/// What `manus simulate` does after the run: diagnoses the frames that needed reserves
+/// (at most [`crate::simulate::MAX_DIAGNOSED_FRAMES`]) and writes every result file of the
+/// trial into `out`. Returns the files written and the diagnoses (for a summary).
+pub fn write_simulation(
+    out: &Path,
+    model: &Model,
+    config: &SimConfig,
+    trial: &Trial,
+    options: &ResultOptions,
+) -> Result<(Vec<PathBuf>, Vec<ReserveDiagnosis>), crate::Error> {
+    let diagnoses = crate::simulate::diagnose_reserves(
+        model,
+        config,
+        trial,
+        crate::simulate::MAX_DIAGNOSED_FRAMES,
+    );
+    let files = result_files_diagnosed(model, config, trial, options, &diagnoses)?;
+    Ok((write_files(out, &files)?, diagnoses))
+}
+
 /// One line per frame that used reserves (or was infeasible without them): the gap to what the
 /// muscles can make, the certified lower bounds on any reserve (with the muscles as they are,
 /// and a thousand times stronger), the shortfall |tau - R F| of the frame's forces (the reserve

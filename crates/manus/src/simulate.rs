@@ -84,8 +84,7 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
-    /// Parses a RON configuration; missing fields take their defaults.
-    /// Reads a RON config file.
+    /// Reads a RON config file ([`SimConfig::from_ron`]).
     pub fn read(path: &std::path::Path) -> Result<SimConfig, crate::Error> {
         SimConfig::from_ron(&crate::error::read_text(path)?).map_err(|e| {
             crate::Error::InvalidFile {
@@ -95,6 +94,7 @@ impl SimConfig {
         })
     }
 
+    /// Parses a RON configuration; missing fields take their defaults.
     pub fn from_ron(text: &str) -> Result<SimConfig, ConfigError> {
         let c: SimConfig = ron::from_str(text).map_err(ConfigError::Syntax)?;
         c.check()?;

@@ -607,3 +607,46 @@ fn a_model_file_that_is_not_utf8_is_exit_2_and_a_missing_one_exit_1() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn batch_runs_every_job_reports_a_failing_one_and_resumes() {
+    let dir = fresh_dir("batch");
+    std::fs::create_dir_all(&dir).unwrap();
+    let jobs = dir.join("jobs.ron");
+    std::fs::write(
+        &jobs,
+        r#"(jobs: [
+            (name: "base", motion: "pinch"),
+            (name: "weak-fdp2", motion: "pinch", operations: [Scale(muscle: "FDP2", factor: 0.8)], seed: Some(1)),
+            (name: "typo", motion: "pinch", operations: [Scale(muscle: "FDX2", factor: 0.8)]),
+        ])"#,
+    )
+    .unwrap();
+    let out_dir = dir.join("out");
+    let run = || {
+        manus(&[
+            "batch",
+            "--jobs",
+            jobs.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ])
+    };
+    let out = run();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("job `typo`"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(text(&out.stdout).contains("3 jobs: 2 run, 0 already finished, 1 failed"));
+    assert!(out_dir.join("base.json").exists() && out_dir.join("weak-fdp2.json").exists());
+    assert!(!out_dir.join("typo.json").exists());
+    let csv = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    assert!(csv.contains("\"typo\",failed"), "{csv}");
+    // A second run skips the finished jobs and tries the failed one again.
+    let out = run();
+    assert!(text(&out.stdout).contains("3 jobs: 0 run, 2 already finished, 1 failed"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

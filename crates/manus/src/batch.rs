@@ -1,0 +1,408 @@
+//! Batch studies: many jobs (a model, operations on it, a movement, a config), each simulated
+//! and summarised, each written to one file of its own. `manus batch --jobs FILE.ron` runs a
+//! job file on one machine (rayon); the Python module's `manus.batch` runs the same jobs on a
+//! Dask cluster through [`run_job_to`]. A finished job's file is what a re-run skips.
+//!
+//! A job file (RON):
+//! ```text
+//! (jobs: [
+//!     (name: "fds2-up", motion: "open-close", operations: [Scale(muscle: "FDS2", factor: 1.2)]),
+//!     (name: "hand42", model: Some("hand42"), motion: "pinch"),
+//! ])
+//! ```
+//! Each job's file `<name>.json` holds its summary (statuses, reserves, per-muscle peak and
+//! mean activation and peak force) and its arrays (time, activations and forces per frame, 7
+//! significant digits). It is written atomically, after the job has succeeded: a job whose
+//! file exists is finished.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::anatomy::surgery::Operation;
+use crate::error::{read_text, Error};
+use crate::motions::{self, TableOptions};
+use crate::simulate::{SimConfig, Simulator, Trial};
+use crate::source::ModelSource;
+
+/// One job of a study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Job {
+    /// Unique within the study: the job's file is `<name>.json` (letters, digits, `-`, `_`,
+    /// `.`).
+    pub name: String,
+    /// A built-in model's name or a RON model file; the default model (hand38) if absent.
+    #[serde(default)]
+    pub model: Option<String>,
+    /// Operations applied to the model first (scale, disable, transfer, tension).
+    #[serde(default)]
+    pub operations: Vec<Operation>,
+    /// A built-in movement or a motion file.
+    pub motion: String,
+    /// The simulation config (defaults where absent).
+    #[serde(default)]
+    pub config: SimConfig,
+    /// The seed the study drew this job with (recorded, not used: a job is deterministic).
+    #[serde(default)]
+    pub seed: Option<u64>,
+}
+
+/// A job file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobFile {
+    pub jobs: Vec<Job>,
+}
+
+/// A job file that cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum JobError {
+    #[error("{0}")]
+    Syntax(ron::error::SpannedError),
+    #[error("job {index}: the name `{name}` is not usable as a file name (letters, digits, `-`, `_`, `.`; not empty)")]
+    BadName { index: usize, name: String },
+    #[error("job name `{name}` is used twice (jobs {first} and {second}); each job needs its own")]
+    Duplicate {
+        name: String,
+        first: usize,
+        second: usize,
+    },
+}
+
+impl JobFile {
+    /// Parses a RON job file and checks its names.
+    pub fn from_ron(text: &str) -> Result<JobFile, JobError> {
+        let file: JobFile = ron::from_str(text).map_err(JobError::Syntax)?;
+        check_names(&file.jobs)?;
+        Ok(file)
+    }
+
+    /// Reads a RON job file.
+    pub fn read(path: &Path) -> Result<JobFile, Error> {
+        JobFile::from_ron(&read_text(path)?).map_err(|e| Error::InvalidFile {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })
+    }
+}
+
+/// Checks that every job's name is a usable, unique file name.
+pub fn check_names(jobs: &[Job]) -> Result<(), JobError> {
+    let mut seen = BTreeMap::new();
+    for (index, job) in jobs.iter().enumerate() {
+        let ok = !job.name.is_empty()
+            && !job.name.starts_with('.')
+            && job
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+        if !ok {
+            return Err(JobError::BadName {
+                index,
+                name: job.name.clone(),
+            });
+        }
+        if let Some(first) = seen.insert(job.name.clone(), index) {
+            return Err(JobError::Duplicate {
+                name: job.name.clone(),
+                first,
+                second: index,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// What a job produced, in its file and in a study's summary table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobSummary {
+    pub name: String,
+    pub model: String,
+    pub motion: String,
+    pub frames: usize,
+    /// Frames per static status.
+    pub statuses: BTreeMap<String, usize>,
+    pub frames_with_reserves: usize,
+    /// Per DoF with a reserve above the threshold, its largest |reserve| [N m].
+    pub largest_reserve_nm: BTreeMap<String, f64>,
+    /// Per muscle: the largest activation over the movement.
+    pub peak_activation: BTreeMap<String, f64>,
+    /// Per muscle: the mean activation over the movement.
+    pub mean_activation: BTreeMap<String, f64>,
+    /// Per muscle: the largest force [N].
+    pub peak_force_n: BTreeMap<String, f64>,
+    pub seed: Option<u64>,
+}
+
+/// A job's summary and per-frame arrays, as its file holds them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobRecord {
+    pub summary: JobSummary,
+    pub muscles: Vec<String>,
+    pub time: Vec<f64>,
+    /// [frame][muscle]
+    pub activations: Vec<Vec<f64>>,
+    /// [frame][muscle] [N]
+    pub forces: Vec<Vec<f64>>,
+}
+
+/// Runs one job: loads its model, applies its operations, simulates its movement.
+pub fn run_job(job: &Job) -> Result<(JobSummary, Trial, Vec<String>), Error> {
+    let source = match &job.model {
+        None => ModelSource::Default,
+        Some(m) => ModelSource::file_or_builtin(Path::new(m)),
+    };
+    let loaded = source.load()?;
+    let (model, name) = if job.operations.is_empty() {
+        let name = loaded.model.name().to_string();
+        (loaded.model, name)
+    } else {
+        let spec = crate::surgery::operate(&loaded.spec, &job.operations)?;
+        let model = crate::anatomy::compile(&spec).map_err(|source| Error::InvalidModel {
+            origin: format!("job `{}` after its operations", job.name),
+            source,
+        })?;
+        let name = model.name().to_string();
+        (std::sync::Arc::new(model), name)
+    };
+    let t = motions::load(&job.motion, &model, TableOptions::default())?;
+    let mut sim = Simulator::new(std::sync::Arc::clone(&model), job.config.clone())?;
+    let trial = sim.run(&t)?;
+    let muscles = model.muscle_name().to_vec();
+    let dofs = model.joint_name();
+    let per_muscle = |f: &dyn Fn(usize) -> f64| -> BTreeMap<String, f64> {
+        muscles
+            .iter()
+            .enumerate()
+            .map(|(i, m)| (m.clone(), f(i)))
+            .collect()
+    };
+    let frames = &trial.frames;
+    let n = frames.len().max(1) as f64;
+    let summary = JobSummary {
+        name: job.name.clone(),
+        model: name,
+        motion: trial.name.clone(),
+        frames: frames.len(),
+        statuses: trial
+            .status_counts()
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
+        frames_with_reserves: trial.frames_with_reserves(),
+        largest_reserve_nm: dofs
+            .iter()
+            .zip(trial.largest_reserve())
+            .filter(|(_, r)| r.abs() > manus_optim::RESERVE_THRESHOLD)
+            .map(|(d, r)| (d.clone(), r.abs()))
+            .collect(),
+        peak_activation: per_muscle(&|i| {
+            frames.iter().map(|f| f.activation[i]).fold(0.0, f64::max)
+        }),
+        mean_activation: per_muscle(&|i| frames.iter().map(|f| f.activation[i]).sum::<f64>() / n),
+        peak_force_n: per_muscle(&|i| frames.iter().map(|f| f.force[i]).fold(0.0, f64::max)),
+        seed: job.seed,
+    };
+    Ok((summary, trial, muscles))
+}
+
+/// 7 significant digits: what a job file keeps of each number.
+fn round7(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    format!("{x:.6e}").parse().unwrap_or(x)
+}
+
+/// The path of a job's file in `dir`.
+pub fn job_path(dir: &Path, name: &str) -> PathBuf {
+    dir.join(format!("{name}.json"))
+}
+
+/// Runs `job` and writes its file into `dir` (atomically); returns its summary. A job whose
+/// file is already there is not run again: its summary is read back (`resumed` says which).
+pub fn run_job_to(dir: &Path, job: &Job) -> Result<(JobSummary, bool), Error> {
+    let path = job_path(dir, &job.name);
+    if path.exists() {
+        let text = read_text(&path)?;
+        if let Ok(record) = serde_json::from_str::<JobRecord>(&text) {
+            if record.summary.name == job.name {
+                return Ok((record.summary, true));
+            }
+        }
+        // A file that is not this job's record is run again and replaced.
+    }
+    let (summary, trial, muscles) = run_job(job)?;
+    let record = JobRecord {
+        summary: summary.clone(),
+        muscles,
+        time: trial.frames.iter().map(|f| f.time).collect(),
+        activations: trial
+            .frames
+            .iter()
+            .map(|f| f.activation.iter().map(|&a| round7(a)).collect())
+            .collect(),
+        forces: trial
+            .frames
+            .iter()
+            .map(|f| f.force.iter().map(|&x| round7(x)).collect())
+            .collect(),
+    };
+    let text = serde_json::to_string(&record).expect("a job record serialises");
+    crate::output::write_atomic(&path, text.as_bytes())?;
+    Ok((summary, false))
+}
+
+/// What happened to one job of a batch.
+#[derive(Debug)]
+pub struct Outcome {
+    pub name: String,
+    /// The summary, whether it was `resumed` (read from an earlier run's file), or the error.
+    pub result: Result<(JobSummary, bool), Error>,
+}
+
+/// Runs every job into `dir` on all cores (rayon), skipping those already finished; a failing
+/// job is reported and the others go on. `progress` is called after each job with (done,
+/// total). Outcomes are in job order.
+pub fn run_batch(
+    dir: &Path,
+    jobs: &[Job],
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Vec<Outcome> {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let done = AtomicUsize::new(0);
+    jobs.par_iter()
+        .map(|job| {
+            let result = run_job_to(dir, job);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, jobs.len());
+            Outcome {
+                name: job.name.clone(),
+                result,
+            }
+        })
+        .collect()
+}
+
+/// One CSV line per job: name, status (ok, resumed or failed), model, motion, frames, frames
+/// with reserves, the largest activation over all muscles and which muscle, and the error.
+pub fn summary_csv(outcomes: &[Outcome]) -> String {
+    let quote = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+    let mut out = String::from(
+        "name,status,model,motion,frames,frames_with_reserves,peak_activation,peak_muscle,error\n",
+    );
+    for o in outcomes {
+        let line = match &o.result {
+            Ok((s, resumed)) => {
+                let (muscle, peak) = s
+                    .peak_activation
+                    .iter()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .map(|(m, a)| (m.as_str(), *a))
+                    .unwrap_or(("", 0.0));
+                format!(
+                    "{},{},{},{},{},{},{peak:.6},{muscle},",
+                    quote(&o.name),
+                    if *resumed { "resumed" } else { "ok" },
+                    quote(&s.model),
+                    quote(&s.motion),
+                    s.frames,
+                    s.frames_with_reserves
+                )
+            }
+            Err(e) => format!("{},failed,,,,,,,{}", quote(&o.name), quote(&e.to_string())),
+        };
+        out.push_str(&line);
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_must_be_file_names_and_unique() {
+        let job = |name: &str| Job {
+            name: name.into(),
+            model: None,
+            operations: Vec::new(),
+            motion: "pinch".into(),
+            config: SimConfig::default(),
+            seed: None,
+        };
+        assert!(check_names(&[job("a-1"), job("b_2.x")]).is_ok());
+        assert!(matches!(
+            check_names(&[job("../x")]),
+            Err(JobError::BadName { index: 0, .. })
+        ));
+        assert!(matches!(
+            check_names(&[job("a"), job("a")]),
+            Err(JobError::Duplicate {
+                first: 0,
+                second: 1,
+                ..
+            })
+        ));
+        assert!(matches!(
+            check_names(&[job("")]),
+            Err(JobError::BadName { .. })
+        ));
+    }
+
+    #[test]
+    fn a_job_file_parses_with_defaults() {
+        let file = JobFile::from_ron(
+            r#"(jobs: [(name: "up", motion: "pinch", operations: [Scale(muscle: "FDS2", factor: 1.2)], seed: Some(3))])"#,
+        )
+        .unwrap();
+        assert_eq!(file.jobs[0].config, SimConfig::default());
+        assert_eq!(file.jobs[0].seed, Some(3));
+        assert!(JobFile::from_ron("(jobs: [(name: \"x\")])").is_err());
+    }
+
+    #[test]
+    fn a_job_runs_once_and_resumes_from_its_file() {
+        let dir = std::env::temp_dir().join(format!("manus-batch-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let job = Job {
+            name: "weak-fds2".into(),
+            model: None,
+            operations: vec![Operation::Scale {
+                muscle: "FDS2".into(),
+                factor: 0.8,
+            }],
+            motion: "pinch".into(),
+            config: SimConfig::default(),
+            seed: Some(7),
+        };
+        let (first, resumed) = run_job_to(&dir, &job).unwrap();
+        assert!(!resumed);
+        assert_eq!(first.frames, 201);
+        let (again, resumed) = run_job_to(&dir, &job).unwrap();
+        assert!(resumed);
+        assert_eq!(again, first);
+        let record: JobRecord =
+            serde_json::from_str(&std::fs::read_to_string(job_path(&dir, "weak-fds2")).unwrap())
+                .unwrap();
+        assert_eq!(record.activations.len(), 201);
+        assert_eq!(record.muscles.len(), 38);
+        // An unknown muscle fails the job with an input error and writes nothing.
+        let bad = Job {
+            name: "bad".into(),
+            operations: vec![Operation::Scale {
+                muscle: "XYZ".into(),
+                factor: 2.0,
+            }],
+            ..job
+        };
+        let err = run_job_to(&dir, &bad).unwrap_err();
+        assert_eq!(err.kind(), crate::ErrorKind::Input, "{err}");
+        assert!(!job_path(&dir, "bad").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
