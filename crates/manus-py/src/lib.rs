@@ -82,8 +82,9 @@ fn rows(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> PyResult<Vec<Vec
     let v = a.as_array();
     if v.ncols() != n {
         return Err(value_error(format!(
-            "{what}: shape {:?}, expected (frames, {n}): one column per DoF",
-            v.shape()
+            "{what}: shape ({}, {}), expected (frames, {n}): one column per DoF",
+            v.nrows(),
+            v.ncols()
         )));
     }
     let mut out = Vec::with_capacity(v.nrows());
@@ -174,6 +175,24 @@ struct Model {
 impl Model {
     fn rs(&self) -> &Arc<RsModel> {
         &self.loaded.model
+    }
+
+    fn with_operations(&self, ops: &[manus::anatomy::surgery::Operation]) -> PyResult<Model> {
+        let spec = manus::surgery::operate(&self.loaded.spec, ops).map_err(|e| py_err(e.into()))?;
+        let model = manus::anatomy::compile(&spec).map_err(|source| {
+            py_err(Error::InvalidModel {
+                origin: self.loaded.origin.clone(),
+                source,
+            })
+        })?;
+        Ok(Model {
+            loaded: LoadedModel {
+                spec,
+                model: Arc::new(model),
+                origin: format!("{} after {} operation(s)", self.loaded.origin, ops.len()),
+                warnings: self.loaded.warnings.clone(),
+            },
+        })
     }
 
     fn from_source(source: ModelSource) -> PyResult<Model> {
@@ -391,6 +410,25 @@ impl Model {
         } else {
             Ok(matrix(py, tau.into_iter(), n).into_any())
         }
+    }
+
+    /// A new model: this one after surgical `operations`, a RON list such as
+    /// `[Scale(muscle: "FDS2", factor: 1.2), Disable(muscle: "EPL")]` (Scale, Disable,
+    /// Transfer, Tension; see fixtures/transfers/README.md).
+    fn operate(&self, operations: &str) -> PyResult<Model> {
+        let ops: Vec<manus::anatomy::surgery::Operation> =
+            ron::from_str(operations).map_err(|e| value_error(format!("operations: {e}")))?;
+        self.with_operations(&ops)
+    }
+
+    /// A new model with each named muscle's f_max multiplied by its factor (> 0), e.g.
+    /// {"FDS2": 1.2, "EDC": 0.8}.
+    fn scale_fmax(&self, factors: std::collections::BTreeMap<String, f64>) -> PyResult<Model> {
+        let ops: Vec<_> = factors
+            .into_iter()
+            .map(|(muscle, factor)| manus::anatomy::surgery::Operation::Scale { muscle, factor })
+            .collect();
+        self.with_operations(&ops)
     }
 
     fn __repr__(&self) -> String {
@@ -725,6 +763,12 @@ impl Frame {
     fn status(&self) -> &'static str {
         status_name(&self.frame.status)
     }
+    /// Time the Rust pipeline took for this frame [s] (all stages; the rest of a `step` call
+    /// is the Python binding's overhead).
+    #[getter]
+    fn compute_seconds(&self) -> f64 {
+        self.frame.times.total().as_secs_f64()
+    }
     fn __repr__(&self) -> String {
         format!(
             "<manus.Frame t = {} s: {}>",
@@ -944,6 +988,30 @@ fn emg_activations<'py>(
     ))
 }
 
+/// Runs one batch job (a dict or JSON text with the fields of a `manus batch` job: name,
+/// model, operations (RON text of a list, or a list of RON strings), motion, config, seed)
+/// into folder `out`, unless its file `<name>.json` is already there. Returns (summary as JSON
+/// text, resumed). Runs without the GIL; used by `manus.batch` on Dask workers.
+#[pyfunction]
+fn run_job(py: Python<'_>, job_json: &str, out: PathBuf) -> PyResult<(String, bool)> {
+    let mut value: serde_json::Value =
+        serde_json::from_str(job_json).map_err(|e| value_error(format!("job: {e}")))?;
+    // Operations may be given as RON text (as in a job file) instead of JSON.
+    if let Some(text) = value.get("operations").and_then(|v| v.as_str()) {
+        let ops: Vec<manus::anatomy::surgery::Operation> =
+            ron::from_str(text).map_err(|e| value_error(format!("job operations: {e}")))?;
+        value["operations"] = serde_json::to_value(ops).expect("operations serialise");
+    }
+    let job: manus::batch::Job =
+        serde_json::from_value(value).map_err(|e| value_error(format!("job: {e}")))?;
+    manus::batch::check_names(std::slice::from_ref(&job)).map_err(|e| py_err(e.into()))?;
+    let (summary, resumed) = py
+        .detach(|| manus::batch::run_job_to(&out, &job))
+        .map_err(py_err)?;
+    let text = serde_json::to_string(&summary).expect("a summary serialises");
+    Ok((text, resumed))
+}
+
 /// The models shipped inside manus: (name, description).
 #[pyfunction]
 fn builtin_models() -> Vec<(&'static str, &'static str)> {
@@ -981,6 +1049,7 @@ fn _manus(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(builtin_models, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_motions, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_presets, m)?)?;
+    m.add_function(wrap_pyfunction!(run_job, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -17,6 +17,7 @@ recording into activations; `manus.batch` runs studies of many jobs on Dask. Err
 cannot be read or written.
 """
 
+from . import batch
 from ._manus import (
     Frame,
     Model,
@@ -39,6 +40,7 @@ __all__ = [
     "Simulator",
     "TransferStudy",
     "__version__",
+    "batch",
     "builtin_models",
     "builtin_motions",
     "emg_activations",
