@@ -530,11 +530,13 @@ impl SimulationResult {
         t.into_pyarray(py)
     }
 
+    /// Muscle names, the columns of every per-muscle array.
     #[getter]
     fn muscle_names(&self) -> Vec<String> {
         self.model.muscle_name().to_vec()
     }
 
+    /// DoF names, the columns of every per-DoF array.
     #[getter]
     fn dof_names(&self) -> Vec<String> {
         self.model.joint_name().to_vec()
@@ -724,6 +726,7 @@ struct Frame {
 
 #[pymethods]
 impl Frame {
+    /// Frame time [s].
     #[getter]
     fn time(&self) -> f64 {
         self.frame.time
@@ -914,36 +917,28 @@ fn transfer(
 ) -> PyResult<TransferStudy> {
     use manus::surgery;
     let config = config_from(config)?;
-    let procedure = match (preset, donor, recipient) {
-        (Some(name), None, None) => surgery::preset(&name).ok_or_else(|| {
-            let known: Vec<&str> = surgery::PRESETS.iter().map(|p| p.0).collect();
-            value_error(format!(
-                "no procedure named `{name}`; the built-in ones are: {}",
-                known.join(", ")
-            ))
-        })?,
-        (None, Some(donor), Some(recipient)) => {
-            let motion = motion
+    let custom = match (donor, recipient) {
+        (Some(donor), Some(recipient)) => Some(surgery::CustomTransfer {
+            donor,
+            recipient,
+            cut,
+            join,
+            via: via.unwrap_or_default(),
+            tension_posture: tension_posture.unwrap_or_default(),
+            tension_strain,
+            disable: disable.unwrap_or_default(),
+            motion: motion
                 .clone()
-                .ok_or_else(|| value_error("a custom transfer needs motion="))?;
-            surgery::Procedure::custom(surgery::CustomTransfer {
-                donor,
-                recipient,
-                cut,
-                join,
-                via: via.unwrap_or_default(),
-                tension_posture: tension_posture.unwrap_or_default(),
-                tension_strain,
-                disable: disable.unwrap_or_default(),
-                motion,
-            })
-        }
+                .ok_or_else(|| value_error("a custom transfer needs motion="))?,
+        }),
+        (None, None) => None,
         _ => {
             return Err(value_error(
-                "say which transfer: preset=NAME, or donor= and recipient= (not both)",
+                "a custom transfer needs both donor= and recipient=",
             ))
         }
     };
+    let procedure = surgery::choose(preset.as_deref(), custom).map_err(py_err)?;
     let spec = model.loaded.spec.clone();
     let rs = Arc::clone(model.rs());
     let motion_name = motion.unwrap_or_else(|| procedure.motion.clone());

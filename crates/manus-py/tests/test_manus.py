@@ -240,3 +240,16 @@ def test_step_overhead_is_measured_not_asserted(hand38):
     wall = clock.perf_counter() - start
     assert 0 < frame.compute_seconds <= wall
     assert math.isfinite(frame.compute_seconds)
+
+
+def test_every_public_object_says_what_it_does():
+    for name in manus.__all__:
+        obj = getattr(manus, name)
+        if name == "__version__":
+            continue
+        assert obj.__doc__ and obj.__doc__.strip(), name
+        if isinstance(obj, type):
+            for attr, member in vars(obj).items():
+                if attr.startswith("_") or not callable(getattr(member, "__get__", None)):
+                    continue
+                assert getattr(obj, attr).__doc__, f"{name}.{attr}"

@@ -430,3 +430,49 @@ impl ModelArgs {
         self.source().load()
     }
 }
+
+/// Applies the `simulate` command's solver options to `config` (a config file's, or the
+/// default).
+pub fn override_config(
+    config: &mut manus::simulate::SimConfig,
+    solver: Option<SolverArg>,
+    bounds: Option<BoundsArg>,
+    strain_mode: Option<StrainModeArg>,
+    criterion: Option<CriterionArg>,
+    no_reserves: bool,
+    reserve_cost: Option<f64>,
+) {
+    use manus::optim::{Criterion, StrainMode};
+    use manus::simulate::{BoundsMode, SolverKind};
+    if let Some(s) = solver {
+        config.solver = match s {
+            SolverArg::Fast => SolverKind::Fast,
+            SolverArg::Clarabel => SolverKind::Clarabel,
+        };
+    }
+    if let Some(b) = bounds {
+        config.bounds = match b {
+            BoundsArg::Muscle => BoundsMode::Muscle,
+            BoundsArg::Fmax => BoundsMode::Fmax,
+        };
+    }
+    if let Some(m) = strain_mode {
+        config.strain_mode = match m {
+            StrainModeArg::Kinematic => StrainMode::Kinematic,
+            StrainModeArg::Free => StrainMode::Free,
+        };
+    }
+    if let Some(c) = criterion {
+        config.criterion = match c {
+            CriterionArg::Quadratic => Criterion::Quadratic,
+            CriterionArg::Cubic => Criterion::Cubic,
+            CriterionArg::Minmax => Criterion::MinMax,
+        };
+    }
+    if no_reserves {
+        config.reserve_cost = None;
+    }
+    if let Some(c) = reserve_cost {
+        config.reserve_cost = Some(c);
+    }
+}

@@ -87,11 +87,13 @@ pub enum Error {
     ForceSet(#[from] ForceSetQueryError),
     #[error(transparent)]
     Jobs(#[from] crate::batch::JobError),
-    /// A name (of a muscle, a DoF, a site) the model does not have.
-    #[error("no {what} named `{name}`; the model's {what}s are: {known}")]
+    /// A name (of a muscle, a procedure) that is not there, with the ones that are.
+    #[error("no {what} named `{name}`; {known_as}: {known}")]
     UnknownName {
         what: &'static str,
         name: String,
+        /// What the list is ("the model's muscles are").
+        known_as: &'static str,
         known: String,
     },
     /// A file that cannot be read.

@@ -20,7 +20,7 @@ use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::output::write_atomic;
 use manus::results::{write_files, ResultOptions};
-use manus::simulate::{BoundsMode, SimConfig, Simulator, SolverKind};
+use manus::simulate::{SimConfig, Simulator};
 use manus::sto::StoTable;
 use manus::trajectory::{joint_torques, Trajectory};
 use manus::{moment_arms, plot, posture, render, report, Error};
@@ -89,48 +89,32 @@ fn run(cli: Cli) -> Result<(), Error> {
                 }
                 return Ok(());
             }
-            let procedure = match (preset, donor, recipient) {
-                (Some(name), _, _) => surgery::preset(&name).ok_or_else(|| {
-                    let known: Vec<&str> = surgery::PRESETS.iter().map(|p| p.0).collect();
-                    Error::invalid_value(
-                        "--preset",
-                        format!(
-                            "no procedure named `{name}`; the built-in ones are: {}",
-                            known.join(", ")
-                        ),
-                    )
-                })?,
-                (None, Some(donor), Some(recipient)) => {
-                    let motion = motion.clone().ok_or_else(|| {
-                        Error::invalid_value(
-                            "--motion",
-                            "--donor/--recipient need --motion NAME|FILE",
-                        )
-                    })?;
-                    let tension_posture = match tension_posture.as_deref() {
+            let custom = match (donor, recipient) {
+                (Some(donor), Some(recipient)) => Some(surgery::CustomTransfer {
+                    donor,
+                    recipient,
+                    cut,
+                    join,
+                    via,
+                    tension_posture: match tension_posture.as_deref() {
                         Some(text) => posture::parse_degrees(text)
                             .map_err(|e| Error::invalid_value("--tension-posture", e.to_string()))?
                             .into_iter()
                             .collect(),
                         None => Default::default(),
-                    };
-                    surgery::Procedure::custom(surgery::CustomTransfer {
-                        donor,
-                        recipient,
-                        cut,
-                        join,
-                        via,
-                        tension_posture,
-                        tension_strain,
-                        disable,
-                        motion,
-                    })
-                }
-                _ => return Err(Error::invalid_value(
-                    "transfer",
-                    "say which transfer: --preset NAME (see --list), or --donor M --recipient M",
-                )),
+                    },
+                    tension_strain,
+                    disable,
+                    motion: motion.clone().ok_or_else(|| {
+                        Error::invalid_value(
+                            "--motion",
+                            "--donor/--recipient need --motion NAME|FILE",
+                        )
+                    })?,
+                }),
+                _ => None,
             };
+            let procedure = surgery::choose(preset.as_deref(), custom)?;
             let loaded = source.load()?;
             let models = surgery::models(&loaded.spec, &procedure)?;
             let motion_name = motion.unwrap_or_else(|| procedure.motion.clone());
@@ -163,37 +147,15 @@ fn run(cli: Cli) -> Result<(), Error> {
                 Some(path) => SimConfig::read(&path)?,
                 None => SimConfig::default(),
             };
-            if let Some(s) = solver {
-                config.solver = match s {
-                    SolverArg::Fast => SolverKind::Fast,
-                    SolverArg::Clarabel => SolverKind::Clarabel,
-                };
-            }
-            if let Some(b) = bounds {
-                config.bounds = match b {
-                    BoundsArg::Muscle => BoundsMode::Muscle,
-                    BoundsArg::Fmax => BoundsMode::Fmax,
-                };
-            }
-            if let Some(m) = strain_mode {
-                config.strain_mode = match m {
-                    StrainModeArg::Kinematic => manus::optim::StrainMode::Kinematic,
-                    StrainModeArg::Free => manus::optim::StrainMode::Free,
-                };
-            }
-            if let Some(c) = criterion {
-                config.criterion = match c {
-                    CriterionArg::Quadratic => manus::optim::Criterion::Quadratic,
-                    CriterionArg::Cubic => manus::optim::Criterion::Cubic,
-                    CriterionArg::Minmax => manus::optim::Criterion::MinMax,
-                };
-            }
-            if no_reserves {
-                config.reserve_cost = None;
-            }
-            if let Some(c) = reserve_cost {
-                config.reserve_cost = Some(c);
-            }
+            cli::override_config(
+                &mut config,
+                solver,
+                bounds,
+                strain_mode,
+                criterion,
+                no_reserves,
+                reserve_cost,
+            );
             let mut t = load_motion(&motion, model)?;
             if let Some(path) = &loads {
                 manus::loads::read(path, model)?.add_to(&mut t);
@@ -201,17 +163,9 @@ fn run(cli: Cli) -> Result<(), Error> {
             let mut sim = Simulator::new(Arc::clone(model), config.clone())?;
             // A progress bar on a terminal for long inputs (more than 10 s of movement at
             // 100 Hz); silent otherwise, and when stderr is a file or a pipe.
-            let bar = (std::io::IsTerminal::is_terminal(&std::io::stderr()) && t.n_frames() > 1000)
-                .then(|| {
-                    let bar = indicatif::ProgressBar::new(t.n_frames() as u64);
-                    bar.set_style(
-                        indicatif::ProgressStyle::with_template(
-                            "{spinner} {pos}/{len} frames [{elapsed_precise}, {eta} left] {wide_bar}",
-                        )
-                        .expect("a valid progress template"),
-                    );
-                    bar
-                });
+            let bar = (t.n_frames() > 1000)
+                .then(|| progress_bar(t.n_frames(), "frames"))
+                .flatten();
             let trial = sim.run_with_progress(&t, &mut |done, _| {
                 if let Some(b) = &bar {
                     if done % 50 == 0 {
@@ -257,16 +211,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         Command::Batch { jobs, out } => {
             let file = manus::batch::JobFile::read(&jobs)?;
             let total = file.jobs.len();
-            let bar = std::io::IsTerminal::is_terminal(&std::io::stderr()).then(|| {
-                let bar = indicatif::ProgressBar::new(total as u64);
-                bar.set_style(
-                    indicatif::ProgressStyle::with_template(
-                        "{spinner} {pos}/{len} jobs [{elapsed_precise}, {eta} left] {wide_bar}",
-                    )
-                    .expect("a valid progress template"),
-                );
-                bar
-            });
+            let bar = progress_bar(total, "jobs");
             let outcomes = manus::batch::run_batch(&out, &file.jobs, &|done, _| {
                 if let Some(b) = &bar {
                     b.set_position(done as u64);
@@ -582,6 +527,21 @@ fn posture_of(model: &anatomy::Model, q: Option<&str>) -> Result<Vec<f64>, Error
         Some(text) => posture::parse_assignments(model, text)?,
         None => model.neutral_posture(),
     })
+}
+
+/// A progress bar with an ETA on a terminal's stderr (None when stderr is a file or a pipe).
+fn progress_bar(total: usize, unit: &str) -> Option<indicatif::ProgressBar> {
+    if !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(total as u64);
+    let template = format!(
+        "{{spinner}} {{pos}}/{{len}} {unit} [{{elapsed_precise}}, {{eta}} left] {{wide_bar}}"
+    );
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&template).expect("a valid progress template"),
+    );
+    Some(bar)
 }
 
 /// Writes a file atomically and says so on stderr.

@@ -258,6 +258,7 @@ pub fn muscle_paths(
                 crate::Error::UnknownName {
                     what: "muscle",
                     name: name.to_string(),
+                    known_as: "the model's muscles are",
                     known: known.join(", "),
                 }
             })?],

@@ -144,6 +144,31 @@ impl Procedure {
     }
 }
 
+/// The procedure a user names: a built-in `preset`, or a `custom` transfer (exactly one).
+pub fn choose(
+    preset: Option<&str>,
+    custom: Option<CustomTransfer>,
+) -> Result<Procedure, crate::Error> {
+    match (preset, custom) {
+        (Some(name), None) => preset_named(name),
+        (None, Some(c)) => Ok(Procedure::custom(c)),
+        _ => Err(crate::Error::invalid_value(
+            "transfer",
+            "say which transfer: a preset (see `manus transfer --list`), or a donor and a recipient",
+        )),
+    }
+}
+
+/// A built-in procedure by name, or an error listing the built-in ones.
+pub fn preset_named(name: &str) -> Result<Procedure, crate::Error> {
+    preset(name).ok_or_else(|| crate::Error::UnknownName {
+        what: "procedure",
+        name: name.to_string(),
+        known_as: "the built-in ones are",
+        known: PRESETS.iter().map(|p| p.0).collect::<Vec<_>>().join(", "),
+    })
+}
+
 /// A built-in procedure by name.
 pub fn preset(name: &str) -> Option<Procedure> {
     PRESETS
