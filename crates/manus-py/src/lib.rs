@@ -360,8 +360,11 @@ impl Model {
 
     /// Joint torques [N m] by inverse dynamics for postures q, velocities qd and
     /// accelerations qdd, each (frames, n_dof) or (n_dof,) [rad, rad/s, rad/s^2], under
-    /// `gravity` [m/s^2] in the model's world frame. Same shape as q.
-    #[pyo3(signature = (q, qd, qdd, gravity=(0.0, 0.0, -9.81)))]
+    /// `gravity` [m/s^2] in the model's world frame, with the external loads of a RON loads
+    /// file (`loads`, as `manus simulate --loads`: site forces, wrenches, contacts with time
+    /// windows) at the frames' `time` [s] (frames,). Same shape as q.
+    #[pyo3(signature = (q, qd, qdd, gravity=(0.0, 0.0, -9.81), loads=None, time=None))]
+    #[allow(clippy::too_many_arguments)]
     fn inverse_dynamics<'py>(
         &self,
         py: Python<'py>,
@@ -369,6 +372,8 @@ impl Model {
         qd: &Bound<'py, PyAny>,
         qdd: &Bound<'py, PyAny>,
         gravity: (f64, f64, f64),
+        loads: Option<PathBuf>,
+        time: Option<PyReadonlyArray1<'py, f64>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let m = self.rs();
         let n = m.n_dof();
@@ -394,15 +399,36 @@ impl Model {
             )));
         }
         let frames = q.len();
-        let t = Trajectory {
+        let time = match (&loads, time) {
+            (_, Some(t)) => {
+                let t = t.as_array();
+                if t.len() != frames || t.iter().any(|x| !x.is_finite()) {
+                    return Err(value_error(format!(
+                        "time: give {frames} finite times [s], one per frame ({} given)",
+                        t.len()
+                    )));
+                }
+                t.to_vec()
+            }
+            (Some(_), None) => {
+                return Err(value_error(
+                    "loads need time=, the frames' times [s] (the loads have time windows)",
+                ))
+            }
+            (None, None) => vec![0.0; frames],
+        };
+        let mut t = Trajectory {
             name: "python".into(),
-            time: (0..frames).map(|k| k as f64).collect(),
+            time,
             q,
             qd,
             qdd,
             loads: vec![Vec::new(); frames],
             warnings: Vec::new(),
         };
+        if let Some(path) = loads {
+            manus::loads::read(&path, m).map_err(py_err)?.add_to(&mut t);
+        }
         let g = manus::nalgebra::Vector3::new(gravity.0, gravity.1, gravity.2);
         let tau = joint_torques(m, &t, &g).map_err(py_err)?;
         if one {

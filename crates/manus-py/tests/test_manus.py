@@ -115,6 +115,21 @@ def test_inverse_dynamics_equals_the_cli(hand38, tmp_path):
     np.testing.assert_allclose(zero_g, 0.0, atol=1e-15)
 
 
+def test_inverse_dynamics_with_loads_equals_the_cli_simulate(hand38, tmp_path):
+    # A 5 N force on the index tip from 0.5 s: the torques simulate --loads balances.
+    loads = tmp_path / "loads.ron"
+    loads.write_text('(loads: {"press": (load: SiteForce(site: "IFtip", force: (0.0, 0.0, -5.0)), start: 0.5)})')
+    result = manus.simulate(hand38, "open-close", loads=loads)
+    tau = hand38.inverse_dynamics(result.q, np.zeros((201, 24)), np.zeros((201, 24)), loads=loads, time=result.time)
+    static = manus.simulate(hand38, "open-close")
+    assert np.abs(result.torques - static.torques).max() > 1e-3  # the load acts
+    # open-close's qd, qdd are not zero: compare the load's share, which does not depend on them.
+    no_load = hand38.inverse_dynamics(result.q, np.zeros((201, 24)), np.zeros((201, 24)), time=result.time)
+    np.testing.assert_allclose(tau - no_load, result.torques - static.torques, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="loads need time="):
+        hand38.inverse_dynamics(result.q, result.q, result.q, loads=loads)
+
+
 def test_to_pandas(hand38):
     pd = pytest.importorskip("pandas", reason="pandas is not installed")
     df = manus.simulate(hand38, "pinch").to_pandas()

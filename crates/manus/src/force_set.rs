@@ -36,7 +36,9 @@ pub enum ForceSetQueryError {
     #[error("the model has no DoF `{0}`, which the finger's force set needs")]
     NoDof(String),
     #[error("the posture cannot be evaluated: {0}")]
-    Posture(String),
+    Posture(crate::kinematics::PostureError),
+    #[error("the posture's inverse dynamics: {0}")]
+    Dynamics(crate::kinematics::dynamics::DynamicsError),
 }
 
 /// The largest force along one direction.
@@ -102,7 +104,7 @@ pub fn force_set(
         dof(format!("md{finger}_flexion"))?,
     ];
     let mut kin = KinematicsData::new(model);
-    forward(model, &mut kin, q).map_err(|e| ForceSetQueryError::Posture(e.to_string()))?;
+    forward(model, &mut kin, q).map_err(ForceSetQueryError::Posture)?;
     muscle_paths(model, &mut kin);
     let zeros = vec![0.0; model.n_dof()];
     let mut dynamics = DynamicsData::new(model);
@@ -115,7 +117,7 @@ pub fn force_set(
         &Vector3::from(gravity),
         &[],
     )
-    .map_err(|e| ForceSetQueryError::Posture(e.to_string()))?;
+    .map_err(ForceSetQueryError::Dynamics)?;
     let mut passive = vec![0.0; model.n_dof()];
     passive_torques(model, q, &zeros, &mut passive);
 

@@ -83,10 +83,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         } => {
             use manus::surgery;
             if list {
-                for (name, _) in surgery::PRESETS {
-                    let p = surgery::preset(name).expect("built-in procedure");
-                    println!("{name:<16} {}", p.description);
-                }
+                print!("{}", report::transfer_presets_text());
                 return Ok(());
             }
             let custom = match (donor, recipient) {
@@ -313,37 +310,8 @@ fn run(cli: Cli) -> Result<(), Error> {
         } => {
             let model = source.load()?.model;
             let q = posture_of(&model, q.as_deref())?;
-            let mut data = KinematicsData::new(&model);
-            let text = match sweep {
-                Some(dof) => {
-                    let j = model
-                        .joint_id(&dof)
-                        .ok_or_else(|| {
-                            Error::invalid_value(
-                                "--sweep",
-                                format!(
-                                    "no DoF named `{dof}`; the model's DoF are: {}",
-                                    model.joint_name().join(", ")
-                                ),
-                            )
-                        })?
-                        .index();
-                    if points == 0 {
-                        return Err(Error::invalid_value("--points", "must be at least 1"));
-                    }
-                    match format {
-                        Format::Table => moment_arms::sweep_table(&model, &mut data, &q, j, points),
-                        Format::Csv => moment_arms::sweep_csv(&model, &mut data, &q, j, points),
-                    }
-                }
-                None => {
-                    moment_arms::at_posture(&model, &mut data, &q);
-                    match format {
-                        Format::Table => moment_arms::posture_table(&model, &data, &q),
-                        Format::Csv => moment_arms::posture_csv(&model, &data),
-                    }
-                }
-            };
+            let sweep = sweep.map(|dof| (dof, points));
+            let text = moment_arms::report(&model, &q, sweep.as_ref(), format == Format::Csv)?;
             print!("{text}");
             Ok(())
         }
@@ -355,32 +323,11 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
         ModelCommand::Info { source, format } => {
             let loaded = source.load()?;
             match format {
-                Format::Table => {
-                    print!("{}", report::model_info(&loaded.model, &loaded.origin));
-                    if !loaded.warnings.is_empty() {
-                        println!("\nImport notes (what the MJCF import left out or adjusted):");
-                        for w in &loaded.warnings {
-                            println!("  - {w}");
-                        }
-                    }
-                }
+                Format::Table => print!("{}", report::loaded_model_info(&loaded)),
                 Format::Csv => print!("{}", report::muscle_csv(&loaded.model)),
             }
         }
-        ModelCommand::List => {
-            for (k, (name, text, what)) in anatomy::BUILTIN_MODELS.iter().enumerate() {
-                let model = anatomy::parse(text)
-                    .ok()
-                    .and_then(|s| anatomy::compile(&s).ok());
-                let counts = model.map_or(String::new(), |m| {
-                    format!("{} DoF, {} muscles", m.n_dof(), m.n_muscles())
-                });
-                println!(
-                    "{name:8} {counts:20} {what}{}",
-                    if k == 0 { " (default)" } else { "" }
-                );
-            }
-        }
+        ModelCommand::List => print!("{}", report::builtin_models_text()),
         ModelCommand::Capacity { source, q } => {
             let model = source.load()?.model;
             let q = posture_of(&model, q.as_deref())?;
@@ -439,16 +386,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
 
 fn motion_command(command: MotionCommand) -> Result<(), Error> {
     match command {
-        MotionCommand::List => {
-            for (name, _) in motions::BUILTIN {
-                let spec = motions::builtin(name).expect("built-in");
-                println!(
-                    "{name:<12} {:>5.2} s  {}",
-                    spec.duration(),
-                    spec.description
-                );
-            }
-        }
+        MotionCommand::List => print!("{}", report::builtin_motions_text()),
         MotionCommand::Show { name } => {
             let spec = match motions::builtin(&name) {
                 Some(s) => s,

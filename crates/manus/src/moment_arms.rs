@@ -7,6 +7,45 @@ use crate::anatomy::Model;
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
 use crate::report::width;
 
+/// `manus moment-arms`: at posture `q`, or over `sweep` (a DoF's name and the number of
+/// evenly spaced angles over its range, ends included), as a table or (`csv`) CSV.
+pub fn report(
+    model: &Model,
+    q: &[f64],
+    sweep: Option<&(String, usize)>,
+    csv: bool,
+) -> Result<String, crate::Error> {
+    let mut data = KinematicsData::new(model);
+    let Some((dof, points)) = sweep else {
+        at_posture(model, &mut data, q);
+        return Ok(if csv {
+            posture_csv(model, &data)
+        } else {
+            posture_table(model, &data, q)
+        });
+    };
+    let j = model
+        .joint_id(dof)
+        .ok_or_else(|| crate::Error::UnknownName {
+            what: "DoF",
+            name: dof.clone(),
+            known_as: "the model's DoF are",
+            known: model.joint_name().join(", "),
+        })?
+        .index();
+    if *points == 0 {
+        return Err(crate::Error::invalid_value(
+            "--points",
+            "must be at least 1",
+        ));
+    }
+    Ok(if csv {
+        sweep_csv(model, &mut data, q, j, *points)
+    } else {
+        sweep_table(model, &mut data, q, j, *points)
+    })
+}
+
 /// Lengths [m] and moment arms [m] (`n_dof x n_muscles`, column-major by muscle) at `q`.
 pub fn at_posture(model: &Model, data: &mut KinematicsData, q: &[f64]) {
     // Postures built by `crate::posture` have the model's length and finite angles.

@@ -105,7 +105,7 @@ fn split_labels(channels: Channels) -> (Option<Vec<i64>>, Channels) {
 /// Parses CSV text: the first line names the columns, one of which is the time in seconds
 /// ([`TIME_COLUMNS`]); every cell is a number (an empty cell or `NaN` is read as NaN, which the
 /// recording checks then report by channel and time).
-pub fn parse_csv(text: &str) -> Result<EmgFile, String> {
+fn parse_csv(text: &str) -> Result<EmgFile, String> {
     let mut lines = text
         .lines()
         .enumerate()

@@ -541,6 +541,64 @@ pub fn simulation_summary(
     s
 }
 
+/// `manus model list`: each built-in model with its counts and description.
+pub fn builtin_models_text() -> String {
+    let mut s = String::new();
+    for (k, (name, text, what)) in crate::anatomy::BUILTIN_MODELS.iter().enumerate() {
+        let model = crate::anatomy::parse(text)
+            .ok()
+            .and_then(|spec| crate::anatomy::compile(&spec).ok());
+        let counts = model.map_or(String::new(), |m| {
+            format!("{} DoF, {} muscles", m.n_dof(), m.n_muscles())
+        });
+        let default = if k == 0 { " (default)" } else { "" };
+        let _ = writeln!(s, "{name:8} {counts:20} {what}{default}");
+    }
+    s
+}
+
+/// `manus model info`: [`model_info`] and what an import left out or adjusted.
+pub fn loaded_model_info(loaded: &crate::LoadedModel) -> String {
+    let mut s = model_info(&loaded.model, &loaded.origin);
+    if !loaded.warnings.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nImport notes (what the MJCF import left out or adjusted):"
+        );
+        for w in &loaded.warnings {
+            let _ = writeln!(s, "  - {w}");
+        }
+    }
+    s
+}
+
+/// `manus motion list`: each built-in movement with its duration and description.
+pub fn builtin_motions_text() -> String {
+    let mut s = String::new();
+    for (name, _) in crate::motions::BUILTIN {
+        if let Some(spec) = crate::motions::builtin(name) {
+            let _ = writeln!(
+                s,
+                "{name:<12} {:>5.2} s  {}",
+                spec.duration(),
+                spec.description
+            );
+        }
+    }
+    s
+}
+
+/// `manus transfer --list`: each built-in procedure with its description.
+pub fn transfer_presets_text() -> String {
+    let mut s = String::new();
+    for (name, _) in crate::surgery::PRESETS {
+        if let Some(p) = crate::surgery::preset(name) {
+            let _ = writeln!(s, "{name:<16} {}", p.description);
+        }
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

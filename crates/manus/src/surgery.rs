@@ -185,8 +185,9 @@ pub fn operate(spec: &AnatomySpec, ops: &[Operation]) -> Result<AnatomySpec, Sur
     surgery::operate(spec, ops, &mut tension_slack_length)
 }
 
-/// The tendon slack length [m] that [`Tension`] asks for, in `spec` as it stands.
-pub fn tension_slack_length(spec: &AnatomySpec, t: &Tension) -> Result<f64, String> {
+/// The tendon slack length [m] that [`Tension`] asks for, in `spec` as it stands (the
+/// tensioning [`surgery::operate`] calls back; its error becomes `SurgeryErrorKind::Tension`).
+fn tension_slack_length(spec: &AnatomySpec, t: &Tension) -> Result<f64, String> {
     let model = compile(spec).map_err(|e| e.to_string())?;
     let m = model
         .muscle_id(&t.muscle)

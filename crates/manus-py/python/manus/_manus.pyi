@@ -47,7 +47,13 @@ class Model:
     def moment_arms(self, q: _Array) -> tuple[_Array, _Array]:
         """(lengths (n_muscles,) [m], moment arms (n_dof, n_muscles) [m]) at q (n_dof,) [rad]."""
     def inverse_dynamics(
-        self, q: _Array, qd: _Array, qdd: _Array, gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+        self,
+        q: _Array,
+        qd: _Array,
+        qdd: _Array,
+        gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+        loads: Optional[_Path] = None,
+        time: Optional[_Array] = None,
     ) -> _Array: ...
     def operate(self, operations: str) -> Model: ...
     def scale_fmax(self, factors: Mapping[str, float]) -> Model: ...
