@@ -654,7 +654,7 @@ impl SimulationResult {
         };
         let (model, config, trial) = (&self.model, &self.config, &self.trial);
         py.detach(|| manus::results::write_simulation(&out, model, config, trial, &options))
-            .map(|(written, _)| written)
+            .map(|done| done.written)
             .map_err(py_err)
     }
 
@@ -913,7 +913,7 @@ impl TransferStudy {
                 &self.config,
                 &self.origin,
             )?;
-            Ok(manus::results::write_files(&out, &files)?)
+            Ok(manus::output::write_set(&out, &files)?.0)
         })
         .map_err(py_err)
     }

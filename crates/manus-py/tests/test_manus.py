@@ -75,7 +75,7 @@ def test_simulate_writes_exactly_the_cli_files(hand38, motion, tmp_path):
     assert result.forces.shape == (201, 38) and result.reserves.shape == (201, 24)
     written = {Path(p).name for p in result.write(tmp_path / "py")}
     cli("simulate", "--motion", motion, "--out", str(tmp_path / "cli"))
-    assert written == {p.name for p in (tmp_path / "cli").iterdir()}
+    assert written == {p.name for p in (tmp_path / "cli").iterdir() if p.name != ".manus-results"}
     for name in ["forces.sto", "activations.sto", "strains.sto", "reserves.sto", "torques.sto", "passive_torques.sto", "kinematics.sto"]:
         h1, a = read_sto(tmp_path / "py" / name)
         h2, b = read_sto(tmp_path / "cli" / name)

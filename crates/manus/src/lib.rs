@@ -51,6 +51,7 @@ pub mod render;
 pub mod report;
 pub mod results;
 pub mod simulate;
+pub mod sink;
 pub mod source;
 pub mod sto;
 pub mod stream;

@@ -19,8 +19,10 @@ use manus::motion::MotionSpec;
 use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::output::write_atomic;
-use manus::results::{write_files, ResultOptions};
+use manus::output::write_set;
+use manus::results::ResultOptions;
 use manus::simulate::{SimConfig, Simulator};
+use manus::sink::ResultSink;
 use manus::sto::StoTable;
 use manus::trajectory::{joint_torques, Trajectory};
 use manus::{moment_arms, plot, posture, render, report, Error};
@@ -119,7 +121,10 @@ fn run(cli: Cli) -> Result<(), Error> {
             let config = SimConfig::default();
             let arms = surgery::run(&models, &t, &config)?;
             let files = surgery::study_files(&procedure, &arms, &config, &loaded.origin)?;
-            write_files(&out, &files)?;
+            let (_, notes) = write_set(&out, &files)?;
+            for note in notes {
+                eprintln!("note: {note}");
+            }
             print!("{}", report::transfer_summary(&procedure, &arms, &out));
             Ok(())
         }
@@ -153,37 +158,54 @@ fn run(cli: Cli) -> Result<(), Error> {
                 no_reserves,
                 reserve_cost,
             );
-            let mut t = load_motion(&motion, model)?;
-            if let Some(path) = &loads {
-                manus::loads::read(path, model)?.add_to(&mut t);
+            // Frames are read, simulated and written one at a time: memory does not grow with
+            // the length of the movement (manus::sink).
+            let options_in = TableOptions {
+                csv_in_degrees: motion.csv_degrees,
+                clamp: motion.clamp,
+            };
+            let mut source = motions::open(&motion.motion, model, options_in)?;
+            for w in source.warnings() {
+                eprintln!("warning: {w}");
             }
-            let mut sim = Simulator::new(Arc::clone(model), config.clone())?;
-            // A progress bar on a terminal for long inputs (more than 10 s of movement at
-            // 100 Hz); silent otherwise, and when stderr is a file or a pipe.
-            let bar = (t.n_frames() > 1000)
-                .then(|| progress_bar(t.n_frames(), "frames"))
-                .flatten();
-            let trial = sim.run_with_progress(&t, &mut |done, _| {
-                if let Some(b) = &bar {
-                    if done % 50 == 0 {
-                        b.set_position(done as u64);
-                    }
-                }
-            })?;
-            if let Some(b) = bar {
-                b.finish_and_clear();
-            }
+            let loads = match &loads {
+                Some(path) => Some(manus::loads::read(path, model)?),
+                None => None,
+            };
             let options = ResultOptions {
                 moment_arms: write_moment_arms,
                 muscles,
                 model_origin: loaded.origin.clone(),
             };
-            let (written, diagnoses) =
-                manus::results::write_simulation(&out, model, &config, &trial, &options)?;
-            print!(
-                "{}",
-                report::simulation_summary(model, &trial, &written, &diagnoses)
-            );
+            let (name, n) = (source.name().to_string(), source.len());
+            let mut sink = ResultSink::to_dir(&out, model, &config, &options, &name, n)?;
+            let mut sim = Simulator::new(Arc::clone(model), config.clone())?;
+            // A progress bar on a terminal for long inputs (more than 10 s of movement at
+            // 100 Hz); silent otherwise, and when stderr is a file or a pipe.
+            let bar = (n > 1000).then(|| progress_bar(n, "frames")).flatten();
+            let mut frame_loads = Vec::new();
+            let mut done = 0usize;
+            while let Some(frame) = source.next_frame() {
+                let frame = frame?;
+                frame_loads.clear();
+                frame_loads.extend_from_slice(frame.loads);
+                if let Some(l) = &loads {
+                    l.at(frame.time, &mut frame_loads);
+                }
+                let f = sim.step(frame.time, frame.q, frame.qd, frame.qdd, &frame_loads)?;
+                sink.push(f)?;
+                done += 1;
+                if let Some(b) = &bar {
+                    if done % 500 == 0 {
+                        b.set_position(done as u64);
+                    }
+                }
+            }
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            let finished = sink.finish()?;
+            print!("{}", report::simulation_summary(model, &name, &finished));
             Ok(())
         }
         Command::Stream {

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::anatomy::Model;
 use crate::motion::{Motion, MotionFault, MotionSpec};
-use crate::sto::StoTable;
+use crate::sto::{StoError, StoTable, TableFormat, TableRows};
 use crate::trajectory::Trajectory;
 
 /// (name, RON text) of the built-in motions.
@@ -55,17 +55,11 @@ pub enum MotionLoadError {
         path: std::path::PathBuf,
         source: crate::anatomy::ParseError,
     },
-    /// A `.mot`/`.sto` table that does not parse.
+    /// A `.mot`/`.sto` or `.csv` table that does not parse.
     #[error("{}: {source}", path.display())]
     Sto {
         path: std::path::PathBuf,
         source: crate::sto::StoError,
-    },
-    /// A `.csv` table that does not parse.
-    #[error("{}: {reason}", path.display())]
-    Csv {
-        path: std::path::PathBuf,
-        reason: String,
     },
     /// A file type manus does not read as a motion.
     #[error("{}: unknown motion file type `.{extension}`; use .ron, .mot, .sto or .csv", path.display())]
@@ -130,9 +124,9 @@ pub fn load(
             source,
         })?,
         "csv" => {
-            parse_csv(&text, options.csv_in_degrees).map_err(|reason| MotionLoadError::Csv {
+            parse_csv(&text, options.csv_in_degrees).map_err(|source| MotionLoadError::Sto {
                 path: path.to_path_buf(),
-                reason,
+                source,
             })?
         }
         other => {
@@ -150,7 +144,12 @@ pub fn load(
 
 /// Compiles a motion spec against `model` into frames (what a built-in name or a `.ron` file resolves to).
 pub fn compile(spec: &MotionSpec, model: &Model) -> Result<Trajectory, MotionLoadError> {
-    let motion = Motion::compile(spec, model).map_err(|e| {
+    Ok(Trajectory::from_motion(&compile_motion(spec, model)?))
+}
+
+/// [`Motion::compile`] with a hint where the spec's DoF are not the model's.
+fn compile_motion(spec: &MotionSpec, model: &Model) -> Result<Motion, MotionLoadError> {
+    Motion::compile(spec, model).map_err(|e| {
         let hint = if e
             .faults
             .iter()
@@ -163,53 +162,12 @@ pub fn compile(spec: &MotionSpec, model: &Model) -> Result<Trajectory, MotionLoa
             ""
         };
         MotionLoadError::Motion { source: e, hint }
-    })?;
-    Ok(Trajectory::from_motion(&motion))
+    })
 }
 
 /// A CSV table: a header `time,<dof>,...` and one row per frame.
-fn parse_csv(text: &str, in_degrees: bool) -> Result<StoTable, String> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or("empty file")?;
-    let mut cols = header.split(',').map(|s| s.trim().to_string());
-    if cols.next().as_deref() != Some("time") {
-        return Err("the first column must be `time`".into());
-    }
-    let columns: Vec<String> = cols.collect();
-    let (mut time, mut rows) = (Vec::new(), Vec::new());
-    for (i, line) in lines {
-        let values: Vec<&str> = line.split(',').map(str::trim).collect();
-        if values.len() != columns.len() + 1 {
-            return Err(format!(
-                "line {}: {} values, expected {}",
-                i + 1,
-                values.len(),
-                columns.len() + 1
-            ));
-        }
-        let mut row = Vec::with_capacity(columns.len());
-        for (k, v) in values.iter().enumerate() {
-            let x: f64 = v
-                .parse()
-                .map_err(|_| format!("line {}: `{v}` is not a number", i + 1))?;
-            if k == 0 {
-                time.push(x);
-            } else {
-                row.push(x);
-            }
-        }
-        rows.push(row);
-    }
-    Ok(StoTable {
-        name: "csv".into(),
-        in_degrees,
-        columns,
-        time,
-        rows,
-    })
+fn parse_csv(text: &str, in_degrees: bool) -> Result<StoTable, StoError> {
+    TableRows::open(text.as_bytes(), TableFormat::Csv { in_degrees })?.collect_table()
 }
 
 #[cfg(test)]
@@ -222,5 +180,161 @@ mod tests {
             assert_eq!(builtin(name).unwrap().name, name);
         }
         assert!(builtin("juggling").is_none());
+    }
+}
+
+/// A movement given one frame at a time, in memory that does not grow with its length: a
+/// built-in or `.ron` motion sampled analytically, or a `.mot`/`.sto`/`.csv` table read in two
+/// passes ([`crate::trajectory::TableFrames`]). What `manus simulate` runs, however long the
+/// recording.
+#[derive(Debug)]
+pub enum FrameSource<'m> {
+    Motion {
+        motion: Motion,
+        sample: crate::motion::MotionSample,
+        next: usize,
+    },
+    Table(crate::trajectory::TableFrames<'m>),
+}
+
+/// [`load`]'s resolution of `name_or_file`, as a [`FrameSource`].
+pub fn open<'m>(
+    name_or_file: &str,
+    model: &'m Model,
+    options: TableOptions,
+) -> Result<FrameSource<'m>, crate::Error> {
+    let motion = |spec: &MotionSpec| -> Result<FrameSource<'m>, crate::Error> {
+        let motion = compile_motion(spec, model)?;
+        let sample = motion.new_sample();
+        Ok(FrameSource::Motion {
+            motion,
+            sample,
+            next: 0,
+        })
+    };
+    if let Some(spec) = builtin(name_or_file) {
+        return motion(&spec);
+    }
+    let path = Path::new(name_or_file);
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let format = match ext.as_str() {
+        "ron" => {
+            let text = std::fs::read_to_string(path).map_err(|source| MotionLoadError::Read {
+                name: name_or_file.to_string(),
+                known: BUILTIN.map(|(n, _)| n).join(", "),
+                source,
+            })?;
+            let spec = MotionSpec::from_ron(&text).map_err(|source| MotionLoadError::Ron {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            return motion(&spec);
+        }
+        "mot" | "sto" => TableFormat::Sto,
+        "csv" => TableFormat::Csv {
+            in_degrees: options.csv_in_degrees,
+        },
+        _ if !path.exists() => {
+            return Err(MotionLoadError::Read {
+                name: name_or_file.to_string(),
+                known: BUILTIN.map(|(n, _)| n).join(", "),
+                source: std::io::Error::from(std::io::ErrorKind::NotFound),
+            }
+            .into())
+        }
+        other => {
+            return Err(MotionLoadError::UnknownFormat {
+                path: path.to_path_buf(),
+                extension: other.to_string(),
+            }
+            .into())
+        }
+    };
+    use crate::trajectory::{TableFrames, TableFramesError};
+    match TableFrames::open(path, format, model, options.clamp) {
+        Ok(t) => Ok(FrameSource::Table(t)),
+        Err(TableFramesError::Read { source, .. }) => Err(MotionLoadError::Read {
+            name: name_or_file.to_string(),
+            known: BUILTIN.map(|(n, _)| n).join(", "),
+            source,
+        }
+        .into()),
+        Err(TableFramesError::Table { path, source }) => {
+            Err(MotionLoadError::Sto { path, source }.into())
+        }
+        Err(TableFramesError::Rows { path, source }) => {
+            Err(MotionLoadError::Table { path, source }.into())
+        }
+    }
+}
+
+impl FrameSource<'_> {
+    /// How many frames it gives.
+    pub fn len(&self) -> usize {
+        match self {
+            FrameSource::Motion { motion, .. } => motion.n_frames(),
+            FrameSource::Table(t) => t.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The movement's name.
+    pub fn name(&self) -> &str {
+        match self {
+            FrameSource::Motion { motion, .. } => motion.name(),
+            FrameSource::Table(t) => t.name(),
+        }
+    }
+
+    /// What was filled in or ignored on the way.
+    pub fn warnings(&self) -> &[String] {
+        match self {
+            FrameSource::Motion { .. } => &[],
+            FrameSource::Table(t) => t.warnings(),
+        }
+    }
+
+    /// The next frame, None after the last.
+    pub fn next_frame(&mut self) -> Option<Result<crate::trajectory::FrameRef<'_>, crate::Error>> {
+        match self {
+            FrameSource::Motion {
+                motion,
+                sample,
+                next,
+            } => {
+                if *next >= motion.n_frames() {
+                    return None;
+                }
+                motion.sample_frame(*next, sample);
+                *next += 1;
+                Some(Ok(crate::trajectory::FrameRef {
+                    time: sample.time,
+                    q: &sample.q,
+                    qd: &sample.qd,
+                    qdd: &sample.qdd,
+                    loads: &sample.loads,
+                }))
+            }
+            FrameSource::Table(t) => t.next_frame().map(|r| {
+                r.map_err(|e| match e {
+                    crate::trajectory::TableFramesError::Table { path, source } => {
+                        MotionLoadError::Sto { path, source }.into()
+                    }
+                    crate::trajectory::TableFramesError::Rows { path, source } => {
+                        MotionLoadError::Table { path, source }.into()
+                    }
+                    crate::trajectory::TableFramesError::Read { path, source } => {
+                        crate::Error::Read { path, source }
+                    }
+                })
+            }),
+        }
     }
 }

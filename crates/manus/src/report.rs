@@ -491,51 +491,47 @@ pub fn transfer_summary(
 }
 
 /// What a simulation produced, for the terminal.
-pub fn simulation_summary(
-    model: &Model,
-    trial: &crate::simulate::Trial,
-    written: &[std::path::PathBuf],
-    diagnoses: &[crate::simulate::ReserveDiagnosis],
-) -> String {
-    use crate::results::median_p99;
-    let frames = &trial.frames;
+pub fn simulation_summary(model: &Model, name: &str, done: &crate::sink::Finished) -> String {
+    let stats = &done.stats;
     let mut s = String::new();
+    for note in &done.notes {
+        let _ = writeln!(s, "note: {note}");
+    }
     let _ = writeln!(
         s,
-        "simulated `{}`: {} frames on `{}` ({} DoF, {} muscles)",
-        trial.name,
-        frames.len(),
+        "simulated `{name}`: {} frames on `{}` ({} DoF, {} muscles)",
+        stats.frames,
         model.name(),
         model.n_dof(),
         model.n_muscles()
     );
-    let list: Vec<String> = trial
-        .status_counts()
+    let list: Vec<String> = stats
+        .statuses
         .iter()
         .map(|(k, v)| format!("{k} {v}"))
         .collect();
     let _ = writeln!(s, "static solve: {}", list.join(", "));
-    if let Some((time, dof, torque)) = trial.worst_reserve() {
+    if let Some((time, dof, torque)) = stats.worst_reserve {
         let _ = writeln!(
             s,
             "largest reserve torque: {torque:.3e} N m at {} (t = {time:.2} s); see reserves.sto",
             model.joint_name()[dof]
         );
     }
-    if !diagnoses.is_empty() {
+    if !done.diagnoses.is_empty() {
         let _ = writeln!(
             s,
             "why the muscles fall short (frames): {}; proofs in reserves_explained.csv",
-            crate::results::cause_counts_text(diagnoses)
+            crate::results::cause_counts_text(&done.diagnoses)
         );
     }
-    let (median, p99) = median_p99(frames.iter().map(|f| f.times.total()));
+    let (median, p99) = stats.latency(4);
     let _ = writeln!(
         s,
         "per frame: median {median:.1} us, p99 {p99:.1} us ({:.0}x real time at 100 Hz)",
         if median > 0.0 { 1e4 / median } else { 0.0 }
     );
-    for p in written {
+    for p in &done.written {
         let _ = writeln!(s, "wrote {}", p.display());
     }
     s

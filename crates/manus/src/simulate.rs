@@ -228,7 +228,7 @@ impl Frame {
         self.torque[j] - self.passive_torque[j]
     }
 
-    fn new(n_dof: usize, n_muscles: usize) -> Frame {
+    pub(crate) fn new(n_dof: usize, n_muscles: usize) -> Frame {
         Frame {
             time: 0.0,
             q: vec![0.0; n_dof],
@@ -618,13 +618,34 @@ pub const MAX_DIAGNOSED_FRAMES: usize = 500;
 /// bounds `config` sets, whether the gap is one of geometry (outside the moment arms' cone) or
 /// of capacity, and a certified lower bound on any reserve torque that closes it. Two small
 /// conic problems per frame (clarabel, a few milliseconds; frames in parallel with rayon), so
-/// at most `limit` frames, evenly spaced over those with reserves; frames it cannot solve are
-/// left out. In frame order.
+/// at most `limit` frames, evenly spaced over those with reserves: every s-th, s the smallest
+/// power of two that leaves at most `limit` (all when there are fewer; the frames a
+/// [`crate::sink::ResultSink`] keeps); frames it cannot solve are left out. In frame order.
 pub fn diagnose_reserves(
     model: &Model,
     config: &SimConfig,
     trial: &Trial,
     limit: usize,
+) -> Vec<ReserveDiagnosis> {
+    let short: Vec<(usize, &Frame)> = trial
+        .frames
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.fell_short())
+        .collect();
+    let mut stride = 1usize;
+    while short.len().div_ceil(stride) > limit.max(1) {
+        stride *= 2;
+    }
+    let chosen: Vec<(usize, &Frame)> = short.into_iter().step_by(stride).collect();
+    diagnose_frames(model, config, &chosen)
+}
+
+/// [`diagnose_reserves`] of the given frames (index in the run, frame), in that order.
+pub fn diagnose_frames(
+    model: &Model,
+    config: &SimConfig,
+    frames: &[(usize, &Frame)],
 ) -> Vec<ReserveDiagnosis> {
     use rayon::prelude::*;
     let params = crate::muscle_params(model);
@@ -637,20 +658,9 @@ pub fn diagnose_reserves(
     ) else {
         return Vec::new();
     };
-    let with_reserves: Vec<usize> = (0..trial.frames.len())
-        .filter(|&k| trial.frames[k].fell_short())
-        .collect();
-    let chosen: Vec<usize> = if with_reserves.len() <= limit {
-        with_reserves
-    } else {
-        (0..limit)
-            .map(|s| with_reserves[s * with_reserves.len() / limit])
-            .collect()
-    };
-    chosen
+    frames
         .par_iter()
-        .filter_map(|&k| {
-            let f = &trial.frames[k];
+        .filter_map(|&(k, f)| {
             let mut p = template.clone();
             p.moment_arm.copy_from(&f.moment_arm);
             for j in 0..f.torque.len() {

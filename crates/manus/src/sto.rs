@@ -40,6 +40,10 @@ pub enum StoError {
         column: String,
         text: String,
     },
+    #[error("line {line}: not UTF-8 text")]
+    NotText { line: usize },
+    #[error("line {line}: cannot read: {message}")]
+    Read { line: usize, message: String },
 }
 
 impl StoTable {
@@ -70,70 +74,210 @@ impl StoTable {
 
     /// Parses `.sto`/`.mot` text. `inDegrees` defaults to no when the header does not say.
     pub fn parse(text: &str) -> Result<StoTable, StoError> {
-        let mut lines = text.lines().enumerate();
-        let mut name = String::new();
-        let mut in_degrees = false;
-        let mut first = true;
-        loop {
-            let Some((_, line)) = lines.next() else {
-                return Err(StoError::NoHeaderEnd);
-            };
-            let line = line.trim();
-            if line.eq_ignore_ascii_case("endheader") {
-                break;
-            }
-            if let Some(v) = line.strip_prefix("inDegrees=") {
-                in_degrees = v.trim().eq_ignore_ascii_case("yes");
-            } else if first {
-                name = line.to_string();
-            }
-            first = false;
-        }
-        let (_, header) = lines
-            .find(|(_, l)| !l.trim().is_empty())
-            .ok_or(StoError::NoColumns)?;
-        let mut cols = header.split_whitespace().map(str::to_string);
-        let time_col = cols.next().ok_or(StoError::NoColumns)?;
-        if time_col != "time" {
-            return Err(StoError::NoTime(time_col));
-        }
-        let columns: Vec<String> = cols.collect();
-        let (mut time, mut rows) = (Vec::new(), Vec::new());
-        for (i, line) in lines {
-            if line.trim().is_empty() {
-                continue;
-            }
-            let values: Vec<&str> = line.split_whitespace().collect();
-            if values.len() != columns.len() + 1 {
-                return Err(StoError::RowLength {
-                    line: i + 1,
-                    found: values.len(),
-                    expected: columns.len() + 1,
-                });
-            }
-            let mut row = Vec::with_capacity(columns.len());
-            for (k, text) in values.iter().enumerate() {
-                let v: f64 = text.parse().map_err(|_| StoError::NotANumber {
-                    line: i + 1,
-                    column: if k == 0 {
-                        "time".into()
-                    } else {
-                        columns[k - 1].clone()
-                    },
-                    text: text.to_string(),
-                })?;
-                if k == 0 {
-                    time.push(v);
-                } else {
-                    row.push(v);
+        TableRows::sto(text.as_bytes())?.collect_table()
+    }
+}
+
+/// The format of a table of numbers over time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TableFormat {
+    /// OpenSim storage (`.sto`, `.mot`): a header up to `endheader`, then whitespace-separated.
+    Sto,
+    /// CSV: a header line `time,<column>,...`, then comma-separated rows; angles in degrees
+    /// if `in_degrees`.
+    Csv { in_degrees: bool },
+}
+
+/// The header of a table being read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableHeader {
+    pub name: String,
+    pub in_degrees: bool,
+    /// Column names after `time`.
+    pub columns: Vec<String>,
+}
+
+/// One row of a table: its line number (1-based), time and values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableRow {
+    pub line: usize,
+    pub time: f64,
+    pub values: Vec<f64>,
+}
+
+/// A table read one row at a time from any reader, in memory that does not grow with its
+/// length ([`StoTable::parse`] collects one).
+#[derive(Debug)]
+pub struct TableRows<R> {
+    reader: R,
+    format: TableFormat,
+    header: TableHeader,
+    line: usize,
+    text: String,
+}
+
+impl<R: std::io::BufRead> TableRows<R> {
+    /// An OpenSim storage table.
+    pub fn sto(reader: R) -> Result<TableRows<R>, StoError> {
+        TableRows::open(reader, TableFormat::Sto)
+    }
+
+    /// Reads the header of a table of `format`.
+    pub fn open(reader: R, format: TableFormat) -> Result<TableRows<R>, StoError> {
+        let mut t = TableRows {
+            reader,
+            format,
+            header: TableHeader {
+                name: String::new(),
+                in_degrees: false,
+                columns: Vec::new(),
+            },
+            line: 0,
+            text: String::new(),
+        };
+        match format {
+            TableFormat::Sto => {
+                let mut first = true;
+                loop {
+                    if !t.next_line()? {
+                        return Err(StoError::NoHeaderEnd);
+                    }
+                    let line = t.text.trim();
+                    if line.eq_ignore_ascii_case("endheader") {
+                        break;
+                    }
+                    if let Some(v) = line.strip_prefix("inDegrees=") {
+                        t.header.in_degrees = v.trim().eq_ignore_ascii_case("yes");
+                    } else if first {
+                        t.header.name = line.to_string();
+                    }
+                    first = false;
                 }
+                loop {
+                    if !t.next_line()? {
+                        return Err(StoError::NoColumns);
+                    }
+                    if !t.text.trim().is_empty() {
+                        break;
+                    }
+                }
+                let mut cols = t.text.split_whitespace().map(str::to_string);
+                let time_col = cols.next().ok_or(StoError::NoColumns)?;
+                if time_col != "time" {
+                    return Err(StoError::NoTime(time_col));
+                }
+                t.header.columns = cols.collect();
             }
-            rows.push(row);
+            TableFormat::Csv { in_degrees } => {
+                t.header.name = "csv".into();
+                t.header.in_degrees = in_degrees;
+                loop {
+                    if !t.next_line()? {
+                        return Err(StoError::NoColumns);
+                    }
+                    if !t.text.trim().is_empty() {
+                        break;
+                    }
+                }
+                let mut cols = t.text.split(',').map(|c| c.trim().to_string());
+                let time_col = cols.next().unwrap_or_default();
+                if time_col != "time" {
+                    return Err(StoError::NoTime(time_col));
+                }
+                t.header.columns = cols.collect();
+            }
+        }
+        Ok(t)
+    }
+
+    pub fn header(&self) -> &TableHeader {
+        &self.header
+    }
+
+    /// Reads the next line into `self.text`; false at the end. A line that is not UTF-8 text
+    /// is an error naming it.
+    fn next_line(&mut self) -> Result<bool, StoError> {
+        self.text.clear();
+        self.line += 1;
+        match self.reader.read_line(&mut self.text) {
+            Ok(0) => Ok(false),
+            Ok(_) => Ok(true),
+            Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
+                Err(StoError::NotText { line: self.line })
+            }
+            Err(e) => Err(StoError::Read {
+                line: self.line,
+                message: e.to_string(),
+            }),
+        }
+    }
+
+    /// The next row, None at the end.
+    pub fn next_row(&mut self) -> Option<Result<TableRow, StoError>> {
+        loop {
+            match self.next_line() {
+                Err(e) => return Some(Err(e)),
+                Ok(false) => return None,
+                Ok(true) if self.text.trim().is_empty() => continue,
+                Ok(true) => return Some(self.parse_row()),
+            }
+        }
+    }
+
+    fn parse_row(&self) -> Result<TableRow, StoError> {
+        let values: Vec<&str> = match self.format {
+            TableFormat::Sto => self.text.split_whitespace().collect(),
+            TableFormat::Csv { .. } => self
+                .text
+                .trim_end_matches(['\n', '\r'])
+                .split(',')
+                .map(str::trim)
+                .collect(),
+        };
+        let n = self.header.columns.len() + 1;
+        if values.len() != n {
+            return Err(StoError::RowLength {
+                line: self.line,
+                found: values.len(),
+                expected: n,
+            });
+        }
+        let mut row = TableRow {
+            line: self.line,
+            time: 0.0,
+            values: Vec::with_capacity(n - 1),
+        };
+        for (k, text) in values.iter().enumerate() {
+            let v: f64 = text.parse().map_err(|_| StoError::NotANumber {
+                line: self.line,
+                column: if k == 0 {
+                    "time".into()
+                } else {
+                    self.header.columns[k - 1].clone()
+                },
+                text: text.to_string(),
+            })?;
+            if k == 0 {
+                row.time = v;
+            } else {
+                row.values.push(v);
+            }
+        }
+        Ok(row)
+    }
+
+    /// Every remaining row, as a table.
+    pub fn collect_table(mut self) -> Result<StoTable, StoError> {
+        let (mut time, mut rows) = (Vec::new(), Vec::new());
+        while let Some(row) = self.next_row() {
+            let row = row?;
+            time.push(row.time);
+            rows.push(row.values);
         }
         Ok(StoTable {
-            name,
-            in_degrees,
-            columns,
+            name: self.header.name,
+            in_degrees: self.header.in_degrees,
+            columns: self.header.columns,
             time,
             rows,
         })

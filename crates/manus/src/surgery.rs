@@ -16,11 +16,8 @@ use crate::anatomy::surgery::{self, Operation, SurgeryError, Tension};
 use crate::anatomy::{compile, AnatomySpec, Model};
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
 use crate::plot::{styled_time_series_svg, Dash, PlotError, Styled};
-use crate::results::{cause_counts_text, result_files_diagnosed, ResultError, ResultOptions};
-use crate::simulate::{
-    diagnose_reserves, ReserveDiagnosis, SimConfig, SimError, Simulator, Trial,
-    MAX_DIAGNOSED_FRAMES,
-};
+use crate::results::{cause_counts_text, result_files, ResultError, ResultOptions};
+use crate::simulate::{ReserveDiagnosis, SimConfig, SimError, Simulator, Trial};
 use crate::trajectory::Trajectory;
 
 /// (name, RON text) of the built-in procedures.
@@ -398,7 +395,7 @@ pub fn study_files(
     arms: &[Arm],
     config: &SimConfig,
     model_origin: &str,
-) -> Result<Vec<(String, Vec<u8>)>, StudyError> {
+) -> Result<Vec<(String, Vec<u8>)>, crate::Error> {
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let transfers = procedure.transfers();
     let mut focus: Vec<String> = Vec::new();
@@ -421,8 +418,7 @@ pub fn study_files(
             muscles: plotted,
             model_origin: format!("{model_origin} ({} by manus transfer)", arm.which),
         };
-        let diagnosed = diagnose_reserves(&arm.model, config, &arm.trial, MAX_DIAGNOSED_FRAMES);
-        let made = result_files_diagnosed(&arm.model, config, &arm.trial, &options, &diagnosed)?;
+        let (made, diagnosed) = result_files(&arm.model, config, &arm.trial, &options)?;
         for (name, bytes) in made {
             files.push((format!("{}/{name}", arm.which), bytes));
         }

@@ -650,3 +650,191 @@ fn batch_runs_every_job_reports_a_failing_one_and_resumes() {
     assert!(text(&out.stdout).contains("3 jobs: 0 run, 2 already finished, 1 failed"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A CSV recording of `n` frames at 100 Hz: the index and middle fingers flexing and extending.
+fn recording(path: &Path, n: usize) {
+    let mut text = String::from("time,elbow_flexion,mcp2_flexion,pm2_flexion,mcp3_flexion\n");
+    for k in 0..n {
+        let t = k as f64 * 0.01;
+        let s = 0.5 - 0.5 * (std::f64::consts::PI * t).cos();
+        text.push_str(&format!(
+            "{t:.2},1.570796,{:.6},{:.6},{:.6}\n",
+            1.2 * s,
+            1.3 * s,
+            1.2 * s
+        ));
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn a_result_folder_is_replaced_whole_and_never_a_folder_of_other_files() {
+    let dir = fresh_dir("replace");
+    std::fs::create_dir_all(dir.join("mine")).unwrap();
+    std::fs::write(dir.join("mine/thesis.tex"), "my own file").unwrap();
+    let out = manus(&[
+        "simulate",
+        "--motion",
+        "pinch",
+        "--out",
+        dir.join("mine").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("not a manus result set"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert_eq!(std::fs::read_dir(dir.join("mine")).unwrap().count(), 1);
+    // A result folder is replaced by the new set: nothing of the old run is left in it.
+    let res = dir.join("res");
+    let out = manus(&[
+        "simulate",
+        "--motion",
+        "pinch",
+        "--write-moment-arms",
+        "--out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(res.join("moment_arms.csv").exists());
+    let out = manus(&[
+        "simulate",
+        "--motion",
+        "pinch",
+        "--out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        !res.join("moment_arms.csv").exists(),
+        "a file of the old set is left"
+    );
+    let debris: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(debris.is_empty(), "{debris:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_killed_run_leaves_the_old_set_and_the_next_run_cleans_up() {
+    let dir = fresh_dir("killed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let rec = dir.join("rec.csv");
+    recording(&rec, 6000);
+    let res = dir.join("res");
+    let out = manus(&[
+        "simulate",
+        "--motion",
+        "pinch",
+        "--out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let before = std::fs::read(res.join("forces.sto")).unwrap();
+    // Kill a long run while it streams into its temporary folder.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_manus"))
+        .args([
+            "simulate",
+            "--motion",
+            rec.to_str().unwrap(),
+            "--out",
+            res.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let tmp_exists = || {
+        std::fs::read_dir(&dir).unwrap().any(|e| {
+            e.unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with(".res.manus-tmp-")
+        })
+    };
+    let start = std::time::Instant::now();
+    while !tmp_exists() && start.elapsed() < std::time::Duration::from_secs(60) {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(tmp_exists(), "the run ended before it could be killed");
+    // The old set is whole and untouched.
+    assert_eq!(std::fs::read(res.join("forces.sto")).unwrap(), before);
+    // The next run removes the debris and says so.
+    let out = manus(&[
+        "simulate",
+        "--motion",
+        "pinch",
+        "--out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("note: removed"),
+        "{}",
+        text(&out.stdout)
+    );
+    assert!(!tmp_exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_recording_streamed_from_a_file_gives_the_frames_of_the_table_in_memory() {
+    // The streamed reader (two passes, an 11-frame window) and the in-memory table give the
+    // same frames, so the same forces: the simulate run equals the library's trial.
+    let dir = fresh_dir("stream-table");
+    std::fs::create_dir_all(&dir).unwrap();
+    let rec = dir.join("rec.csv");
+    recording(&rec, 500);
+    let res = dir.join("res");
+    let out = manus(&[
+        "simulate",
+        "--motion",
+        rec.to_str().unwrap(),
+        "--out",
+        res.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("DoF missing from the file"),
+        "{}",
+        text(&out.stderr)
+    );
+    let model = manus::anatomy::default_model();
+    let t = manus::motions::load(
+        rec.to_str().unwrap(),
+        &model,
+        manus::motions::TableOptions::default(),
+    )
+    .unwrap();
+    let trial = manus::simulate::Simulator::new(model.clone(), Default::default())
+        .unwrap()
+        .run(&t)
+        .unwrap();
+    let (files, _) = manus::results::result_files(
+        &model,
+        &Default::default(),
+        &trial,
+        &manus::results::ResultOptions {
+            model_origin: "embedded default model (hand38, fixtures/models/hand38.ron)".into(),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    for name in [
+        "kinematics.sto",
+        "forces.sto",
+        "activations.sto",
+        "reserves.sto",
+    ] {
+        let bytes = &files.iter().find(|(n, _)| n == name).unwrap().1;
+        assert_eq!(&std::fs::read(res.join(name)).unwrap(), bytes, "{name}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -147,11 +147,23 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
             with_reserves,
             "{motion}: undiagnosed frames"
         );
-        // With a limit: that many frames, in order, spread over the movement, the same answers.
+        // With a limit: at most that many frames, every s-th of those with reserves (s the
+        // smallest power of two that fits the limit, so more than half the limit), in order,
+        // the same answers.
         let some = diagnose_reserves(&model, &config, &trial, 10);
-        assert_eq!(some.len(), 10, "{motion}");
-        assert!(some.windows(2).all(|w| w[0].frame < w[1].frame));
-        assert!(some[9].frame >= diagnoses[with_reserves * 9 / 10].frame);
+        let stride = (0..)
+            .map(|k| 1usize << k)
+            .find(|s| with_reserves.div_ceil(*s) <= 10)
+            .unwrap();
+        assert_eq!(some.len(), with_reserves.div_ceil(stride), "{motion}");
+        assert!(
+            some.len() > 5 && some.len() <= 10,
+            "{motion}: {}",
+            some.len()
+        );
+        for (k, d) in some.iter().enumerate() {
+            assert_eq!(d.frame, diagnoses[k * stride].frame, "{motion}");
+        }
         for d in &some {
             assert_eq!(Some(d), diagnoses.iter().find(|e| e.frame == d.frame));
         }
@@ -348,7 +360,7 @@ fn result_files_read_back_with_the_right_columns() {
         moment_arms: true,
         ..ResultOptions::default()
     };
-    let files = result_files(&model, &config, &trial, &options).unwrap();
+    let (files, _) = result_files(&model, &config, &trial, &options).unwrap();
     let get = |name: &str| -> String {
         let (_, bytes) = files.iter().find(|(n, _)| n == name).unwrap();
         String::from_utf8(bytes.clone()).unwrap()
