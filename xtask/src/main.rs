@@ -10,6 +10,7 @@
 
 mod build_model;
 mod finger_tables;
+mod fuzz;
 mod hood;
 mod passive;
 mod validate;
@@ -28,6 +29,13 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("fuzz") => match fuzz::run(&args[1..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Some("validate") => match validate::run() {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -37,7 +45,7 @@ fn main() -> ExitCode {
         },
         Some("help") | Some("--help") | None => {
             println!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  validate     paper figures, expectations and the EMG comparison in target/validate/"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)"
             );
             ExitCode::SUCCESS
         }

@@ -194,6 +194,8 @@ pub enum LoadError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("{}: not UTF-8 text (a RON model is text; save it as UTF-8)", path.display())]
+    NotText { path: PathBuf },
     #[error("{}: {source}", path.display())]
     Parse { path: PathBuf, source: ParseError },
     #[error("{}: {source}", path.display())]

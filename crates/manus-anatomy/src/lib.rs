@@ -111,9 +111,17 @@ pub fn parse(text: &str) -> Result<AnatomySpec, ParseError> {
 
 /// Reads, parses and compiles a model file.
 pub fn load(path: &Path) -> Result<(AnatomySpec, Model), LoadError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Io {
-        path: path.to_path_buf(),
-        source,
+    let text = std::fs::read_to_string(path).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::InvalidData {
+            LoadError::NotText {
+                path: path.to_path_buf(),
+            }
+        } else {
+            LoadError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
+        }
     })?;
     let spec = parse(&text).map_err(|source| LoadError::Parse {
         path: path.to_path_buf(),

@@ -349,11 +349,17 @@ impl<'o> Importer<'o> {
             .or_else(|| self.defaults.lookup(&r.class, &r.el.tag, key))
     }
 
+    /// The numbers of an attribute; each must be finite (a NaN or an infinity in a model
+    /// file is a mistake to report here, before it reaches a range or a mass).
     fn numbers(&self, el: &El, key: &str, text: &str) -> Result<Vec<f64>, MjcfError> {
         text.split_whitespace()
-            .map(|t| {
-                t.parse::<f64>()
-                    .map_err(|_| self.err(el, format!("attribute `{key}`: `{t}` is not a number")))
+            .map(|t| match t.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                Ok(_) => Err(self.err(
+                    el,
+                    format!("attribute `{key}`: `{t}` is not a finite number"),
+                )),
+                Err(_) => Err(self.err(el, format!("attribute `{key}`: `{t}` is not a number"))),
             })
             .collect()
     }
@@ -714,6 +720,15 @@ impl<'o> Importer<'o> {
             } else {
                 [-std::f64::consts::PI, std::f64::consts::PI]
             };
+            if range[0] > range[1] {
+                return Err(self.err(
+                    j,
+                    format!(
+                        "joint `{jname}`: range {} .. {} has its minimum above its maximum",
+                        range[0], range[1]
+                    ),
+                ));
+            }
             self.seen_joints.insert(jname.clone());
             let neutral = 0.0f64.clamp(range[0], range[1]);
             let locked_at = match self.lock.get(&jname) {

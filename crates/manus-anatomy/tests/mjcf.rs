@@ -183,6 +183,35 @@ fn includes_resolve_and_errors_name_the_element_and_line() {
         "{text}"
     );
 
+    // Found by `cargo xtask fuzz mjcf`: a NaN range reached 0.clamp(NaN, max) and panicked.
+    // Every number of an MJCF file must be finite.
+    let nan_range = write(
+        "nan",
+        &[(
+            "top.xml",
+            "<mujoco>\n<worldbody>\n<body name=\"b\">\n<joint name=\"j\" axis=\"1 0 0\" range=\"nan 90\"/>\n</body>\n</worldbody>\n</mujoco>",
+        )],
+    );
+    let err = import_file(&nan_range, &MjcfOptions::default()).unwrap_err();
+    assert!(
+        err.to_string().contains("`range`") && err.to_string().contains("not a finite number"),
+        "{err}"
+    );
+
+    // Also found by the fuzzer: an inverted range reached the same clamp.
+    let inverted = write(
+        "inverted",
+        &[(
+            "top.xml",
+            "<mujoco>\n<worldbody>\n<body name=\"b\">\n<joint name=\"j\" axis=\"1 0 0\" range=\"1 -1\"/>\n</body>\n</worldbody>\n</mujoco>",
+        )],
+    );
+    let err = import_file(&inverted, &MjcfOptions::default()).unwrap_err();
+    assert!(
+        err.to_string().contains("minimum above its maximum"),
+        "{err}"
+    );
+
     let not_xml = write("xml", &[("top.xml", "<mujoco><worldbody></mujoco>")]);
     assert!(matches!(
         import_file(&not_xml, &MjcfOptions::default()),

@@ -224,7 +224,8 @@ fn run(cli: Cli) -> Result<(), Error> {
                 None => None,
             };
             let (stdin, stdout) = (std::io::stdin().lock(), std::io::stdout().lock());
-            manus::stream::run(model, config, rate, loads, stdin, stdout)?;
+            let report = manus::stream::run(model, config, rate, loads, stdin, stdout)?;
+            eprintln!("{}", report.summary());
             Ok(())
         }
         Command::Batch { jobs, out } => {

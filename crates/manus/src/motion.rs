@@ -129,7 +129,13 @@ pub enum MotionFault {
     NonFinite { what: String },
     #[error("the motion has no phases")]
     NoPhases,
+    #[error("the motion lasts {duration} s at dt = {dt} s: {frames:.3e} frames, more than the {MAX_FRAMES:.0e} a motion may have")]
+    TooManyFrames { duration: f64, dt: f64, frames: f64 },
 }
+
+/// Frames a motion may have, at most (10^9: 116 days at 100 Hz); more is a mistake in its
+/// durations or time step.
+pub const MAX_FRAMES: f64 = 1e9;
 
 /// Every fault of a motion spec against a model.
 #[derive(Debug, Clone, PartialEq)]
@@ -320,6 +326,14 @@ impl Motion {
                 }
             }
             load_scale.push(scales);
+        }
+        let duration = phase_start.last().copied().unwrap_or(0.0);
+        if faults.is_empty() && duration / spec.dt + 1.0 > MAX_FRAMES {
+            faults.push(MotionFault::TooManyFrames {
+                duration,
+                dt: spec.dt,
+                frames: duration / spec.dt + 1.0,
+            });
         }
         if !faults.is_empty() {
             return Err(MotionError {

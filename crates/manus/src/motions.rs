@@ -73,6 +73,9 @@ pub enum MotionLoadError {
         path: std::path::PathBuf,
         source: crate::trajectory::TrajectoryError,
     },
+    /// A motion too long to hold in memory (`manus simulate` streams it).
+    #[error("motion `{name}` has {frames} frames, more than the {MAX_IN_MEMORY_FRAMES} held in memory; run it with `manus simulate`, which streams frames")]
+    TooLongForMemory { name: String, frames: usize },
     /// A motion spec that does not fit the model, with a hint where its DoF are unknown.
     #[error("{source}{hint}")]
     Motion {
@@ -144,8 +147,20 @@ pub fn load(
 
 /// Compiles a motion spec against `model` into frames (what a built-in name or a `.ron` file resolves to).
 pub fn compile(spec: &MotionSpec, model: &Model) -> Result<Trajectory, MotionLoadError> {
-    Ok(Trajectory::from_motion(&compile_motion(spec, model)?))
+    let motion = compile_motion(spec, model)?;
+    if motion.n_frames() > MAX_IN_MEMORY_FRAMES {
+        return Err(MotionLoadError::TooLongForMemory {
+            name: motion.name().to_string(),
+            frames: motion.n_frames(),
+        });
+    }
+    Ok(Trajectory::from_motion(&motion))
 }
+
+/// Frames a movement held in memory ([`load`], [`compile`]) may have: 10^7 (28 hours at
+/// 100 Hz; about 6 GB of angles and derivatives). `manus simulate` streams and has no limit
+/// but [`crate::motion::MAX_FRAMES`].
+pub const MAX_IN_MEMORY_FRAMES: usize = 10_000_000;
 
 /// [`Motion::compile`] with a hint where the spec's DoF are not the model's.
 fn compile_motion(spec: &MotionSpec, model: &Model) -> Result<Motion, MotionLoadError> {
@@ -242,7 +257,7 @@ pub fn open<'m>(
             return Err(MotionLoadError::Read {
                 name: name_or_file.to_string(),
                 known: BUILTIN.map(|(n, _)| n).join(", "),
-                source: std::io::Error::from(std::io::ErrorKind::NotFound),
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
             }
             .into())
         }

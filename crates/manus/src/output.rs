@@ -140,12 +140,12 @@ pub fn check_replaceable(out: &Path) -> Result<(), crate::Error> {
 /// A new, empty temporary folder beside `out` for the next result set.
 pub fn temporary_dir(out: &Path) -> Result<PathBuf, WriteError> {
     let (parent, name) = parts(out);
-    std::fs::create_dir_all(&parent).map_err(io_error(&parent))?;
+    std::fs::create_dir_all(&parent).map_err(io_error(out))?;
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.subsec_nanos());
     let tmp = parent.join(format!(".{name}.manus-tmp-{}-{nanos}", std::process::id()));
-    std::fs::create_dir(&tmp).map_err(io_error(&tmp))?;
+    std::fs::create_dir(&tmp).map_err(io_error(out))?;
     Ok(tmp)
 }
 

@@ -24,6 +24,8 @@ pub struct StoTable {
 pub enum StoError {
     #[error("no `endheader` line: not an OpenSim storage file")]
     NoHeaderEnd,
+    #[error("the file is empty: a CSV table starts with a header line `time,<column>,...`")]
+    Empty,
     #[error("no column header line after `endheader`")]
     NoColumns,
     #[error("the first column is `{0}`; it must be `time`")]
@@ -173,7 +175,7 @@ impl<R: std::io::BufRead> TableRows<R> {
                 t.header.in_degrees = in_degrees;
                 loop {
                     if !t.next_line()? {
-                        return Err(StoError::NoColumns);
+                        return Err(StoError::Empty);
                     }
                     if !t.text.trim().is_empty() {
                         break;

@@ -185,22 +185,122 @@ pub fn run(
     config: SimConfig,
     rate: f64,
     loads: Option<crate::loads::Loads>,
-    input: impl BufRead,
+    mut input: impl BufRead,
     mut output: impl Write,
-) -> Result<(), StreamError> {
+) -> Result<StreamReport, StreamError> {
     let mut stream = Stream::new(model, config, rate).map_err(StreamError::Setup)?;
     if let Some(l) = loads {
         stream = stream.with_loads(l);
     }
     writeln!(output, "{}", stream.header()).map_err(StreamError::Io)?;
-    for (k, line) in input.lines().enumerate() {
-        let line = line.map_err(StreamError::Io)?;
-        if let Some(out) = stream.line(k + 1, &line) {
+    let mut report = StreamReport::default();
+    let mut bytes = Vec::new();
+    for k in 1.. {
+        bytes.clear();
+        if input
+            .read_until(b'\n', &mut bytes)
+            .map_err(StreamError::Io)?
+            == 0
+        {
+            break;
+        }
+        let start = std::time::Instant::now();
+        let out = match std::str::from_utf8(&bytes) {
+            Ok(line) => stream.line(k, line),
+            // A line that is not text is a bad line like any other: said, and the stream goes on.
+            Err(_) => {
+                stream.out.clear();
+                let _ = write!(stream.out, "error,{k},the line is not UTF-8 text");
+                Some(stream.out.as_str())
+            }
+        };
+        if let Some(out) = out {
+            report.lines += 1;
+            report.errors += usize::from(out.starts_with("error,"));
             writeln!(output, "{out}").map_err(StreamError::Io)?;
             output.flush().map_err(StreamError::Io)?;
+            report.latency.add(start.elapsed());
         }
     }
-    Ok(())
+    Ok(report)
+}
+
+/// What a stream did: lines answered, error lines among them, and the latency from reading a
+/// line to writing its answer (a histogram of 2 % bins: constant memory however long the
+/// stream).
+#[derive(Debug, Default)]
+pub struct StreamReport {
+    pub lines: usize,
+    pub errors: usize,
+    pub latency: LatencyHistogram,
+}
+
+/// Durations in logarithmic bins (ratio 1.02, from 10 ns): quantiles to 2 %.
+#[derive(Debug, Clone)]
+pub struct LatencyHistogram {
+    bins: Vec<u64>,
+    count: u64,
+    max: std::time::Duration,
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        LatencyHistogram {
+            bins: vec![0; 1400],
+            count: 0,
+            max: std::time::Duration::ZERO,
+        }
+    }
+}
+
+impl LatencyHistogram {
+    const RATIO: f64 = 1.02;
+    const FLOOR_NS: f64 = 10.0;
+
+    pub fn add(&mut self, d: std::time::Duration) {
+        let ns = (d.as_nanos() as f64).max(Self::FLOOR_NS);
+        let k = ((ns / Self::FLOOR_NS).ln() / Self::RATIO.ln()) as usize;
+        let last = self.bins.len() - 1;
+        self.bins[k.min(last)] += 1;
+        self.count += 1;
+        self.max = self.max.max(d);
+    }
+
+    /// The `q`-quantile (0..1) [us]: the lower edge of its bin.
+    pub fn quantile_us(&self, q: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let target = ((q * self.count as f64).ceil() as u64).clamp(1, self.count);
+        let mut seen = 0;
+        for (k, n) in self.bins.iter().enumerate() {
+            seen += n;
+            if seen >= target {
+                return Self::FLOOR_NS * Self::RATIO.powi(k as i32) / 1e3;
+            }
+        }
+        self.max.as_secs_f64() * 1e6
+    }
+
+    pub fn max_us(&self) -> f64 {
+        self.max.as_secs_f64() * 1e6
+    }
+}
+
+impl StreamReport {
+    /// One line for stderr at the end of a stream.
+    pub fn summary(&self) -> String {
+        let h = &self.latency;
+        format!(
+            "stream: {} lines answered ({} errors); latency per line median {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us",
+            self.lines,
+            self.errors,
+            h.quantile_us(0.5),
+            h.quantile_us(0.99),
+            h.quantile_us(0.999),
+            h.max_us()
+        )
+    }
 }
 
 #[derive(Debug, thiserror::Error)]

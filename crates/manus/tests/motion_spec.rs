@@ -158,3 +158,19 @@ fn a_motion_that_does_not_fit_reports_every_fault() {
     let err = Motion::compile(&spec("open-close"), &two_link).unwrap_err();
     assert!(err.to_string().contains("elbow_flexion"));
 }
+
+#[test]
+fn a_motion_of_absurdly_many_frames_is_refused_not_allocated() {
+    // Found by `cargo xtask fuzz motion`: dt = 1e-12 s over 10 s asked for 1e13 frames and the
+    // allocation aborted the process. Now a named fault.
+    let model = manus::anatomy::default_model();
+    let text = r#"(name: "long", dt: 1e-12, postures: {"a": {}}, phases: [(name: "p", to: "a", duration: 10.0)])"#;
+    let spec = MotionSpec::from_ron(text).unwrap();
+    let err = Motion::compile(&spec, &model).unwrap_err();
+    assert!(
+        err.faults
+            .iter()
+            .any(|f| matches!(f, MotionFault::TooManyFrames { .. })),
+        "{err:?}"
+    );
+}

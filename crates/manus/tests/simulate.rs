@@ -954,3 +954,42 @@ fn stream(extra: &[&str], input: &str) -> Output {
         .unwrap();
     child.wait_with_output().unwrap()
 }
+
+#[test]
+fn run_many_of_a_thousand_short_trials_equals_the_sequential_runs() {
+    use manus::sto::StoTable;
+    use manus::trajectory::Trajectory;
+    let model = std::sync::Arc::new(default_model());
+    let j = model.joint_id("mcp2_flexion").unwrap().index();
+    let trials: Vec<Trajectory> = (0..1000)
+        .map(|k| {
+            let columns = vec!["mcp2_flexion".to_string()];
+            let rows = (0..12)
+                .map(|f| vec![0.001 * (k % 100) as f64 + 0.01 * f as f64])
+                .collect();
+            let table = StoTable {
+                name: format!("trial{k}"),
+                in_degrees: false,
+                columns,
+                time: (0..12).map(|f| f as f64 * 0.01).collect(),
+                rows,
+            };
+            Trajectory::from_table(&table, &model, false).unwrap()
+        })
+        .collect();
+    let config = SimConfig::default();
+    let parallel = manus::simulate::run_many(&model, &config, &trials);
+    for (t, p) in trials.iter().zip(parallel) {
+        let p = p.unwrap();
+        let s = Simulator::new(std::sync::Arc::clone(&model), config.clone())
+            .unwrap()
+            .run(t)
+            .unwrap();
+        assert_eq!(p.name, s.name);
+        for (a, b) in p.frames.iter().zip(&s.frames) {
+            assert_eq!(a.q[j], b.q[j]);
+            assert_eq!(a.force, b.force, "{}", p.name);
+            assert_eq!(a.activation, b.activation, "{}", p.name);
+        }
+    }
+}
