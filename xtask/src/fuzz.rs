@@ -245,13 +245,28 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
                     }),
             )
         }
+        // As `manus simulate` uses a motion: compiled, then sampled frame by frame (here the
+        // first, middle and last frames: a long motion is long to simulate, not a hang).
         "motion" => outcome(
             manus::motion::MotionSpec::from_ron(&text())
                 .map_err(|e| e.to_string())
-                .and_then(|s| {
-                    manus::motions::compile(&s, model)
-                        .map(|_| ())
-                        .map_err(|e| e.to_string())
+                .and_then(|s| manus::motion::Motion::compile(&s, model).map_err(|e| e.to_string()))
+                .map(|m| {
+                    let mut sample = m.new_sample();
+                    let n = m.n_frames();
+                    for k in [0, n / 2, n.saturating_sub(1)] {
+                        m.sample_frame(k, &mut sample);
+                        let finite = sample
+                            .q
+                            .iter()
+                            .chain(&sample.qd)
+                            .chain(&sample.qdd)
+                            .all(|x| x.is_finite());
+                        assert!(
+                            finite,
+                            "a compiled motion sampled a non-finite state at frame {k}"
+                        );
+                    }
                 }),
         ),
         "sto" => outcome(

@@ -129,9 +129,15 @@ pub enum MotionFault {
     NonFinite { what: String },
     #[error("the motion has no phases")]
     NoPhases,
+    #[error("phase `{phase}`: duration {duration} s is shorter than {MIN_PHASE} s")]
+    TooShort { phase: String, duration: f64 },
     #[error("the motion lasts {duration} s at dt = {dt} s: {frames:.3e} frames, more than the {MAX_FRAMES:.0e} a motion may have")]
     TooManyFrames { duration: f64, dt: f64, frames: f64 },
 }
+
+/// The shortest phase [s]: a shorter one (1e-320 s, say) overflows the minimum-jerk profile's
+/// normalised time and would give NaN postures.
+pub const MIN_PHASE: f64 = 1e-6;
 
 /// Frames a motion may have, at most (10^9: 116 days at 100 Hz); more is a mistake in its
 /// durations or time step.
@@ -299,6 +305,11 @@ impl Motion {
                 faults.push(MotionFault::NotPositive {
                     what: format!("phase `{}`: duration", phase.name),
                     value: phase.duration,
+                });
+            } else if phase.duration < MIN_PHASE {
+                faults.push(MotionFault::TooShort {
+                    phase: phase.name.clone(),
+                    duration: phase.duration,
                 });
             }
             phase_start.push(phase_start.last().copied().unwrap_or(0.0) + phase.duration);

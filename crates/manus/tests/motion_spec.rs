@@ -174,3 +174,17 @@ fn a_motion_of_absurdly_many_frames_is_refused_not_allocated() {
         "{err:?}"
     );
 }
+
+#[test]
+fn a_phase_too_short_to_interpolate_is_refused() {
+    // Found by `cargo xtask fuzz motion`: a phase of 1e-320 s gave NaN postures at frame 160.
+    let model = manus::anatomy::default_model();
+    let text = r#"(name: "m", postures: {"a": {}}, phases: [(name: "p", to: "a", duration: 0.5), (name: "blink", to: "a", duration: 1e-320)])"#;
+    let err = Motion::compile(&MotionSpec::from_ron(text).unwrap(), &model).unwrap_err();
+    assert!(
+        err.faults
+            .iter()
+            .any(|f| matches!(f, MotionFault::TooShort { .. })),
+        "{err:?}"
+    );
+}
