@@ -553,7 +553,8 @@ pub fn fuzz(
                 && corpus.len() < CORPUS_MAX + seeds(target).len()
                 && n as usize > corpus.len()
             {
-                if keep_corpus {
+                let kept = std::fs::read_dir(&corpus_dir).map_or(0, |d| d.count());
+                if keep_corpus && kept < CORPUS_MAX {
                     let _ = std::fs::create_dir_all(&corpus_dir);
                     let _ =
                         std::fs::write(corpus_dir.join(format!("{:016x}", hash(&input))), &input);
