@@ -554,7 +554,7 @@ fn unibo(
     // The figure: per listed muscle, the model's activation and its channel's envelope over the
     // six gestures, each scaled to its largest class mean (ranks are what is compared).
     {
-        use manus::plot::{styled_xy_svg, Dash, Styled};
+        use manus::plot::{styled_xy_svg, Dash};
         let scaled = |v: Vec<f64>| {
             let top = v.iter().copied().fold(0.0f64, f64::max);
             v.into_iter()
@@ -579,15 +579,7 @@ fn unibo(
                 ]
             })
             .collect();
-        let styled: Vec<Styled<'_>> = lines
-            .iter()
-            .map(|(n, v, c, d)| Styled {
-                name: n,
-                values: v,
-                colour: *c,
-                dash: *d,
-            })
-            .collect();
+        let styled = manus::plot::styled(&lines);
         let x: Vec<f64> = classes.iter().map(|&c| c as f64).collect();
         let svg = styled_xy_svg(
             "UniBo-INAIL: model activation and EMG envelope per gesture (each scaled to its largest)",

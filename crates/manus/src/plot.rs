@@ -158,6 +158,22 @@ pub struct Styled<'a> {
     pub dash: Dash,
 }
 
+/// A line as (legend name, values, colour, dash), the form figures are assembled in.
+pub type Line = (String, Vec<f64>, usize, Dash);
+
+/// [`Styled`] views of `lines`.
+pub fn styled(lines: &[Line]) -> Vec<Styled<'_>> {
+    lines
+        .iter()
+        .map(|(name, values, colour, dash)| Styled {
+            name,
+            values,
+            colour: *colour,
+            dash: *dash,
+        })
+        .collect()
+}
+
 /// A time-series figure whose lines choose their colour and dash (e.g. colour per muscle,
 /// dash per model in a before/after comparison).
 pub fn styled_time_series_svg(

@@ -30,7 +30,7 @@ use crate::anatomy::Model;
 use crate::error::Error;
 use crate::kinematics::has_passive;
 use crate::output::WriteError;
-use crate::plot::{self, Dash, Styled};
+use crate::plot::{self, Dash, Line};
 use crate::results::{
     inverse_status_name, median_p99, status_name, ResultError, ResultOptions, INDEX_FINGER_DOFS,
     INDEX_FINGER_MUSCLES,
@@ -693,7 +693,7 @@ impl<'m> ResultSink<'m> {
         let muscles = model.muscle_name();
         let [angles, torques, forces, activations, heat, reserves] = &self.series;
         // A series as plain lines (every frame kept) or as min/max envelopes.
-        let lines = |s: &Series, names: Vec<String>| -> Vec<(String, Vec<f64>, usize, Dash)> {
+        let lines = |s: &Series, names: Vec<String>| -> Vec<Line> {
             let mut out = Vec::new();
             for (k, n) in names.iter().enumerate() {
                 if s.width == 1 {
@@ -715,21 +715,13 @@ impl<'m> ResultSink<'m> {
             }
             out
         };
-        let draw = |title: String, y: &str, s: &Series, l: Vec<(String, Vec<f64>, usize, Dash)>| {
+        let draw = |title: String, y: &str, s: &Series, l: Vec<Line>| {
             let title = if s.width > 1 {
                 format!("{title} (min and max per {} frames)", s.width)
             } else {
                 title
             };
-            let styled: Vec<Styled<'_>> = l
-                .iter()
-                .map(|(n, v, c, d)| Styled {
-                    name: n,
-                    values: v,
-                    colour: *c,
-                    dash: *d,
-                })
-                .collect();
+            let styled = plot::styled(&l);
             plot::styled_time_series_svg(&title, y, &s.time, &styled)
         };
         let dof_names: Vec<String> = self.dof_plot.iter().map(|&j| dofs[j].clone()).collect();
