@@ -33,6 +33,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import uuid
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Optional, Union
@@ -154,11 +155,14 @@ def run(
         cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True)
         own = client = Client(cluster)
     try:
+        # Keys unique to this run: a client that ran these names before must not hand back
+        # its earlier results.
+        run = uuid.uuid4().hex[:12]
         futures = client.map(
             run_one,
             [text for _, text in pairs],
             out=out,
-            key=[f"manus-job-{n}" for n in names],
+            key=[f"manus-job-{n}-{run}" for n in names],
             pure=False,
             retries=retries,
         )
