@@ -539,39 +539,28 @@ fn model_list_names_the_built_in_models_and_model_takes_them_by_name() {
 #[test]
 fn gravity_is_taken_as_x_y_z_as_the_help_spells_it() {
     let dir = fresh_dir("gravity");
-    let out_file = dir.join("tau.sto");
-    let out = manus(&[
-        "inverse-dynamics",
-        "--motion",
-        "pinch",
-        "--gravity",
-        "0,0,0",
-        "--out",
-        out_file.to_str().unwrap(),
-    ]);
+    std::fs::create_dir_all(&dir).unwrap();
+    // inverse-dynamics of pinch with these --gravity words; the torques file's bytes.
+    let torques = |name: &str, gravity: &[&str]| {
+        let file = dir.join(name);
+        let mut args = vec!["inverse-dynamics", "--motion", "pinch"];
+        if !gravity.is_empty() {
+            args.push("--gravity");
+            args.extend_from_slice(gravity);
+        }
+        args.extend(["--out", file.to_str().unwrap()]);
+        let out = manus(&args);
+        (out, std::fs::read(&file).unwrap_or_default())
+    };
+    let (out, none) = torques("none.sto", &["0,0,0"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    // The old spelling, three separate values, is still taken.
-    let out = manus(&[
-        "inverse-dynamics",
-        "--motion",
-        "pinch",
-        "--gravity",
-        "0",
-        "0",
-        "-9.81",
-        "--out",
-        out_file.to_str().unwrap(),
-    ]);
+    // The old spelling, three separate values, is still taken, and gives the default's torques.
+    let (out, spaced) = torques("spaced.sto", &["0", "0", "-9.81"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let out = manus(&[
-        "inverse-dynamics",
-        "--motion",
-        "pinch",
-        "--gravity",
-        "0,-9.81",
-        "--out",
-        out_file.to_str().unwrap(),
-    ]);
+    let (_, default) = torques("default.sto", &[]);
+    assert_eq!(spaced, default);
+    assert_ne!(none, default, "gravity 0,0,0 was not applied");
+    let (out, _) = torques("bad.sto", &["0,-9.81"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
         text(&out.stderr).contains("--gravity"),
