@@ -287,6 +287,29 @@ pub fn run_batch(
         .collect()
 }
 
+/// What a batch did, for the terminal: "N jobs: R run, F already finished, E failed" and one
+/// line per failed job with its error.
+pub fn outcome_text(outcomes: &[Outcome]) -> (String, String) {
+    let failed: Vec<&Outcome> = outcomes.iter().filter(|o| o.result.is_err()).collect();
+    let resumed = outcomes
+        .iter()
+        .filter(|o| matches!(o.result, Ok((_, true))))
+        .count();
+    let counts = format!(
+        "{} jobs: {} run, {resumed} already finished, {} failed",
+        outcomes.len(),
+        outcomes.len() - resumed - failed.len(),
+        failed.len()
+    );
+    let mut errors = String::new();
+    for o in failed {
+        if let Err(e) = &o.result {
+            errors.push_str(&format!("job `{}`: {e}\n", o.name));
+        }
+    }
+    (counts, errors)
+}
+
 /// One CSV line per job: name, status (ok, resumed or failed), model, motion, frames, frames
 /// with reserves, the largest activation over all muscles and which muscle, and the error.
 pub fn summary_csv(outcomes: &[Outcome]) -> String {

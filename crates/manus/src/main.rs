@@ -244,33 +244,20 @@ fn run(cli: Cli) -> Result<(), Error> {
                 &out.join("summary.csv"),
                 manus::batch::summary_csv(&outcomes).as_bytes(),
             )?;
-            let failed: Vec<&manus::batch::Outcome> =
-                outcomes.iter().filter(|o| o.result.is_err()).collect();
-            let resumed = outcomes
-                .iter()
-                .filter(|o| matches!(o.result, Ok((_, true))))
-                .count();
-            println!(
-                "{total} jobs: {} run, {resumed} already finished, {} failed",
-                total - resumed - failed.len(),
-                failed.len()
-            );
-            for o in &failed {
-                if let Err(e) = &o.result {
-                    eprintln!("job `{}`: {e}", o.name);
-                }
+            let (counts, errors) = manus::batch::outcome_text(&outcomes);
+            println!("{counts}");
+            eprint!("{errors}");
+            let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
+            if failed == 0 {
+                return Ok(());
             }
-            match failed.iter().find_map(|o| o.result.as_ref().err()) {
-                None => Ok(()),
-                Some(_) => Err(Error::invalid_value(
-                    "--jobs",
-                    format!(
-                        "{} of {total} jobs failed (above); the others are in {}",
-                        failed.len(),
-                        out.display()
-                    ),
-                )),
-            }
+            Err(Error::invalid_value(
+                "--jobs",
+                format!(
+                    "{failed} of {total} jobs failed (above); the others are in {}",
+                    out.display()
+                ),
+            ))
         }
         Command::Bench {
             source,
@@ -392,8 +379,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
         ModelCommand::Render { source, q, out } => {
             let model = source.load()?.model;
             let q = posture_of(&model, q.as_deref())?;
-            let svg = render::render_svg(&model, &q)?;
-            write_file(&out, svg.as_bytes())?;
+            write_file(&out, render::render_svg(&model, &q)?.as_bytes())?;
         }
         ModelCommand::Paths { source, muscle } => {
             let loaded = source.load()?;
