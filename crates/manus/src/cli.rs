@@ -89,6 +89,9 @@ pub enum Command {
         /// Folder to write the report and results into.
         #[arg(long, value_name = "DIR", default_value = "out")]
         out: PathBuf,
+        /// Also write view.html: the three hands in 3D side by side, in step.
+        #[arg(long)]
+        view: bool,
     },
     /// Simulate a movement: muscle forces, activations and strains of every frame, written as
     /// OpenSim .sto files, summary.json and SVG plots.
@@ -134,6 +137,58 @@ pub enum Command {
         /// Muscles to plot (default: the index finger's).
         #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
         muscles: Vec<String>,
+        /// Also write view.html: the movement in 3D (see `manus view`).
+        #[arg(long)]
+        view: bool,
+    },
+    /// Write the movement in 3D as one self-contained HTML file (opens from disk, no network):
+    /// bones, joints and every muscle path per frame, coloured by activation, force or strain;
+    /// play, orbit, click a muscle or joint for its numbers and time series.
+    View {
+        /// A built-in motion, a .ron motion or a .mot/.sto/.csv table: simulated here, unless
+        /// --results gives its results (then it is checked against them).
+        #[arg(long, value_name = "NAME|FILE", required_unless_present = "results")]
+        motion: Option<String>,
+        /// CSV angles are in degrees.
+        #[arg(long)]
+        csv_degrees: bool,
+        /// Clamp angles outside a DoF's range (with a warning) instead of failing.
+        #[arg(long)]
+        clamp: bool,
+        #[command(flatten)]
+        source: ModelArgs,
+        /// Show this result folder of `manus simulate` (made with the same model) instead of
+        /// simulating.
+        #[arg(long, value_name = "DIR")]
+        results: Option<PathBuf>,
+        /// A RON simulation config (when simulating).
+        #[arg(long, value_name = "FILE.ron", conflicts_with = "results")]
+        config: Option<PathBuf>,
+        /// The HTML file to write.
+        #[arg(long, value_name = "FILE.html", default_value = "view.html")]
+        out: PathBuf,
+    },
+    /// Serve the 3D view over HTTP and push each frame to the browser as it is computed, from
+    /// postures on stdin in `manus stream`'s format (server-sent events at /events).
+    Serve {
+        #[command(flatten)]
+        source: ModelArgs,
+        /// Frames per second of the input (for differentiating q when only q is given).
+        #[arg(long, default_value_t = 100.0)]
+        rate: f64,
+        /// A RON simulation config (gravity, solver, bounds, reserve_cost).
+        #[arg(long, value_name = "FILE.ron")]
+        config: Option<PathBuf>,
+        /// External loads by stream time, as for `manus stream --loads`.
+        #[arg(long, value_name = "FILE.ron")]
+        loads: Option<PathBuf>,
+        /// TCP port (0: any free port; the address is printed on stderr).
+        #[arg(long, default_value_t = 8765)]
+        port: u16,
+        /// Address to listen on. The default is this machine only; see the README before
+        /// exposing it (no authentication, no encryption).
+        #[arg(long, default_value = "127.0.0.1")]
+        bind: String,
     },
     /// Read one posture per line on stdin (CSV, radians: q, or q, qd, qdd) and write one
     /// result line per frame on stdout as soon as it is computed.

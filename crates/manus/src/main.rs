@@ -82,6 +82,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             disable,
             motion,
             out,
+            view,
         } => {
             use manus::surgery;
             if list {
@@ -120,7 +121,11 @@ fn run(cli: Cli) -> Result<(), Error> {
             let t = motions::load(&motion_name, &loaded.model, TableOptions::default())?;
             let config = SimConfig::default();
             let arms = surgery::run(&models, &t, &config)?;
-            let files = surgery::study_files(&procedure, &arms, &config, &loaded.origin)?;
+            let mut files = surgery::study_files(&procedure, &arms, &config, &loaded.origin)?;
+            if view {
+                let page = manus::view::transfer_page(&procedure.name, &arms)?;
+                files.push(("view.html".into(), page.into_bytes()));
+            }
             let (_, notes) = write_set(&out, &files)?;
             for note in notes {
                 eprintln!("note: {note}");
@@ -142,6 +147,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             reserve_cost,
             write_moment_arms,
             muscles,
+            view,
         } => {
             let loaded = source.load()?;
             let model = &loaded.model;
@@ -179,28 +185,20 @@ fn run(cli: Cli) -> Result<(), Error> {
             };
             let (name, n) = (source.name().to_string(), source.len());
             let mut sink = ResultSink::to_dir(&out, model, &config, &options, &name, n)?;
+            if view {
+                sink = sink.with_view();
+            }
             let mut sim = Simulator::new(Arc::clone(model), config.clone())?;
             // A progress bar on a terminal for long inputs (more than 10 s of movement at
             // 100 Hz); silent otherwise, and when stderr is a file or a pipe.
             let bar = (n > 1000).then(|| progress_bar(n, "frames")).flatten();
-            let mut frame_loads = Vec::new();
-            let mut done = 0usize;
-            while let Some(frame) = source.next_frame() {
-                let frame = frame?;
-                frame_loads.clear();
-                frame_loads.extend_from_slice(frame.loads);
-                if let Some(l) = &loads {
-                    l.at(frame.time, &mut frame_loads);
-                }
-                let f = sim.step(frame.time, frame.q, frame.qd, frame.qdd, &frame_loads)?;
+            source.simulate(&mut sim, loads.as_ref(), |f| {
                 sink.push(f)?;
-                done += 1;
-                if let Some(b) = &bar {
-                    if done % 500 == 0 {
-                        b.set_position(done as u64);
-                    }
+                if let Some(b) = bar.as_ref().filter(|_| sink.frames() % 500 == 0) {
+                    b.set_position(sink.frames() as u64);
                 }
-            }
+                Ok(())
+            })?;
             if let Some(b) = bar {
                 b.finish_and_clear();
             }
@@ -226,6 +224,64 @@ fn run(cli: Cli) -> Result<(), Error> {
             let (stdin, stdout) = (std::io::stdin().lock(), std::io::stdout().lock());
             let report = manus::stream::run(model, config, rate, loads, stdin, stdout)?;
             eprintln!("{}", report.summary());
+            Ok(())
+        }
+        Command::View {
+            motion,
+            csv_degrees,
+            clamp,
+            source,
+            results,
+            config,
+            out,
+        } => {
+            let model = source.load()?.model;
+            let config = match config {
+                Some(path) => SimConfig::read(&path)?,
+                None => SimConfig::default(),
+            };
+            let options = TableOptions {
+                csv_in_degrees: csv_degrees,
+                clamp,
+            };
+            let (page, warnings) = manus::view::build(
+                &model,
+                motion.as_deref(),
+                options,
+                results.as_deref(),
+                config,
+            )?;
+            warnings.iter().for_each(|w| eprintln!("warning: {w}"));
+            write_file(&out, page.as_bytes())?;
+            println!(
+                "{} ({} kB): open it in a browser",
+                out.display(),
+                page.len() / 1000
+            );
+            Ok(())
+        }
+        Command::Serve {
+            source,
+            rate,
+            config,
+            loads,
+            port,
+            bind,
+        } => {
+            let model = source.load()?.model;
+            let config = match config {
+                Some(path) => SimConfig::read(&path)?,
+                None => SimConfig::default(),
+            };
+            let loads = loads.map(|p| manus::loads::read(&p, &model)).transpose()?;
+            let setup = manus::serve::Setup {
+                bind,
+                port,
+                rate,
+                config,
+                loads,
+            };
+            manus::serve::run(model, setup, std::io::stdin().lock())?;
             Ok(())
         }
         Command::Batch { jobs, out } => {

@@ -316,6 +316,29 @@ impl FrameSource<'_> {
         }
     }
 
+    /// Simulates every remaining frame with `sim` (each frame's own loads, plus `loads` by the
+    /// frame's time), handing each computed frame to `each` in order; returns how many.
+    pub fn simulate(
+        &mut self,
+        sim: &mut crate::simulate::Simulator,
+        loads: Option<&crate::loads::Loads>,
+        mut each: impl FnMut(&crate::simulate::Frame) -> Result<(), crate::Error>,
+    ) -> Result<usize, crate::Error> {
+        let mut frame_loads = Vec::new();
+        let mut done = 0;
+        while let Some(frame) = self.next_frame() {
+            let frame = frame?;
+            frame_loads.clear();
+            frame_loads.extend_from_slice(frame.loads);
+            if let Some(l) = loads {
+                l.at(frame.time, &mut frame_loads);
+            }
+            each(sim.step(frame.time, frame.q, frame.qd, frame.qdd, &frame_loads)?)?;
+            done += 1;
+        }
+        Ok(done)
+    }
+
     /// The next frame, None after the last.
     pub fn next_frame(&mut self) -> Option<Result<crate::trajectory::FrameRef<'_>, crate::Error>> {
         match self {

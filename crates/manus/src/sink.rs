@@ -341,6 +341,8 @@ pub struct ResultSink<'m> {
     row: String,
     notes: Vec<String>,
     finished: bool,
+    /// The 3D page (`view.html`), when asked for.
+    view: Option<Box<crate::view::Recorder>>,
 }
 
 impl<'m> ResultSink<'m> {
@@ -438,6 +440,7 @@ impl<'m> ResultSink<'m> {
             row: String::new(),
             notes: Vec::new(),
             finished: false,
+            view: None,
         };
         let dofs = model.joint_name().to_vec();
         let muscles = muscles.to_vec();
@@ -526,6 +529,22 @@ impl<'m> ResultSink<'m> {
         }
     }
 
+    /// Also writes `view.html`, the run in 3D (`manus::view`), made from the same frames.
+    pub fn with_view(mut self) -> Self {
+        let model = std::sync::Arc::new(self.model.clone());
+        self.view = Some(Box::new(crate::view::Recorder::new(
+            model,
+            &self.name,
+            self.declared,
+        )));
+        self
+    }
+
+    /// Frames taken so far.
+    pub fn frames(&self) -> usize {
+        self.stats.frames
+    }
+
     /// Takes the next frame.
     pub fn push(&mut self, f: &Frame) -> Result<(), Error> {
         let k = self.stats.frames;
@@ -537,6 +556,9 @@ impl<'m> ResultSink<'m> {
                     self.declared
                 ),
             ));
+        }
+        if let Some(v) = &mut self.view {
+            v.push(f.into())?;
         }
         let mut tables = std::mem::take(&mut self.tables);
         let mut result = Ok(());
@@ -628,6 +650,10 @@ impl<'m> ResultSink<'m> {
         ));
         for (name, svg) in self.plots(&diagnoses)? {
             extra.push((name.to_string(), svg.into()));
+        }
+        if let Some(v) = self.view.take() {
+            let title = format!("manus: {} on {}", self.name, self.model.name());
+            extra.push(("view.html".into(), crate::view::page(&title, &[*v]).into()));
         }
         // Close the streamed files.
         let mut files = Vec::new();

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use crate::anatomy::Model;
 use crate::posture::PostureSpecError;
 use crate::results::status_name;
-use crate::simulate::{ConfigError, SimConfig, SimError, Simulator};
+use crate::simulate::{ConfigError, Frame, SimConfig, SimError, Simulator};
 
 /// Per-line parsing and online differentiation state.
 #[derive(Debug)]
@@ -90,18 +90,40 @@ impl Stream {
 
     /// The output line for input `line` (numbered `line_no` from 1), or None for a skipped line.
     pub fn line(&mut self, line_no: usize, line: &str) -> Option<&str> {
+        let mut out = std::mem::take(&mut self.out);
+        out.clear();
+        let number = self.frame;
+        let answered = match self.step_line(line) {
+            None => false,
+            Some(Ok(f)) => {
+                write_frame(&mut out, number, f);
+                true
+            }
+            Some(Err(message)) => {
+                let _ = write!(out, "error,{line_no},{message}");
+                true
+            }
+        };
+        self.out = out;
+        answered.then_some(self.out.as_str())
+    }
+
+    /// Frames computed so far (the next frame's number).
+    pub fn frames(&self) -> usize {
+        self.frame
+    }
+
+    /// Computes the frame of input `line`: None for a skipped line (blank, `#`), the reason for
+    /// a bad one (time and the differentiation history do not advance then).
+    pub fn step_line(&mut self, line: &str) -> Option<Result<&Frame, String>> {
         let text = line.trim();
         if text.is_empty() || text.starts_with('#') {
             return None;
         }
-        self.out.clear();
-        if let Err(message) = self.frame_of(text) {
-            let _ = write!(self.out, "error,{line_no},{message}");
-        }
-        Some(&self.out)
+        Some(self.frame_of(text))
     }
 
-    fn frame_of(&mut self, text: &str) -> Result<(), String> {
+    fn frame_of(&mut self, text: &str) -> Result<&Frame, String> {
         let n = self.model.n_dof();
         self.values.clear();
         for (k, field) in text.split(',').enumerate() {
@@ -159,23 +181,28 @@ impl Stream {
             .sim
             .step(time, &self.q, &self.qd, &self.qdd, &self.load_buf)
             .map_err(|e| e.to_string())?;
-        let max_reserve = f.reserve.iter().fold(0.0f64, |a, r| a.max(r.abs()));
-        let _ = write!(
-            self.out,
-            "{},{time:.6},{},{max_reserve:.6e}",
-            self.frame,
-            status_name(&f.status)
-        );
-        for x in &f.force {
-            let _ = write!(self.out, ",{x:.6}");
-        }
-        for x in &f.activation {
-            let _ = write!(self.out, ",{x:.6}");
-        }
         std::mem::swap(&mut self.q2, &mut self.q1);
         self.q1.copy_from_slice(&self.q);
         self.frame += 1;
-        Ok(())
+        Ok(f)
+    }
+}
+
+/// `manus stream`'s line for frame `number`: frame, time, status, largest reserve, forces and
+/// activations.
+fn write_frame(out: &mut String, number: usize, f: &Frame) {
+    let max_reserve = f.reserve.iter().fold(0.0f64, |a, r| a.max(r.abs()));
+    let _ = write!(
+        out,
+        "{number},{:.6},{},{max_reserve:.6e}",
+        f.time,
+        status_name(&f.status)
+    );
+    for x in &f.force {
+        let _ = write!(out, ",{x:.6}");
+    }
+    for x in &f.activation {
+        let _ = write!(out, ",{x:.6}");
     }
 }
 

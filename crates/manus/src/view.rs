@@ -1,0 +1,1081 @@
+//! `manus view` and the page `manus serve` serves: a movement in 3D, in one self-contained HTML
+//! file (no network, no server: it opens from disk).
+//!
+//! The page draws what this module computes. Per shown frame it embeds each body's pose
+//! (position and unit quaternion), each wrap's contact points and wrapped length, and the
+//! frame's results (activation, force, strain per muscle; angle, torque, passive moment, reserve
+//! per DoF). Once per model it embeds the sites', surfaces' and joints' places in their bodies'
+//! frames and each tendon branch as a list of path nodes. The page turns a body pose and a local
+//! place into a world point, and draws a wrapped part as the great-circle arc (sphere) or helix
+//! (cylinder) between its contact points, which is the path `manus-kinematics` measures: so the
+//! drawing is recomputed per frame from the kinematics, and the page's own path lengths equal
+//! the model's (the browser test checks it).
+//!
+//! Arrays travel as base64 of little-endian `f32`. A run longer than [`MAX_VIEW_FRAMES`] is
+//! shown every s-th frame (s the smallest stride that fits; the page says so), which bounds the
+//! file (about 1.5 MB for hand38's 201-frame open-close, at most about 30 MB whatever the length
+//! of the run).
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::sync::Arc;
+
+use base64::Engine as _;
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use crate::anatomy::{Model, PathNode, Shape, SiteId, SurfaceId};
+use crate::kinematics::wrap::{wrap_segment, WrapShape};
+use crate::kinematics::{forward, muscle_paths, KinematicsData, PostureError};
+use crate::simulate::Frame;
+
+/// The most frames a page holds; a longer run is decimated to fit (see the module docs).
+pub const MAX_VIEW_FRAMES: usize = 6000;
+
+/// The page's program and layout (written for manus; no third-party code).
+const PAGE_HTML: &str = include_str!("../assets/viewer.html");
+const PAGE_JS: &str = include_str!("../assets/viewer.js");
+
+/// A muscle's group, for the page's toggles and the rendered figure: from its name (hand38's and
+/// hand42's rosters; other names are "other").
+pub fn muscle_group(name: &str) -> &'static str {
+    let n = name.to_ascii_uppercase();
+    let starts = |p: &[&str]| p.iter().any(|x| n.starts_with(x));
+    if starts(&["FDS", "FDP", "FCR", "FCU", "PL", "FPL"]) {
+        "forearm flexors"
+    } else if starts(&["EDC", "EDM", "EIP", "ECR", "ECU", "EPL", "EPB", "APL"]) {
+        "forearm extensors"
+    } else if starts(&["BRD", "ANC", "PT", "PQ", "SUP"]) {
+        "elbow and forearm rotators"
+    } else if starts(&["APB", "FPB", "OPP", "ADP"]) {
+        "thenar"
+    } else if starts(&["ADM", "FDM", "ODM"]) {
+        "hypothenar"
+    } else if starts(&["DI", "PI"]) {
+        "interossei"
+    } else if starts(&["LU"]) {
+        "lumbricals"
+    } else {
+        "other"
+    }
+}
+
+/// One wrapped segment of a path: the sites before and after it, its surface and side site.
+/// Branches that share the segment (a muscle's slips) share one entry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct WrapUse {
+    prev: SiteId,
+    surface: SurfaceId,
+    side: Option<SiteId>,
+    next: SiteId,
+}
+
+/// A model's geometry at a posture, in the form the page draws: body poses and wraps.
+#[derive(Debug, Clone)]
+pub struct Geometry {
+    model: Arc<Model>,
+    data: KinematicsData,
+    wraps: Vec<WrapUse>,
+    /// Each branch's path as page nodes: `i >= 0` site i, `-(w + 1)` wrap use w.
+    nodes: Vec<Vec<i32>>,
+    /// The camera presets' frame, from the first posture posed (the neutral one until then).
+    frame: Option<HandFrame>,
+    /// Subtracted from every position (the hand's centre at the first posture posed), so that
+    /// `f32` keeps micrometres and the hand is at the centre of the view.
+    origin: Vector3<f64>,
+    /// Per body: x, y, z, qw, qx, qy, qz.
+    pub body: Vec<f32>,
+    /// Per wrap use: the two contact points and the wrapped length [m] (-1: not wrapping; 0
+    /// is the inside wrap's single contact point).
+    pub wrap: Vec<f32>,
+}
+
+impl Geometry {
+    pub fn new(model: Arc<Model>) -> Geometry {
+        let mut wraps: Vec<WrapUse> = Vec::new();
+        let mut nodes = Vec::new();
+        for k in model.branch_ids() {
+            let path = model.branch_path(k);
+            let mut out = Vec::with_capacity(path.len());
+            for (i, node) in path.iter().enumerate() {
+                match *node {
+                    PathNode::Site(s) => out.push(s.index() as i32),
+                    PathNode::Wrap { surface, side } => {
+                        // compile guarantees a site on both sides of a wrap.
+                        let (Some(PathNode::Site(prev)), Some(PathNode::Site(next))) =
+                            (i.checked_sub(1).map(|p| path[p]), path.get(i + 1).copied())
+                        else {
+                            continue;
+                        };
+                        let w = WrapUse {
+                            prev,
+                            surface,
+                            side,
+                            next,
+                        };
+                        let index = match wraps.iter().position(|u| *u == w) {
+                            Some(i) => i,
+                            None => {
+                                wraps.push(w);
+                                wraps.len() - 1
+                            }
+                        };
+                        out.push(-(index as i32) - 1);
+                    }
+                }
+            }
+            nodes.push(out);
+        }
+        let data = KinematicsData::new(&model);
+        Geometry {
+            body: vec![0.0; 7 * model.n_bodies()],
+            wrap: vec![-1.0; 7 * wraps.len()],
+            model,
+            data,
+            wraps,
+            nodes,
+            frame: None,
+            origin: Vector3::zeros(),
+        }
+    }
+
+    pub fn model(&self) -> &Arc<Model> {
+        &self.model
+    }
+
+    /// Computes the body poses and wraps at posture `q` [rad].
+    pub fn pose(&mut self, q: &[f64]) -> Result<(), PostureError> {
+        forward(&self.model, &mut self.data, q)?;
+        if self.frame.is_none() {
+            let frame = hand_frame(&self.model, &self.data);
+            self.origin = frame.centre;
+            self.frame = Some(frame);
+        }
+        for b in 0..self.model.n_bodies() {
+            let p = self.data.body_xpos()[b] - self.origin;
+            let r = quaternion(&self.data.body_xrot()[b]);
+            let out = &mut self.body[7 * b..7 * b + 7];
+            out[..3].copy_from_slice(&[p.x as f32, p.y as f32, p.z as f32]);
+            out[3..].copy_from_slice(&[r.w as f32, r.i as f32, r.j as f32, r.k as f32]);
+        }
+        let site = self.data.site_xpos();
+        for (w, u) in self.wraps.iter().enumerate() {
+            let s = u.surface.index();
+            let (radius, shape) = match self.model.surface_shape()[s] {
+                Shape::Sphere { radius } => (radius, WrapShape::Sphere),
+                Shape::Cylinder { radius, .. } => (radius, WrapShape::Cylinder),
+            };
+            let side = u.side.map(|x| site[x.index()]);
+            let wrapped = wrap_segment(
+                &site[u.prev.index()],
+                &site[u.next.index()],
+                &self.data.surface_xpos()[s],
+                &self.data.surface_xrot()[s],
+                radius,
+                shape,
+                side.as_ref(),
+            );
+            let out = &mut self.wrap[7 * w..7 * w + 7];
+            match wrapped {
+                Some(wr) => {
+                    let (a, b) = (wr.first - self.origin, wr.second - self.origin);
+                    out.copy_from_slice(&[
+                        a.x as f32,
+                        a.y as f32,
+                        a.z as f32,
+                        b.x as f32,
+                        b.y as f32,
+                        b.z as f32,
+                        wr.surface_length as f32,
+                    ]);
+                }
+                None => {
+                    out.fill(0.0);
+                    out[6] = -1.0;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Each branch's length at the last [`Geometry::pose`] [m] (the model's numbers, which the
+    /// page's own drawing must reproduce).
+    pub fn branch_lengths(&mut self) -> Vec<f64> {
+        muscle_paths(&self.model, &mut self.data);
+        self.data.branch_length().to_vec()
+    }
+
+    /// What the page needs once: the model's places, paths, names and the camera's frame.
+    fn scene(&self, label: &str) -> SceneJson {
+        let m = &*self.model;
+        let frame = self.frame.clone().unwrap_or_else(|| {
+            let mut data = KinematicsData::new(m);
+            match forward(m, &mut data, &m.neutral_posture()) {
+                Ok(()) => hand_frame(m, &data),
+                Err(_) => HandFrame::default(),
+            }
+        });
+        let v = |x: &Vector3<f64>| [x.x as f32, x.y as f32, x.z as f32];
+        SceneJson {
+            label: label.to_string(),
+            model: m.name().to_string(),
+            bodies: (0..m.n_bodies())
+                .map(|b| BodyJson {
+                    name: m.body_name()[b].clone(),
+                    parent: m.body_parent()[b].map_or(-1, |p| p.index() as i32),
+                })
+                .collect(),
+            sites: (0..m.n_sites())
+                .map(|s| (m.site_body()[s].index(), v(&m.site_pos()[s])))
+                .collect(),
+            surfaces: (0..m.n_surfaces())
+                .map(|s| {
+                    let q = m.surface_quat()[s];
+                    let (kind, radius) = match m.surface_shape()[s] {
+                        Shape::Sphere { radius } => ("sphere", radius),
+                        Shape::Cylinder { radius, .. } => ("cylinder", radius),
+                    };
+                    SurfaceJson {
+                        body: m.surface_body()[s].index(),
+                        pos: v(&m.surface_pos()[s]),
+                        quat: [q.w as f32, q.i as f32, q.j as f32, q.k as f32],
+                        kind,
+                        radius: radius as f32,
+                    }
+                })
+                .collect(),
+            wrap_surfaces: self.wraps.iter().map(|u| u.surface.index()).collect(),
+            dofs: (0..m.n_dof())
+                .map(|j| DofJson {
+                    name: m.joint_name()[j].clone(),
+                    body: m.joint_body()[j].index(),
+                    pos: v(&m.joint_pos()[j]),
+                    range: [
+                        m.joint_range()[j][0].to_degrees() as f32,
+                        m.joint_range()[j][1].to_degrees() as f32,
+                    ],
+                })
+                .collect(),
+            muscles: (0..m.n_muscles())
+                .map(|i| MuscleJson {
+                    name: m.muscle_name()[i].clone(),
+                    group: muscle_group(&m.muscle_name()[i]),
+                    f_max: m.muscle_f_max()[i] as f32,
+                })
+                .collect(),
+            branches: m
+                .branch_ids()
+                .zip(&self.nodes)
+                .map(|(k, nodes)| BranchJson {
+                    muscle: m.branch_muscle()[k.index()].index(),
+                    nodes: nodes.clone(),
+                })
+                .collect(),
+            up: v(&frame.long),
+            right: v(&frame.across),
+            palmar: v(&frame.palmar),
+            size: frame.size as f32,
+        }
+    }
+}
+
+fn quaternion(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r))
+}
+
+/// The directions the camera presets look along, at the neutral posture.
+#[derive(Debug, Clone)]
+struct HandFrame {
+    centre: Vector3<f64>,
+    /// Wrist to fingers.
+    long: Vector3<f64>,
+    /// Towards the radial side (the index's MCP from the little finger's).
+    across: Vector3<f64>,
+    /// Out of the palm.
+    palmar: Vector3<f64>,
+    /// Radius of the moving bodies about the centre [m].
+    size: f64,
+}
+
+impl Default for HandFrame {
+    fn default() -> Self {
+        HandFrame {
+            centre: Vector3::zeros(),
+            long: Vector3::y(),
+            across: Vector3::x(),
+            palmar: Vector3::z(),
+            size: 0.2,
+        }
+    }
+}
+
+/// The hand's frame: for a model with bodies lunate, proxph2 and proxph5 (hand38, MyoArm), the
+/// wrist-to-MCP axis, the line across the MCP joints and the palm's normal (on the side of the
+/// finger flexors' sites); otherwise the moving bodies' longest extent.
+fn hand_frame(m: &Model, data: &KinematicsData) -> HandFrame {
+    let pts = data.body_xpos();
+    let at = |name: &str| m.body_id(name).map(|b| pts[b.index()]);
+    let moving: Vec<Vector3<f64>> = pts.iter().skip(1).copied().collect();
+    if moving.is_empty() {
+        return HandFrame::default();
+    }
+    let (centre, long, across) = match (at("lunate"), at("proxph2"), at("proxph5")) {
+        (Some(w), Some(m2), Some(m5)) => {
+            let mcp = 0.5 * (m2 + m5);
+            let long = (mcp - w).try_normalize(1e-12).unwrap_or(Vector3::y());
+            let d = m2 - m5;
+            (0.5 * (w + mcp), long, d - long * d.dot(&long))
+        }
+        _ => {
+            let c = moving.iter().sum::<Vector3<f64>>() / moving.len() as f64;
+            let far = moving
+                .iter()
+                .copied()
+                .max_by(|a, b| (a - c).norm().total_cmp(&(b - c).norm()))
+                .unwrap_or(c);
+            let long = (far - c).try_normalize(1e-12).unwrap_or(Vector3::y());
+            let side = long.cross(&Vector3::z());
+            let side = if side.norm() < 1e-6 {
+                long.cross(&Vector3::x())
+            } else {
+                side
+            };
+            (c, long, side)
+        }
+    };
+    let across = across
+        .try_normalize(1e-12)
+        .unwrap_or_else(|| long.cross(&Vector3::x()).normalize());
+    let mut palmar = long.cross(&across);
+    let flexor_side: f64 = m
+        .muscle_ids()
+        .filter(|i| {
+            let n = &m.muscle_name()[i.index()];
+            n.starts_with("FDS") || n.starts_with("FDP")
+        })
+        .flat_map(|i| m.muscle_branches(i))
+        .flat_map(|k| m.branch_path(k).iter())
+        .filter_map(|n| match n {
+            PathNode::Site(s) => Some((data.site_xpos()[s.index()] - centre).dot(&palmar)),
+            PathNode::Wrap { .. } => None,
+        })
+        .sum();
+    if flexor_side < 0.0 {
+        palmar = -palmar;
+    }
+    // The hand's extent (the bodies beyond the wrist, when there is one), which the camera
+    // frames.
+    let wrist = m.body_id("lunate");
+    let size = m
+        .body_ids()
+        .skip(1)
+        .filter(|&b| wrist.is_none_or(|w| m.is_ancestor(w, b)))
+        .map(|b| (pts[b.index()] - centre).norm())
+        .fold(0.0f64, f64::max)
+        .max(0.02);
+    HandFrame {
+        centre,
+        long,
+        across,
+        palmar,
+        size,
+    }
+}
+
+/// One frame's results as the page shows them.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameValues<'a> {
+    pub time: f64,
+    /// [rad]
+    pub q: &'a [f64],
+    pub activation: &'a [f64],
+    /// [N]
+    pub force: &'a [f64],
+    pub strain: &'a [f64],
+    /// Inverse-dynamics torque, passive moment, reserve [N m].
+    pub torque: &'a [f64],
+    pub passive: &'a [f64],
+    pub reserve: &'a [f64],
+}
+
+impl<'a> From<&'a Frame> for FrameValues<'a> {
+    fn from(f: &'a Frame) -> Self {
+        FrameValues {
+            time: f.time,
+            q: &f.q,
+            activation: &f.activation,
+            force: &f.force,
+            strain: &f.strain,
+            torque: &f.torque,
+            passive: &f.passive_torque,
+            reserve: &f.reserve,
+        }
+    }
+}
+
+/// The per-frame arrays of a page, in frame order.
+#[derive(Debug, Clone, Default)]
+struct Tracks {
+    time: Vec<f32>,
+    body: Vec<f32>,
+    wrap: Vec<f32>,
+    activation: Vec<f32>,
+    force: Vec<f32>,
+    strain: Vec<f32>,
+    angle: Vec<f32>,
+    torque: Vec<f32>,
+    passive: Vec<f32>,
+    reserve: Vec<f32>,
+}
+
+fn extend(v: &mut Vec<f32>, x: &[f64]) {
+    v.extend(
+        x.iter()
+            .map(|&x| if x.is_finite() { x as f32 } else { 0.0 }),
+    );
+}
+
+/// One hand of a page: a model and the frames of one run, kept every `stride`-th.
+#[derive(Debug, Clone)]
+pub struct Recorder {
+    label: String,
+    geometry: Geometry,
+    stride: usize,
+    seen: usize,
+    tracks: Tracks,
+}
+
+impl Recorder {
+    /// A recorder for a run of `n_frames` frames of `model`, shown as `label`.
+    pub fn new(model: Arc<Model>, label: &str, n_frames: usize) -> Recorder {
+        Recorder {
+            label: label.to_string(),
+            geometry: Geometry::new(model),
+            stride: n_frames.div_ceil(MAX_VIEW_FRAMES).max(1),
+            seen: 0,
+            tracks: Tracks::default(),
+        }
+    }
+
+    /// Every `stride()`-th frame is kept.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// Frames kept so far.
+    pub fn len(&self) -> usize {
+        self.tracks.time.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.tracks.time.is_empty()
+    }
+
+    /// Adds a frame (kept if it falls on the stride).
+    pub fn push(&mut self, v: FrameValues<'_>) -> Result<(), PostureError> {
+        let keep = self.seen % self.stride == 0;
+        self.seen += 1;
+        if !keep {
+            return Ok(());
+        }
+        self.geometry.pose(v.q)?;
+        let t = &mut self.tracks;
+        t.time.push(v.time as f32);
+        t.body.extend_from_slice(&self.geometry.body);
+        t.wrap.extend_from_slice(&self.geometry.wrap);
+        extend(&mut t.activation, v.activation);
+        extend(&mut t.force, v.force);
+        extend(&mut t.strain, v.strain);
+        t.angle.extend(v.q.iter().map(|x| x.to_degrees() as f32));
+        extend(&mut t.torque, v.torque);
+        extend(&mut t.passive, v.passive);
+        extend(&mut t.reserve, v.reserve);
+        Ok(())
+    }
+
+    fn json(&self) -> HandJson {
+        let b64 = |v: &[f32]| {
+            let mut bytes = Vec::with_capacity(4 * v.len());
+            for x in v {
+                bytes.extend_from_slice(&x.to_le_bytes());
+            }
+            base64::engine::general_purpose::STANDARD.encode(bytes)
+        };
+        let t = &self.tracks;
+        HandJson {
+            scene: self.geometry.scene(&self.label),
+            frames: t.time.len(),
+            frames_in_run: self.seen,
+            stride: self.stride,
+            time: b64(&t.time),
+            body: b64(&t.body),
+            wrap: b64(&t.wrap),
+            activation: b64(&t.activation),
+            force: b64(&t.force),
+            strain: b64(&t.strain),
+            angle: b64(&t.angle),
+            torque: b64(&t.torque),
+            passive: b64(&t.passive),
+            reserve: b64(&t.reserve),
+        }
+    }
+}
+
+#[derive(Debug, Serialize)]
+struct BodyJson {
+    name: String,
+    parent: i32,
+}
+
+#[derive(Debug, Serialize)]
+struct SurfaceJson {
+    body: usize,
+    pos: [f32; 3],
+    quat: [f32; 4],
+    kind: &'static str,
+    radius: f32,
+}
+
+#[derive(Debug, Serialize)]
+struct DofJson {
+    name: String,
+    body: usize,
+    pos: [f32; 3],
+    range: [f32; 2],
+}
+
+#[derive(Debug, Serialize)]
+struct MuscleJson {
+    name: String,
+    group: &'static str,
+    f_max: f32,
+}
+
+#[derive(Debug, Serialize)]
+struct BranchJson {
+    muscle: usize,
+    nodes: Vec<i32>,
+}
+
+#[derive(Debug, Serialize)]
+struct SceneJson {
+    label: String,
+    model: String,
+    bodies: Vec<BodyJson>,
+    /// (body, position in the body's frame [m])
+    sites: Vec<(usize, [f32; 3])>,
+    surfaces: Vec<SurfaceJson>,
+    /// The surface of each wrap use (the `wrap` arrays' entries).
+    wrap_surfaces: Vec<usize>,
+    dofs: Vec<DofJson>,
+    muscles: Vec<MuscleJson>,
+    branches: Vec<BranchJson>,
+    up: [f32; 3],
+    right: [f32; 3],
+    palmar: [f32; 3],
+    size: f32,
+}
+
+#[derive(Debug, Serialize)]
+struct HandJson {
+    scene: SceneJson,
+    frames: usize,
+    frames_in_run: usize,
+    stride: usize,
+    time: String,
+    body: String,
+    wrap: String,
+    activation: String,
+    force: String,
+    strain: String,
+    angle: String,
+    torque: String,
+    passive: String,
+    reserve: String,
+}
+
+#[derive(Debug, Serialize)]
+struct PageJson {
+    title: String,
+    live: bool,
+    hands: Vec<HandJson>,
+}
+
+/// Serialises `value` for a `<script type="application/json">` element: JSON whose `</` is
+/// written `<\/` (the same string to a JSON reader), so that no name can end the element.
+fn script_json(value: &impl Serialize) -> String {
+    serde_json::to_string(value)
+        .unwrap_or_else(|_| "null".into())
+        .replace("</", "<\\/")
+}
+
+fn assemble(data: &PageJson) -> String {
+    let mut html = String::with_capacity(PAGE_HTML.len() + PAGE_JS.len() + (1 << 20));
+    let (head, rest) = PAGE_HTML
+        .split_once("<!--DATA-->")
+        .unwrap_or((PAGE_HTML, ""));
+    let (middle, tail) = rest.split_once("<!--PROGRAM-->").unwrap_or((rest, ""));
+    html.push_str(head);
+    let _ = write!(
+        html,
+        "<script id=\"manus-data\" type=\"application/json\">{}</script>",
+        script_json(data)
+    );
+    html.push_str(middle);
+    let _ = write!(html, "<script>\n{PAGE_JS}\n</script>");
+    html.push_str(tail);
+    html
+}
+
+/// The page of one or more hands shown side by side in step (`manus view`; three for a
+/// transfer: original, lesioned, transferred).
+pub fn page(title: &str, hands: &[Recorder]) -> String {
+    assemble(&PageJson {
+        title: title.to_string(),
+        live: false,
+        hands: hands.iter().map(Recorder::json).collect(),
+    })
+}
+
+/// The page `manus serve` serves: the model, no frames; the page takes them from `/events`.
+pub fn live_page(title: &str, model: Arc<Model>) -> String {
+    page_live(title, &Recorder::new(model, "live", 1))
+}
+
+fn page_live(title: &str, r: &Recorder) -> String {
+    assemble(&PageJson {
+        title: title.to_string(),
+        live: true,
+        hands: vec![r.json()],
+    })
+}
+
+/// One live frame as the JSON `manus serve` sends: frame number, time, status, largest reserve
+/// [N m], body poses and wraps, and the results (forces and activations with six decimals, as
+/// `manus stream` writes them).
+pub fn frame_json(geometry: &mut Geometry, number: usize, status: &str, f: &Frame) -> String {
+    if geometry.pose(&f.q).is_err() {
+        geometry.body.fill(0.0);
+        geometry.wrap.fill(-1.0);
+    }
+    let mut s = String::with_capacity(16 * 1024);
+    let max_reserve = f.reserve.iter().fold(0.0f64, |a, r| a.max(r.abs()));
+    let _ = write!(
+        s,
+        "{{\"frame\":{number},\"time\":{:.6},\"status\":\"{status}\",\"max_reserve\":{max_reserve:.6e}",
+        f.time
+    );
+    let list = |s: &mut String, name: &str, v: &mut dyn Iterator<Item = f64>, digits: usize| {
+        let _ = write!(s, ",\"{name}\":[");
+        for (i, x) in v.enumerate() {
+            let x = if x.is_finite() { x } else { 0.0 };
+            let _ = write!(s, "{}{x:.digits$}", if i == 0 { "" } else { "," });
+        }
+        s.push(']');
+    };
+    list(&mut s, "force", &mut f.force.iter().copied(), 6);
+    list(&mut s, "activation", &mut f.activation.iter().copied(), 6);
+    list(&mut s, "strain", &mut f.strain.iter().copied(), 6);
+    list(&mut s, "angle", &mut f.q.iter().map(|q| q.to_degrees()), 4);
+    list(&mut s, "torque", &mut f.torque.iter().copied(), 7);
+    list(&mut s, "passive", &mut f.passive_torque.iter().copied(), 7);
+    list(&mut s, "reserve", &mut f.reserve.iter().copied(), 7);
+    list(
+        &mut s,
+        "body",
+        &mut geometry.body.iter().map(|&x| f64::from(x)),
+        7,
+    );
+    list(
+        &mut s,
+        "wrap",
+        &mut geometry.wrap.iter().map(|&x| f64::from(x)),
+        7,
+    );
+    // The camera's frame (fixed by the first frame), for a page made before any frame.
+    if let Some(h) = &geometry.frame {
+        let v = |x: &Vector3<f64>| format!("[{:.6},{:.6},{:.6}]", x.x, x.y, x.z);
+        let _ = write!(
+            s,
+            ",\"up\":{},\"right\":{},\"palmar\":{},\"size\":{:.6}",
+            v(&h.long),
+            v(&h.across),
+            v(&h.palmar),
+            h.size
+        );
+    }
+    s.push('}');
+    s
+}
+
+/// `manus view`: the page of `motion` simulated on `model` with `config`, or of the result
+/// folder `results` (checked against the model, and against `motion`'s frame count when both
+/// are given). Returns the page and the warnings of reading the motion.
+pub fn build(
+    model: &Arc<Model>,
+    motion: Option<&str>,
+    options: crate::motions::TableOptions,
+    results: Option<&Path>,
+    config: crate::simulate::SimConfig,
+) -> Result<(String, Vec<String>), crate::Error> {
+    let mut warnings = Vec::new();
+    let mut source = match motion {
+        Some(m) => {
+            let s = crate::motions::open(m, model, options)?;
+            warnings.extend(s.warnings().iter().cloned());
+            Some(s)
+        }
+        None => None,
+    };
+    let (name, rec) = match (results, source.as_mut()) {
+        (Some(dir), source) => {
+            let name = match &source {
+                Some(s) => s.name().to_string(),
+                None => dir
+                    .file_name()
+                    .map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into()),
+            };
+            let expect = source.map(|s| s.len());
+            let rec = from_results(dir, Arc::clone(model), &name, expect)?;
+            (name, rec)
+        }
+        (None, Some(source)) => {
+            let name = source.name().to_string();
+            let mut rec = Recorder::new(Arc::clone(model), &name, source.len());
+            let mut sim = crate::simulate::Simulator::new(Arc::clone(model), config)?;
+            source.simulate(&mut sim, None, |f| Ok(rec.push(f.into())?))?;
+            (name, rec)
+        }
+        (None, None) => {
+            return Err(crate::Error::invalid_value(
+                "--motion",
+                "give --motion NAME|FILE (simulated here) or --results DIR (a result folder of `manus simulate`)",
+            ))
+        }
+    };
+    let title = format!("manus: {name} on {}", model.name());
+    Ok((page(&title, &[rec]), warnings))
+}
+
+/// The page of a tendon-transfer study: the original, lesioned and transferred hands side by
+/// side, in step.
+pub fn transfer_page(
+    procedure: &str,
+    arms: &[crate::surgery::Arm],
+) -> Result<String, crate::Error> {
+    let mut hands = Vec::new();
+    for arm in arms {
+        let mut rec = Recorder::new(
+            Arc::new(arm.model.clone()),
+            arm.which,
+            arm.trial.frames.len(),
+        );
+        for f in &arm.trial.frames {
+            rec.push(f.into())?;
+        }
+        hands.push(rec);
+    }
+    let name = arms.first().map_or("", |a| a.trial.name.as_str());
+    Ok(page(
+        &format!("manus transfer: {procedure} ({name})"),
+        &hands,
+    ))
+}
+
+/// The tables of a result folder the page reads, and whether each holds a value per muscle
+/// (else per DoF). `passive_torques.sto` is optional (result sets before passive moments have
+/// none: zeros then).
+const RESULT_TABLES: [(&str, bool); 7] = [
+    ("kinematics.sto", false),
+    ("activations.sto", true),
+    ("forces.sto", true),
+    ("strains.sto", true),
+    ("torques.sto", false),
+    ("passive_torques.sto", false),
+    ("reserves.sto", false),
+];
+
+/// A recorder filled from a result folder written by `manus simulate` (or one arm of `manus
+/// transfer`), for `model`. The folder must match the model: every muscle and DoF of the model
+/// a column of its tables, every table the same frames (and `expect_frames` of them, when the
+/// caller's motion says how many). A mismatch is an input error naming the table and what does
+/// not match; nothing is written.
+pub fn from_results(
+    dir: &Path,
+    model: Arc<Model>,
+    label: &str,
+    expect_frames: Option<usize>,
+) -> Result<Recorder, crate::Error> {
+    use crate::sto::TableRows;
+    let bad = |file: &str, reason: String| crate::Error::InvalidFile {
+        path: dir.join(file),
+        reason,
+    };
+    let open =
+        |file: &str| -> Result<Option<TableRows<std::io::BufReader<std::fs::File>>>, crate::Error> {
+            let path = dir.join(file);
+            match std::fs::File::open(&path) {
+                Ok(f) => TableRows::sto(std::io::BufReader::new(f))
+                    .map(Some)
+                    .map_err(|e| bad(file, format!("not a manus result table: {e}"))),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+                Err(source) => Err(crate::Error::Read { path, source }),
+            }
+        };
+    if !dir.is_dir() {
+        return Err(crate::Error::invalid_value(
+            "--results",
+            format!(
+                "{} is not a folder; give the --out folder of `manus simulate`",
+                dir.display()
+            ),
+        ));
+    }
+    // Frames: kinematics.sto's rows, counted first (the page's stride depends on it).
+    let n_frames = {
+        let mut t = open("kinematics.sto")?.ok_or_else(|| {
+            bad(
+                "kinematics.sto",
+                "missing: this folder is not a manus result set (run `manus simulate --out DIR` first)".into(),
+            )
+        })?;
+        let mut n = 0;
+        while let Some(row) = t.next_row() {
+            row.map_err(|e| bad("kinematics.sto", e.to_string()))?;
+            n += 1;
+        }
+        n
+    };
+    if let Some(expected) = expect_frames {
+        if expected != n_frames {
+            return Err(bad(
+                "kinematics.sto",
+                format!(
+                    "{n_frames} frames, but the motion has {expected}: these results are of another movement"
+                ),
+            ));
+        }
+    }
+    // Each table and, per model muscle or DoF, its column.
+    let mut tables = Vec::new();
+    for (file, per_muscle) in RESULT_TABLES {
+        let Some(t) = open(file)? else {
+            if file == "passive_torques.sto" {
+                tables.push((file, None, Vec::new()));
+                continue;
+            }
+            return Err(bad(
+                file,
+                "missing: this folder is not a complete manus result set".into(),
+            ));
+        };
+        let names = if per_muscle {
+            model.muscle_name()
+        } else {
+            model.joint_name()
+        };
+        let columns = &t.header().columns;
+        let missing: Vec<&str> = names
+            .iter()
+            .filter(|n| !columns.contains(n))
+            .map(String::as_str)
+            .collect();
+        if !missing.is_empty() {
+            let extra: Vec<&str> = columns
+                .iter()
+                .filter(|c| !names.contains(c))
+                .map(String::as_str)
+                .collect();
+            return Err(bad(
+                file,
+                format!(
+                    "does not match the model `{}`: its {} {} are not columns of the table{}",
+                    model.name(),
+                    if per_muscle { "muscles" } else { "DoF" },
+                    missing.join(", "),
+                    if extra.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" (the table has {} instead)", extra.join(", "))
+                    }
+                ),
+            ));
+        }
+        let index: Vec<usize> = names
+            .iter()
+            .map(|n| columns.iter().position(|c| c == n).unwrap_or(0))
+            .collect();
+        tables.push((file, Some(t), index));
+    }
+    let mut rec = Recorder::new(Arc::clone(&model), label, n_frames);
+    let (nd, nm) = (model.n_dof(), model.n_muscles());
+    let mut values: Vec<Vec<f64>> = RESULT_TABLES
+        .iter()
+        .map(|(_, m)| vec![0.0; if *m { nm } else { nd }])
+        .collect();
+    for k in 0..n_frames {
+        let mut time = 0.0;
+        for (i, (file, table, index)) in tables.iter_mut().enumerate() {
+            let Some(t) = table else { continue };
+            let row = match t.next_row() {
+                Some(r) => r.map_err(|e| bad(file, e.to_string()))?,
+                None => {
+                    return Err(bad(
+                        file,
+                        format!("{k} frames, but kinematics.sto has {n_frames}"),
+                    ))
+                }
+            };
+            if i == 0 {
+                time = row.time;
+                if t.header().in_degrees {
+                    for (v, &c) in values[0].iter_mut().zip(index.iter()) {
+                        *v = row.values.get(c).copied().unwrap_or(f64::NAN).to_radians();
+                    }
+                    continue;
+                }
+            } else if (row.time - time).abs() > 1e-6 * time.abs().max(1.0) {
+                return Err(bad(
+                    file,
+                    format!(
+                        "frame {} is at {} s, but kinematics.sto's is at {time} s",
+                        k + 1,
+                        row.time
+                    ),
+                ));
+            }
+            for (v, &c) in values[i].iter_mut().zip(index.iter()) {
+                let x = row.values.get(c).copied().unwrap_or(f64::NAN);
+                if !x.is_finite() {
+                    return Err(bad(
+                        file,
+                        format!("frame {}: a value is not a finite number", k + 1),
+                    ));
+                }
+                *v = x;
+            }
+        }
+        rec.push(FrameValues {
+            time,
+            q: &values[0],
+            activation: &values[1],
+            force: &values[2],
+            strain: &values[3],
+            torque: &values[4],
+            passive: &values[5],
+            reserve: &values[6],
+        })?;
+    }
+    for (file, table, _) in tables.iter_mut() {
+        if let Some(t) = table {
+            if let Some(extra) = t.next_row() {
+                extra.map_err(|e| bad(file, e.to_string()))?;
+                return Err(bad(
+                    file,
+                    format!("more frames than kinematics.sto's {n_frames}"),
+                ));
+            }
+        }
+    }
+    Ok(rec)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hand38() -> Arc<Model> {
+        Arc::new(crate::anatomy::default_model())
+    }
+
+    #[test]
+    fn every_wrap_between_two_sites_is_found_once() {
+        let model = hand38();
+        let g = Geometry::new(Arc::clone(&model));
+        let wraps_in_paths: usize = model
+            .branch_ids()
+            .map(|k| {
+                model
+                    .branch_path(k)
+                    .iter()
+                    .filter(|n| matches!(n, PathNode::Wrap { .. }))
+                    .count()
+            })
+            .sum();
+        assert!(!g.wraps.is_empty());
+        assert!(g.wraps.len() <= wraps_in_paths);
+        for (k, nodes) in model.branch_ids().zip(&g.nodes) {
+            assert_eq!(nodes.len(), model.branch_path(k).len());
+        }
+    }
+
+    #[test]
+    fn wrapped_lengths_and_contact_points_are_the_kinematics() {
+        // The page draws segment + arc + segment; the wrapped length it is given must make the
+        // branch's length what muscle_paths says, at seeded postures.
+        let model = hand38();
+        let mut g = Geometry::new(Arc::clone(&model));
+        let mut seed = 7u64;
+        for _ in 0..5 {
+            let q: Vec<f64> = model
+                .joint_range()
+                .iter()
+                .map(|[lo, hi]| {
+                    seed = seed
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+                })
+                .collect();
+            g.pose(&q).unwrap();
+            let lengths = g.branch_lengths();
+            let site = g.data.site_xpos().to_vec();
+            for (k, nodes) in g.nodes.iter().enumerate() {
+                let mut total = 0.0;
+                let mut prev: Option<Vector3<f64>> = None;
+                for (i, &n) in nodes.iter().enumerate() {
+                    if n >= 0 {
+                        let p = site[n as usize];
+                        if let Some(a) = prev {
+                            total += (p - a).norm();
+                        }
+                        prev = Some(p);
+                    } else {
+                        let w = &g.wrap[7 * (-n - 1) as usize..][..7];
+                        if w[6] >= 0.0 {
+                            let o = g.origin;
+                            let a = Vector3::new(w[0], w[1], w[2]).cast::<f64>() + o;
+                            let b = Vector3::new(w[3], w[4], w[5]).cast::<f64>() + o;
+                            let before = site[nodes[i - 1] as usize];
+                            let after = site[nodes[i + 1] as usize];
+                            // The segment before the wrap was counted to `before`; replace
+                            // it by before -> a, arc, b -> after (after's segment is next).
+                            total += (a - before).norm() + f64::from(w[6]) + (after - b).norm();
+                            total -= (after - before).norm();
+                        }
+                    }
+                }
+                assert!(
+                    (total - lengths[k]).abs() < 2e-6,
+                    "branch {k}: {total} vs {}",
+                    lengths[k]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_long_run_is_decimated_to_the_page_limit() {
+        let r = Recorder::new(hand38(), "x", 10 * MAX_VIEW_FRAMES + 1);
+        assert_eq!(r.stride(), 11);
+        assert!((10 * MAX_VIEW_FRAMES + 1).div_ceil(r.stride()) <= MAX_VIEW_FRAMES);
+    }
+
+    #[test]
+    fn no_name_can_close_the_data_element() {
+        let s = script_json(&vec!["</script><b>"]);
+        assert!(!s.contains("</"));
+        let back: Vec<String> = serde_json::from_str(&s).unwrap();
+        assert_eq!(back, ["</script><b>"]);
+    }
+}
