@@ -595,8 +595,8 @@
       const [lo, hi] = state.range;
       return i < 0 ? null : colourOf((value(hand, state.quantity, k, i) - lo) / (hi - lo));
     },
-    // each branch's length along the drawn path at frame k [m] (arcs in 64 pieces)
-    pathLengths: (k, h = 0) => framePoints(hands[h], k, 64).paths.map(pathLength),
+    // each branch's length along the drawn path at frame k [m] (arcs in 512 pieces)
+    pathLengths: (k, h = 0) => framePoints(hands[h], k, 512).paths.map(pathLength),
   };
 
   // A link can say where to start: ?frame=K&view=palmar|dorsal|radial|ulnar&quantity=force&select=EDC

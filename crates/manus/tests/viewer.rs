@@ -1,0 +1,454 @@
+//! The 3D page (`manus view`, `simulate --view`, `transfer --view`): what it holds, checked
+//! without a browser, and what it draws, checked in a headless Chromium (Debian's `chromium`;
+//! `.ci/run` installs it; these tests skip with a message where none can be found). Set
+//! MANUS_CHROMIUM to use another binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use manus::view::Geometry;
+
+fn manus(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_manus"))
+        .args(args)
+        .output()
+        .expect("manus runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("manus-viewer-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn chromium() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("MANUS_CHROMIUM") {
+        return Some(PathBuf::from(p));
+    }
+    let path = std::env::var_os("PATH")?;
+    ["chromium", "chromium-browser", "google-chrome"]
+        .iter()
+        .flat_map(|name| std::env::split_paths(&path).map(move |d| d.join(name)))
+        .find(|p| p.is_file())
+}
+
+/// Runs headless Chromium on `url` with `extra` arguments (a fresh profile, no network
+/// services), killed after two minutes.
+fn browse(browser: &Path, url: &str, extra: &[&str], profile: &Path) -> String {
+    let mut child = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            "--virtual-time-budget=10000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(extra)
+        .arg(url)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("chromium starts");
+    // Read while it runs (a page's DOM is larger than a pipe holds).
+    let mut stdout = child.stdout.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut text = Vec::new();
+        std::io::Read::read_to_end(&mut stdout, &mut text).map(|_| text)
+    });
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(120) {
+            let _ = child.kill();
+            panic!("chromium did not finish {url} in two minutes");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    String::from_utf8_lossy(&reader.join().unwrap().unwrap()).into_owned()
+}
+
+/// The JSON the page writes into `#manus-probe` once drawn.
+fn probe(dom: &str) -> serde_json::Value {
+    let text = dom
+        .split("<pre id=\"manus-probe\">")
+        .nth(1)
+        .and_then(|r| r.split("</pre>").next())
+        .expect("the page filled #manus-probe");
+    let text = text
+        .replace("&quot;", "\"")
+        .replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&amp;", "&");
+    serde_json::from_str(&text).expect("the probe is JSON")
+}
+
+/// The page's embedded data.
+fn page_data(html: &str) -> serde_json::Value {
+    let json = html
+        .split("<script id=\"manus-data\" type=\"application/json\">")
+        .nth(1)
+        .and_then(|r| r.split("</script>").next())
+        .expect("the page embeds its data");
+    serde_json::from_str(json).expect("the data is JSON")
+}
+
+/// A .sto table: column names and rows (time first).
+fn read_sto(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines().skip_while(|l| *l != "endheader").skip(1);
+    let columns = lines
+        .next()
+        .unwrap()
+        .split('\t')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split('\t').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    (columns, rows)
+}
+
+#[test]
+fn the_page_holds_every_frame_muscle_and_wrap_of_the_run() {
+    let dir = scratch("data");
+    let out = dir.join("oc");
+    let run = manus(&[
+        "simulate",
+        "--motion",
+        "open-close",
+        "--out",
+        out.to_str().unwrap(),
+        "--view",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let html = std::fs::read_to_string(out.join("view.html")).unwrap();
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "the page loads nothing"
+    );
+    let data = page_data(&html);
+    let hand = &data["hands"][0];
+    assert_eq!(hand["frames"], 201);
+    assert_eq!(hand["scene"]["muscles"].as_array().unwrap().len(), 38);
+    let (model, nb, nw) = {
+        let m = Arc::new(manus::anatomy::default_model());
+        let g = Geometry::new(Arc::clone(&m));
+        let nw = g.wrap.len() / 7;
+        (m.clone(), m.n_bodies(), nw)
+    };
+    // Per-frame arrays of the documented sizes (base64 of little-endian f32).
+    let decode = |v: &serde_json::Value| -> Vec<f32> {
+        use base64::Engine as _;
+        let b = base64::engine::general_purpose::STANDARD
+            .decode(v.as_str().unwrap())
+            .unwrap();
+        b.chunks(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    };
+    assert_eq!(decode(&hand["body"]).len(), 201 * 7 * nb);
+    assert_eq!(decode(&hand["wrap"]).len(), 201 * 7 * nw);
+    assert_eq!(decode(&hand["activation"]).len(), 201 * model.n_muscles());
+    assert_eq!(decode(&hand["reserve"]).len(), 201 * model.n_dof());
+    // The same page from the result folder (manus view --results) equals it.
+    let again = dir.join("again.html");
+    let view = manus(&[
+        "view",
+        "--results",
+        out.to_str().unwrap(),
+        "--motion",
+        "open-close",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert!(
+        view.status.success(),
+        "{}",
+        String::from_utf8_lossy(&view.stderr)
+    );
+    let from_files = page_data(&std::fs::read_to_string(&again).unwrap());
+    // Results read back from .sto (9 significant digits) differ from the run's in the last
+    // bits only: poses to 1e-6 m, angles to 1e-5 deg, forces to 1e-6 of the largest.
+    for (k, tol) in [
+        ("body", 1e-6),
+        ("wrap", 1e-6),
+        ("angle", 1e-5),
+        ("force", 1e-6),
+    ] {
+        let (a, b) = (decode(&hand[k]), decode(&from_files["hands"][0][k]));
+        assert_eq!(a.len(), b.len(), "{k}");
+        let scale = if k == "force" {
+            a.iter().fold(0f32, |m, x| m.max(x.abs()))
+        } else {
+            1.0
+        };
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0f32, f32::max);
+        assert!(worst <= tol * scale, "{k}: differs by {worst}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_transfer_page_shows_the_three_hands() {
+    let dir = scratch("transfer");
+    let run = manus(&[
+        "transfer",
+        "--preset",
+        "eip-to-epl",
+        "--out",
+        dir.to_str().unwrap(),
+        "--view",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let html = std::fs::read_to_string(dir.join("view.html")).unwrap();
+    let data = page_data(&html);
+    let labels: Vec<&str> = data["hands"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| h["scene"]["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels, ["original", "lesioned", "transferred"]);
+    let frames: Vec<&serde_json::Value> = data["hands"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| &h["frames"])
+        .collect();
+    assert!(frames.windows(2).all(|w| w[0] == w[1]), "{frames:?}");
+    if let Some(browser) = chromium() {
+        let url = format!("file://{}?probe=EPL:0", dir.join("view.html").display());
+        let p = probe(&browse(
+            &browser,
+            &url,
+            &["--dump-dom"],
+            &dir.join("profile"),
+        ));
+        assert_eq!(p["hands"], 3);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn results_that_do_not_match_the_model_or_motion_are_refused() {
+    let dir = scratch("bad");
+    let out = dir.join("oc");
+    assert!(manus(&[
+        "simulate",
+        "--motion",
+        "open-close",
+        "--out",
+        out.to_str().unwrap()
+    ])
+    .status
+    .success());
+    let page = dir.join("view.html");
+    let view = |extra: &[&str]| {
+        let mut args = vec!["view", "--results", out.to_str().unwrap()];
+        args.extend_from_slice(&["--out", page.to_str().unwrap()]);
+        args.extend_from_slice(extra);
+        manus(&args)
+    };
+    let said = |o: &Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    // Another model: hand42 has four lumbricals the tables do not.
+    let o = view(&["--model", "hand42"]);
+    assert_eq!(o.status.code(), Some(2), "{}", said(&o));
+    assert!(said(&o).contains("LU1"), "{}", said(&o));
+    // Another movement: writing has 301 frames.
+    let o = view(&["--motion", "writing"]);
+    assert_eq!(o.status.code(), Some(2), "{}", said(&o));
+    assert!(
+        said(&o).contains("201 frames, but the motion has 301"),
+        "{}",
+        said(&o)
+    );
+    // A renamed muscle column.
+    let forces = out.join("forces.sto");
+    let text = std::fs::read_to_string(&forces).unwrap();
+    std::fs::write(&forces, text.replacen("\tEDC\t", "\tEDX\t", 1)).unwrap();
+    let o = view(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", said(&o));
+    assert!(
+        said(&o).contains("forces.sto") && said(&o).contains("EDC") && said(&o).contains("EDX"),
+        "{}",
+        said(&o)
+    );
+    std::fs::write(&forces, text).unwrap();
+    // A table one frame short.
+    let strains = out.join("strains.sto");
+    let text = std::fs::read_to_string(&strains).unwrap();
+    let short: Vec<&str> = text.lines().collect();
+    std::fs::write(&strains, short[..short.len() - 1].join("\n")).unwrap();
+    let o = view(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", said(&o));
+    assert!(
+        said(&o).contains("strains.sto") && said(&o).contains("200 frames"),
+        "{}",
+        said(&o)
+    );
+    // Not a result folder at all.
+    let o = manus(&[
+        "view",
+        "--results",
+        dir.to_str().unwrap(),
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", said(&o));
+    assert!(said(&o).contains("kinematics.sto"), "{}", said(&o));
+    // Nothing was written by any of them.
+    assert!(!page.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn chromium_draws_the_open_close_page() {
+    let Some(browser) = chromium() else {
+        eprintln!(
+            "skipped: no Chromium found (install Debian's `chromium`, or set MANUS_CHROMIUM)"
+        );
+        return;
+    };
+    let dir = scratch("browser");
+    let out = dir.join("oc");
+    let run = manus(&[
+        "simulate",
+        "--motion",
+        "open-close",
+        "--out",
+        out.to_str().unwrap(),
+        "--view",
+    ]);
+    assert!(run.status.success());
+    // Two frames where EDC's activation differs most.
+    let (columns, rows) = read_sto(&out.join("activations.sto"));
+    let edc = columns.iter().position(|c| c == "EDC").unwrap();
+    let by = |f: fn(f64, f64) -> bool| {
+        (0..rows.len())
+            .reduce(|a, b| if f(rows[b][edc], rows[a][edc]) { b } else { a })
+            .unwrap()
+    };
+    let (low, high) = (by(|x, y| x < y), by(|x, y| x > y));
+    assert!(rows[high][edc] - rows[low][edc] > 0.05);
+    let page = out.join("view.html");
+    // The two frames, and every 20th for the geometry.
+    let mut frames: Vec<usize> = (0..rows.len()).step_by(20).collect();
+    frames.extend([low, high]);
+    let list: Vec<String> = frames.iter().map(usize::to_string).collect();
+    let url = format!("file://{}?probe=EDC:{}", page.display(), list.join(","));
+    let p = probe(&browse(
+        &browser,
+        &url,
+        &["--dump-dom"],
+        &dir.join("profile"),
+    ));
+    assert_eq!(p["ready"], true);
+    assert_eq!(p["muscles"], 38);
+    assert_eq!(p["frames"], 201);
+    let (a, b) = (
+        &p["probed"][low.to_string()],
+        &p["probed"][high.to_string()],
+    );
+    assert_ne!(
+        a["colour"], b["colour"],
+        "EDC's colour follows its activation"
+    );
+    // What the renderer stroke EDC's segments with is that colour.
+    for x in [a, b] {
+        assert_eq!(
+            x["drawn_colours"].as_array().unwrap(),
+            &[x["colour"].clone()]
+        );
+    }
+    // The page's own geometry (body poses x local places, arcs and helices in 512 pieces)
+    // gives every branch the model's length at those frames. 2e-7 m covers f32 positions
+    // (about 2e-8 m seen) and the chords' shortfall (below 1e-9 m at 512 pieces); drawing the
+    // sphere wraps as straight lines would be off by 5e-6 m.
+    let (kc, krows) = read_sto(&out.join("kinematics.sto"));
+    let model = Arc::new(manus::anatomy::default_model());
+    let mut g = Geometry::new(Arc::clone(&model));
+    let order: Vec<usize> = model
+        .joint_name()
+        .iter()
+        .map(|n| kc.iter().position(|c| c == n).unwrap())
+        .collect();
+    // The page's origin is fixed by its first frame: pose frame 0 first, as the page was made.
+    let q_at = |k: usize| -> Vec<f64> { order.iter().map(|&c| krows[k][c]).collect() };
+    g.pose(&q_at(0)).unwrap();
+    let mut worst = 0f64;
+    for &k in &frames {
+        let probed = &p["probed"][k.to_string()];
+        g.pose(&q_at(k)).unwrap();
+        let want = g.branch_lengths();
+        let got: Vec<f64> = probed["lengths"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(got.len(), want.len());
+        for (i, (x, y)) in got.iter().zip(&want).enumerate() {
+            assert!(
+                (x - y).abs() < 2e-7,
+                "frame {k}, branch {i}: page {x} m, model {y} m"
+            );
+            worst = worst.max((x - y).abs());
+        }
+    }
+    eprintln!("page path lengths vs the model's: largest difference {worst:.2e} m");
+    // A screenshot that is not blank: many pixels away from the background, many colours.
+    let shot = dir.join("shot.png");
+    browse(
+        &browser,
+        &format!("file://{}?frame=100", page.display()),
+        &[
+            "--window-size=1200,800",
+            &format!("--screenshot={}", shot.display()),
+        ],
+        &dir.join("profile"),
+    );
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(&shot).expect("chromium wrote the screenshot"),
+    ));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let (w, h) = (info.width as usize, info.height as usize);
+    // The drawing area: below the header, left of the side panel, above the footer.
+    let mut drawn = 0;
+    let mut colours = std::collections::HashSet::new();
+    for y in 60..h - 60 {
+        for x in 0..w - 340 {
+            let p = &buf[(y * w + x) * channels..][..3];
+            if (p[0] as i32 - 20).abs() + (p[1] as i32 - 23).abs() + (p[2] as i32 - 28).abs() > 30 {
+                drawn += 1;
+                colours.insert([p[0], p[1], p[2]]);
+            }
+        }
+    }
+    let area = (h - 120) * (w - 340);
+    assert!(drawn * 50 > area, "{drawn} of {area} pixels drawn");
+    assert!(colours.len() > 100, "{} colours", colours.len());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
