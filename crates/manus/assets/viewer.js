@@ -415,7 +415,11 @@
     slider.value = String(k);
     let status = `${main.scene.model}: ${main.nm} muscles, ${main.nd} DoF, frame ${k + 1}/${n}`;
     if (!DATA.live && main.stride > 1) status += ` (every ${main.stride}th of ${main.inRun} frames)`;
-    if (DATA.live) status += `; received ${state.received}, skipped ${state.skipped}, bad lines ${state.errors}${state.lastError ? " (last: " + state.lastError + ")" : ""}`;
+    if (DATA.live) {
+      const l = latencySummary();
+      status += `; received ${state.received}, skipped ${state.skipped}, bad lines ${state.errors}${state.lastError ? " (last: " + state.lastError + ")" : ""}`;
+      if (l.n) status += `; latency ${l.median_ms.toFixed(1)} ms`;
+    }
     let rmax = 0;
     for (let j = 0; j < main.nd && n; j++) rmax = Math.max(rmax, Math.abs(value(main, "reserve", k, j)));
     if (rmax > 0) status += `; reserve ${(1e3 * rmax).toFixed(2)} mN m`;
@@ -554,9 +558,16 @@
   }
 
   // ---- live frames (manus serve) ----------------------------------------------------------
+  const latencies = [];
+  function latencySummary() {
+    const v = [...latencies].sort((a, b) => a - b);
+    const at = (p) => v.length ? v[Math.min(v.length - 1, Math.floor(p * v.length))] : null;
+    return { n: v.length, median_ms: at(0.5), p90_ms: at(0.9), max_ms: v.length ? v[v.length - 1] : null };
+  }
   if (DATA.live) {
     $("play").disabled = true;
     const events = new EventSource("events");
+    events.addEventListener("open", () => { state.connected = true; });
     events.addEventListener("frame", (e) => {
       const f = JSON.parse(e.data);
       if (main.live.length === 0 && state.received === 0 && f.up) {
@@ -566,6 +577,11 @@
       }
       const frame = { time: f.time, status: f.status };
       for (const q of ["body", "wrap", ...QUANTITIES]) frame[q] = Float32Array.from(f[q]);
+      // latency: from manus serve reading the line to this frame being here
+      if (f.read_at_ms) {
+        latencies.push(performance.timeOrigin + performance.now() - f.read_at_ms);
+        if (latencies.length > 1000) latencies.shift();
+      }
       main.live.push(frame);
       if (main.live.length > LIVE_KEEP) main.live.shift();
       state.received += 1;
@@ -587,6 +603,9 @@
     hands: hands.length,
     muscles: main.nm,
     frames: () => frameCount(),
+    // live pages: whether the event stream is open, frames received, and their latency [ms]
+    live: () => ({ connected: !!state.connected, received: state.received, errors: state.errors,
+      skipped: state.skipped, latency: latencySummary() }),
     setFrame: (k) => { setFrame(k); redraw(); },
     // the colour the renderer gives muscle `name` of hand h at the current frame
     muscleColour: (name, h = 0) => {

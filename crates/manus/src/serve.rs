@@ -61,6 +61,28 @@ struct HubState {
     last_id: u64,
 }
 
+impl HubState {
+    /// The events a client that has sent up to id `sent` gets next, into `out`: all it has
+    /// not sent, or, when it is more than [`CATCH_UP`] behind, the newest alone. Moves `sent`
+    /// on and returns how many were skipped.
+    fn next_batch(&self, sent: &mut u64, out: &mut Vec<Arc<str>>) -> u64 {
+        let mut skipped = 0;
+        if self.last_id > *sent + CATCH_UP {
+            skipped = self.last_id - 1 - *sent;
+            *sent = self.last_id - 1;
+        }
+        out.clear();
+        out.extend(
+            self.events
+                .iter()
+                .filter(|(id, _)| *id > *sent)
+                .map(|(_, e)| Arc::clone(e)),
+        );
+        *sent = self.last_id;
+        skipped
+    }
+}
+
 impl Hub {
     fn publish(&self, kind: &str, data: &str) {
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
@@ -156,6 +178,9 @@ impl Server {
                 return Ok(lines);
             }
             lines += 1;
+            let read_at_ms = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0.0, |d| d.as_secs_f64() * 1e3);
             let number = stream.frames();
             let text = String::from_utf8_lossy(&bytes);
             let bad = |message: &str| {
@@ -170,7 +195,8 @@ impl Server {
                 None => {}
                 Some(Ok(f)) => {
                     let status = crate::results::status_name(&f.status);
-                    let json = crate::view::frame_json(&mut geometry, number, status, f);
+                    let json =
+                        crate::view::frame_json(&mut geometry, number, status, read_at_ms, f);
                     self.hub.publish("frame", &json);
                 }
                 Some(Err(message)) => self.hub.publish("badline", &bad(&message)),
@@ -256,7 +282,7 @@ fn events(mut conn: TcpStream, hub: &Hub, last_event: Option<u64>) -> std::io::R
     };
     let mut out: Vec<Arc<str>> = Vec::new();
     loop {
-        let mut skipped = 0;
+        let skipped;
         {
             let mut s = hub.state.lock().unwrap_or_else(|e| e.into_inner());
             while s.last_id <= sent {
@@ -269,18 +295,7 @@ fn events(mut conn: TcpStream, hub: &Hub, last_event: Option<u64>) -> std::io::R
                     break;
                 }
             }
-            if s.last_id > sent + CATCH_UP {
-                skipped = s.last_id - 1 - sent;
-                sent = s.last_id - 1;
-            }
-            out.clear();
-            out.extend(
-                s.events
-                    .iter()
-                    .filter(|(id, _)| *id > sent)
-                    .map(|(_, e)| Arc::clone(e)),
-            );
-            sent = s.last_id;
+            skipped = s.next_batch(&mut sent, &mut out);
         }
         if skipped > 0 {
             write!(conn, "event: skipped\ndata: {{\"skipped\":{skipped}}}\n\n")?;
@@ -293,5 +308,46 @@ fn events(mut conn: TcpStream, hub: &Hub, last_event: Option<u64>) -> std::io::R
             conn.write_all(e.as_bytes())?;
         }
         conn.flush()?;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_client_behind_gets_what_it_missed_or_only_the_newest() {
+        let hub = Hub::default();
+        for k in 0..10 {
+            hub.publish("frame", &k.to_string());
+        }
+        let s = hub.state.lock().unwrap();
+        let (mut sent, mut out) = (3, Vec::new());
+        assert_eq!(s.next_batch(&mut sent, &mut out), 0);
+        assert_eq!(out.len(), 7);
+        assert!(out[0].starts_with("id: 4\n"));
+        assert_eq!(sent, 10);
+        assert_eq!(s.next_batch(&mut sent, &mut out), 0);
+        assert!(out.is_empty());
+        drop(s);
+        // Far behind: the newest only, and the count of the rest.
+        for k in 0..200 {
+            hub.publish("frame", &k.to_string());
+        }
+        let s = hub.state.lock().unwrap();
+        assert_eq!(s.next_batch(&mut sent, &mut out), 199);
+        assert_eq!(out.len(), 1);
+        assert!(out[0].starts_with("id: 210\n"));
+    }
+
+    #[test]
+    fn the_ring_holds_the_last_events_only() {
+        let hub = Hub::default();
+        for k in 0..(RING + 5) {
+            hub.publish("frame", &k.to_string());
+        }
+        let s = hub.state.lock().unwrap();
+        assert_eq!(s.events.len(), RING);
+        assert_eq!(s.events.front().unwrap().0, 6);
     }
 }

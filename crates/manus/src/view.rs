@@ -651,9 +651,16 @@ fn page_live(title: &str, r: &Recorder) -> String {
 }
 
 /// One live frame as the JSON `manus serve` sends: frame number, time, status, largest reserve
-/// [N m], body poses and wraps, and the results (forces and activations with six decimals, as
-/// `manus stream` writes them).
-pub fn frame_json(geometry: &mut Geometry, number: usize, status: &str, f: &Frame) -> String {
+/// [N m], when its input line was read (`read_at_ms`, ms since the Unix epoch: the page measures
+/// its latency against it), body poses and wraps, and the results (forces and activations with
+/// six decimals, as `manus stream` writes them).
+pub fn frame_json(
+    geometry: &mut Geometry,
+    number: usize,
+    status: &str,
+    read_at_ms: f64,
+    f: &Frame,
+) -> String {
     if geometry.pose(&f.q).is_err() {
         geometry.body.fill(0.0);
         geometry.wrap.fill(-1.0);
@@ -662,7 +669,7 @@ pub fn frame_json(geometry: &mut Geometry, number: usize, status: &str, f: &Fram
     let max_reserve = f.reserve.iter().fold(0.0f64, |a, r| a.max(r.abs()));
     let _ = write!(
         s,
-        "{{\"frame\":{number},\"time\":{:.6},\"status\":\"{status}\",\"max_reserve\":{max_reserve:.6e}",
+        "{{\"frame\":{number},\"time\":{:.6},\"status\":\"{status}\",\"max_reserve\":{max_reserve:.6e},\"read_at_ms\":{read_at_ms:.3}",
         f.time
     );
     let list = |s: &mut String, name: &str, v: &mut dyn Iterator<Item = f64>, digits: usize| {

@@ -1,0 +1,434 @@
+//! `manus serve` end to end: a client reads the event stream while postures are fed on stdin.
+//! Its frames must be `manus stream`'s for the same lines, a bad line must give a `badline`
+//! event without stopping the stream, and a client that disconnects and reconnects (with
+//! `Last-Event-ID`, as EventSource does) must resume where it left off. Prints the latency from
+//! writing a line to receiving its frame (not asserted: no test asserts time).
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::time::{Duration, Instant};
+
+struct Server {
+    child: Child,
+    stdin: ChildStdin,
+    addr: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start() -> Server {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_manus"))
+        .args(["serve", "--port", "0"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("manus serve starts");
+    let stdin = child.stdin.take().unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    err.read_line(&mut line).unwrap();
+    let addr = line
+        .split("http://")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+        .to_string();
+    // Keep reading stderr so that the server never blocks on it.
+    std::thread::spawn(move || for _ in err.lines() {});
+    Server { child, stdin, addr }
+}
+
+/// One server-sent event.
+#[derive(Debug, Clone, PartialEq)]
+struct Event {
+    id: Option<u64>,
+    kind: String,
+    data: String,
+}
+
+struct Client {
+    reader: BufReader<TcpStream>,
+}
+
+impl Client {
+    fn connect(addr: &str, last_event: Option<u64>) -> Client {
+        let mut s = TcpStream::connect(addr).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        let resume = last_event.map_or(String::new(), |id| format!("Last-Event-ID: {id}\r\n"));
+        write!(s, "GET /events HTTP/1.1\r\nHost: {addr}\r\n{resume}\r\n").unwrap();
+        let mut reader = BufReader::new(s);
+        let mut status = String::new();
+        reader.read_line(&mut status).unwrap();
+        assert!(status.starts_with("HTTP/1.1 200"), "{status}");
+        loop {
+            let mut h = String::new();
+            reader.read_line(&mut h).unwrap();
+            if h == "\r\n" {
+                break;
+            }
+        }
+        Client { reader }
+    }
+
+    /// The next event (comments and `retry` skipped).
+    fn next(&mut self) -> Event {
+        let mut e = Event {
+            id: None,
+            kind: "message".into(),
+            data: String::new(),
+        };
+        loop {
+            let mut line = String::new();
+            let n = self.reader.read_line(&mut line).expect("an event in 30 s");
+            assert!(n > 0, "the server closed the stream");
+            let line = line.trim_end_matches('\n');
+            if line.is_empty() {
+                if !e.data.is_empty() {
+                    return e;
+                }
+                continue;
+            }
+            if let Some(v) = line.strip_prefix("id: ") {
+                e.id = v.parse().ok();
+            } else if let Some(v) = line.strip_prefix("event: ") {
+                e.kind = v.to_string();
+            } else if let Some(v) = line.strip_prefix("data: ") {
+                e.data.push_str(v);
+            }
+        }
+    }
+
+    fn next_frame(&mut self) -> Event {
+        loop {
+            let e = self.next();
+            if e.kind != "skipped" {
+                return e;
+            }
+            panic!("a client that keeps up skipped frames: {e:?}");
+        }
+    }
+}
+
+/// The text of JSON array `key` in `data` (`[...]` without brackets).
+fn array<'a>(data: &'a str, key: &str) -> &'a str {
+    let start = data.find(&format!("\"{key}\":[")).unwrap() + key.len() + 4;
+    &data[start..start + data[start..].find(']').unwrap()]
+}
+
+/// Posture lines (radians) in the model's ranges.
+fn postures(n: usize) -> Vec<String> {
+    let model = manus::anatomy::default_model();
+    (0..n)
+        .map(|k| {
+            let q: Vec<String> = model
+                .joint_range()
+                .iter()
+                .enumerate()
+                .map(|(j, [lo, hi])| {
+                    let t = k as f64 / n as f64;
+                    let x = 0.5 + 0.3 * (std::f64::consts::TAU * t + j as f64).sin();
+                    format!("{:.9}", lo + (hi - lo) * x)
+                })
+                .collect();
+            q.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn frames_reach_the_browser_as_manus_stream_computes_them() {
+    let mut server = start();
+    // The page.
+    let mut s = TcpStream::connect(&server.addr).unwrap();
+    write!(s, "GET / HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+    let mut page = String::new();
+    s.read_to_string(&mut page).unwrap();
+    assert!(page.starts_with("HTTP/1.1 200"));
+    assert!(page.contains("manus-data") && page.contains("\"live\":true"));
+
+    let lines = postures(100);
+    let bad = "0.1,0.2,not-a-number";
+    let mut client = Client::connect(&server.addr, None);
+    let mut frames: Vec<Event> = Vec::new();
+    let mut latency = Vec::new();
+    let send = |server: &mut Server, line: &str| {
+        writeln!(server.stdin, "{line}").unwrap();
+        server.stdin.flush().unwrap();
+    };
+    // 50 postures in lock step, timing each.
+    for line in &lines[..50] {
+        let t = Instant::now();
+        send(&mut server, line);
+        let e = client.next_frame();
+        latency.push(t.elapsed());
+        assert_eq!(e.kind, "frame", "{e:?}");
+        frames.push(e);
+    }
+    // A bad line: said, and the stream goes on.
+    send(&mut server, bad);
+    let e = client.next_frame();
+    assert_eq!(e.kind, "badline");
+    assert!(
+        e.data.contains("\"line\":51") && e.data.contains("not a number"),
+        "{}",
+        e.data
+    );
+    let last_seen = e.id.unwrap();
+    // The client goes away; ten postures are computed meanwhile; it comes back and resumes.
+    drop(client);
+    for line in &lines[50..60] {
+        send(&mut server, line);
+    }
+    let mut client = Client::connect(&server.addr, Some(last_seen));
+    for _ in 50..60 {
+        let e = client.next_frame();
+        assert_eq!(e.kind, "frame");
+        frames.push(e);
+    }
+    for line in &lines[60..] {
+        let t = Instant::now();
+        send(&mut server, line);
+        frames.push(client.next_frame());
+        latency.push(t.elapsed());
+    }
+    assert_eq!(frames.len(), 100);
+    for (k, f) in frames.iter().enumerate() {
+        assert!(
+            f.data.starts_with(&format!("{{\"frame\":{k},")),
+            "frame {k}: {}",
+            &f.data[..40]
+        );
+    }
+
+    // manus stream on the same input: the same forces and activations, digit for digit.
+    let mut input: Vec<&str> = lines[..50].iter().map(String::as_str).collect();
+    input.push(bad);
+    input.extend(lines[50..].iter().map(String::as_str));
+    let mut stream = Command::new(env!("CARGO_BIN_EXE_manus"))
+        .arg("stream")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    stream
+        .stdin
+        .take()
+        .unwrap()
+        .write_all((input.join("\n") + "\n").as_bytes())
+        .unwrap();
+    let out = stream.wait_with_output().unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    let rows: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.starts_with("error,"))
+        .collect();
+    assert_eq!(rows.len(), 100);
+    let n = manus::anatomy::default_model().n_muscles();
+    for (row, f) in rows.iter().zip(&frames) {
+        let fields: Vec<&str> = row.split(',').collect();
+        assert_eq!(fields[4..4 + n].join(","), array(&f.data, "force"));
+        assert_eq!(
+            fields[4 + n..4 + 2 * n].join(","),
+            array(&f.data, "activation")
+        );
+    }
+
+    latency.sort();
+    let us = |d: Duration| d.as_secs_f64() * 1e6;
+    eprintln!(
+        "manus serve: stdin line -> frame received by the client over {} frames: median {:.0} us, p90 {:.0} us, max {:.0} us",
+        latency.len(),
+        us(latency[latency.len() / 2]),
+        us(latency[latency.len() * 9 / 10]),
+        us(*latency.last().unwrap())
+    );
+}
+
+#[test]
+fn unknown_paths_and_methods_are_answered_not_hung() {
+    let server = start();
+    for (request, status) in [
+        ("GET /nothing HTTP/1.1\r\n\r\n", "404"),
+        ("POST / HTTP/1.1\r\n\r\n", "405"),
+    ] {
+        let mut s = TcpStream::connect(&server.addr).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        s.write_all(request.as_bytes()).unwrap();
+        let mut reply = String::new();
+        s.read_to_string(&mut reply).unwrap();
+        assert!(reply.starts_with(&format!("HTTP/1.1 {status}")), "{reply}");
+    }
+}
+
+/// The live page in a real browser: headless Chromium opens `manus serve`'s page, 100 postures
+/// are fed at 100 Hz, and the page (read over the DevTools protocol) must have drawn 100 frames.
+/// Prints the latency the page measured from the server reading each line to the frame being
+/// in the page. Skips with a message where no Chromium can be found.
+#[test]
+fn a_browser_receives_the_live_frames() {
+    let browser = std::env::var_os("MANUS_CHROMIUM")
+        .map(std::path::PathBuf::from)
+        .or_else(|| {
+            let path = std::env::var_os("PATH")?;
+            ["chromium", "chromium-browser", "google-chrome"]
+                .iter()
+                .flat_map(|n| std::env::split_paths(&path).map(move |d| d.join(n)))
+                .find(|p| p.is_file())
+        });
+    let Some(browser) = browser else {
+        eprintln!(
+            "skipped: no Chromium found (install Debian's `chromium`, or set MANUS_CHROMIUM)"
+        );
+        return;
+    };
+    let mut server = start();
+    let profile = std::env::temp_dir().join(format!("manus-serve-browser-{}", std::process::id()));
+    let mut chrome = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--remote-debugging-port=0",
+            "--window-size=1200,800",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("http://{}/", server.addr))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    struct Kill(Child);
+    impl Drop for Kill {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let mut err = BufReader::new(chrome.stderr.take().unwrap());
+    let chrome = Kill(chrome);
+    // "DevTools listening on ws://127.0.0.1:PORT/devtools/browser/..."
+    let devtools = loop {
+        let mut line = String::new();
+        assert!(
+            err.read_line(&mut line).unwrap() > 0,
+            "chromium ended without DevTools"
+        );
+        if let Some(rest) = line.split("ws://").nth(1) {
+            break rest.split('/').next().unwrap().to_string();
+        }
+    };
+    std::thread::spawn(move || for _ in err.lines() {});
+    // The page's DevTools socket (from /json/list, once the page is there).
+    let ws_url = {
+        let start = Instant::now();
+        loop {
+            // HTTP/1.1 (DevTools does not answer 1.0), read to its Content-Length.
+            let mut s = BufReader::new(TcpStream::connect(&devtools).unwrap());
+            s.get_ref()
+                .set_read_timeout(Some(Duration::from_secs(10)))
+                .unwrap();
+            write!(
+                s.get_mut(),
+                "GET /json/list HTTP/1.1\r\nHost: {devtools}\r\n\r\n"
+            )
+            .unwrap();
+            let mut length = 0;
+            loop {
+                let mut h = String::new();
+                s.read_line(&mut h).unwrap();
+                if h == "\r\n" || h.is_empty() {
+                    break;
+                }
+                if let Some((k, v)) = h.split_once(':') {
+                    if k.eq_ignore_ascii_case("content-length") {
+                        length = v.trim().parse().unwrap();
+                    }
+                }
+            }
+            let mut body = vec![0; length];
+            s.read_exact(&mut body).unwrap();
+            let body = String::from_utf8_lossy(&body);
+            let list: serde_json::Value = serde_json::from_str(&body).unwrap_or_default();
+            let page = list.as_array().and_then(|l| {
+                l.iter().find(|t| {
+                    t["type"] == "page"
+                        && t["url"].as_str().is_some_and(|u| u.contains(&server.addr))
+                })
+            });
+            if let Some(url) = page.and_then(|p| p["webSocketDebuggerUrl"].as_str()) {
+                break url.to_string();
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "no page in DevTools: {body}"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    };
+    let (mut ws, _) = tungstenite::connect(ws_url.as_str()).unwrap();
+    let mut id = 0;
+    let mut eval = |expr: &str| -> serde_json::Value {
+        id += 1;
+        let msg = serde_json::json!({"id": id, "method": "Runtime.evaluate",
+            "params": {"expression": expr, "returnByValue": true}});
+        ws.send(tungstenite::Message::text(msg.to_string()))
+            .unwrap();
+        loop {
+            let m = ws.read().unwrap();
+            if let Ok(text) = m.to_text() {
+                let v: serde_json::Value = serde_json::from_str(text).unwrap_or_default();
+                if v["id"] == id {
+                    return v["result"]["result"]["value"].clone();
+                }
+            }
+        }
+    };
+    let wait_for = |eval: &mut dyn FnMut(&str) -> serde_json::Value, expr: &str| {
+        let start = Instant::now();
+        loop {
+            let v = eval(expr);
+            if v == serde_json::Value::Bool(true) {
+                return;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "timed out waiting for {expr}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    wait_for(
+        &mut eval,
+        "!!(window.manusView && window.manusView.live().connected)",
+    );
+    for line in postures(100) {
+        writeln!(server.stdin, "{line}").unwrap();
+        server.stdin.flush().unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    wait_for(&mut eval, "window.manusView.frames() === 100");
+    let live = eval("window.manusView.live()");
+    assert_eq!(live["received"], 100, "{live}");
+    assert_eq!(live["skipped"], 0, "{live}");
+    let l = &live["latency"];
+    eprintln!(
+        "manus serve -> Chromium: {} frames at 100 Hz, latency from reading the line to the frame in the page: median {:.2} ms, p90 {:.2} ms, max {:.2} ms",
+        l["n"], l["median_ms"].as_f64().unwrap(), l["p90_ms"].as_f64().unwrap(), l["max_ms"].as_f64().unwrap()
+    );
+    drop(chrome);
+    let _ = std::fs::remove_dir_all(&profile);
+}
