@@ -106,13 +106,12 @@ impl Client {
     }
 
     fn next_frame(&mut self) -> Event {
-        loop {
-            let e = self.next();
-            if e.kind != "skipped" {
-                return e;
-            }
-            panic!("a client that keeps up skipped frames: {e:?}");
-        }
+        let e = self.next();
+        assert_ne!(
+            e.kind, "skipped",
+            "a client that keeps up skipped frames: {e:?}"
+        );
+        e
     }
 }
 
