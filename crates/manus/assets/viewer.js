@@ -2,22 +2,28 @@
 // order). Written for manus; no library. The data element holds the model's places and paths
 // and, per frame, body poses, wraps and results (see crates/manus/src/view.rs).
 "use strict";
-(function () {
+(async function () {
   const DATA = JSON.parse(document.getElementById("manus-data").textContent);
   const $ = (id) => document.getElementById(id);
 
   // ---- data -------------------------------------------------------------------------------
-  // base64 -> Float32Array (the arrays are little-endian, as is every platform browsers run on)
-  function f32(b64) {
+  // base64 of gzip -> Float32Array (the arrays are little-endian, as is every platform
+  // browsers run on), inflated by the browser's DecompressionStream.
+  async function f32(b64) {
     const bin = atob(b64 || "");
     const bytes = new Uint8Array(bin.length);
     for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
-    return new Float32Array(bytes.buffer, 0, bytes.length >> 2);
+    const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+    return new Float32Array(await new Response(stream).arrayBuffer());
+  }
+  if (typeof DecompressionStream === "undefined") {
+    document.body.textContent = "This page needs a browser with DecompressionStream (Chrome 80, Firefox 113, Safari 16.4 or later).";
+    return;
   }
   const QUANTITIES = ["activation", "force", "strain", "angle", "torque", "passive", "reserve"];
   const LIVE_KEEP = 3000;
 
-  function makeHand(h) {
+  async function makeHand(h) {
     const s = h.scene;
     const hand = {
       scene: s, label: s.label, nb: s.bodies.length, nw: s.wrap_surfaces.length,
@@ -28,14 +34,11 @@
       hand.live = [];
       hand.count = 0;
     } else {
-      hand.arrays.time = f32(h.time);
-      hand.arrays.body = f32(h.body);
-      hand.arrays.wrap = f32(h.wrap);
-      for (const q of QUANTITIES) hand.arrays[q] = f32(h[q]);
+      for (const q of ["time", "body", "wrap", ...QUANTITIES]) hand.arrays[q] = await f32(h[q]);
     }
     return hand;
   }
-  const hands = DATA.hands.map(makeHand);
+  const hands = await Promise.all(DATA.hands.map(makeHand));
   const main = hands[0];
 
   function width(hand, q) {
@@ -598,7 +601,7 @@
     });
   }
 
-  // ---- a small API (and the probe the browser test reads) ---------------------------------
+  // ---- a small API (what the browser tests read) ------------------------------------------
   window.manusView = {
     hands: hands.length,
     muscles: main.nm,
@@ -613,6 +616,17 @@
       const k = Math.min(state.frame, frameCount() - 1);
       const [lo, hi] = state.range;
       return i < 0 ? null : colourOf((value(hand, state.quantity, k, i) - lo) / (hi - lo));
+    },
+    // the colours the renderer stroked muscle `name`'s segments with in the last drawing
+    drawnColours: (name, h = 0) => {
+      const i = hands[h].scene.muscles.findIndex((m) => m.name === name);
+      return [...new Set(drawn.segments.filter((s) => s.hand === h && s.index === i).map((s) => s.colour))];
+    },
+    // milliseconds to draw one frame, over n frames (a 60 fps page needs under 16.7)
+    benchmark: (n) => {
+      const t0 = performance.now();
+      for (let k = 0; k < n; k++) { setFrame(k % frameCount()); render(); }
+      return (performance.now() - t0) / n;
     },
     // each branch's length along the drawn path at frame k [m] (arcs in 512 pieces)
     pathLengths: (k, h = 0) => framePoints(hands[h], k, 512).paths.map(pathLength),
@@ -629,24 +643,7 @@
   drawColourBar();
   setFrame(+(params.get("frame") || 0));
   redraw();
-  const probe = params.get("probe");
-  if (probe) {
-    // probe=MUSCLE:k1,k2,...  -> for each frame k, the muscle's colour, value and the path
-    // lengths, written into #manus-probe as JSON once drawn.
-    const [name, list] = probe.split(":");
-    const out = { ready: true, hands: hands.length, muscles: main.nm, frames: frameCount(),
-      frames_in_run: main.inRun, branches: main.scene.branches.length, probed: {} };
-    for (const k of (list || "").split(",").filter((x) => x !== "").map(Number)) {
-      window.manusView.setFrame(k);
-      const i = main.scene.muscles.findIndex((m) => m.name === name);
-      const drawnSegments = drawn.segments.filter((s) => s.hand === 0 && s.index === i);
-      out.probed[k] = { colour: window.manusView.muscleColour(name),
-        drawn_colours: [...new Set(drawnSegments.map((s) => s.colour))],
-        value: i < 0 ? null : value(main, state.quantity, k, i),
-        lengths: window.manusView.pathLengths(k) };
-    }
-    window.manusView.setFrame(+(params.get("frame") || 0));
-    $("manus-probe").textContent = JSON.stringify(out);
-  }
+  window.manusView.ready = true;
+  window.manusView.readyMs = performance.now();
   requestAnimationFrame(tick);
 })();

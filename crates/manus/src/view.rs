@@ -11,10 +11,10 @@
 //! drawing is recomputed per frame from the kinematics, and the page's own path lengths equal
 //! the model's (the browser test checks it).
 //!
-//! Arrays travel as base64 of little-endian `f32`. A run longer than [`MAX_VIEW_FRAMES`] is
-//! shown every s-th frame (s the smallest stride that fits; the page says so), which bounds the
-//! file (about 1.5 MB for hand38's 201-frame open-close, at most about 30 MB whatever the length
-//! of the run).
+//! Arrays travel as base64 of gzip of little-endian `f32` (the page inflates them with the
+//! browser's own `DecompressionStream`). A run longer than [`MAX_VIEW_FRAMES`] is shown every
+//! s-th frame (s the smallest stride that fits; the page says so), which bounds the file
+//! whatever the length of the run (sizes in docs/viewer.md).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -495,10 +495,16 @@ impl Recorder {
 
     fn json(&self) -> HandJson {
         let b64 = |v: &[f32]| {
-            let mut bytes = Vec::with_capacity(4 * v.len());
+            use std::io::Write as _;
+            let mut gz = flate2::write::GzEncoder::new(
+                Vec::with_capacity(2 * v.len()),
+                flate2::Compression::default(),
+            );
             for x in v {
-                bytes.extend_from_slice(&x.to_le_bytes());
+                // Writing into memory cannot fail.
+                let _ = gz.write_all(&x.to_le_bytes());
             }
+            let bytes = gz.finish().unwrap_or_default();
             base64::engine::general_purpose::STANDARD.encode(bytes)
         };
         let t = &self.tracks;

@@ -4,6 +4,10 @@
 //! `Last-Event-ID`, as EventSource does) must resume where it left off. Prints the latency from
 //! writing a line to receiving its frame (not asserted: no test asserts time).
 
+mod support {
+    pub mod browser;
+}
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, ChildStdin, Command, Stdio};
@@ -269,165 +273,34 @@ fn unknown_paths_and_methods_are_answered_not_hung() {
 }
 
 /// The live page in a real browser: headless Chromium opens `manus serve`'s page, 100 postures
-/// are fed at 100 Hz, and the page (read over the DevTools protocol) must have drawn 100 frames.
-/// Prints the latency the page measured from the server reading each line to the frame being
-/// in the page. Skips with a message where no Chromium can be found.
+/// are fed at 100 Hz, and the page (read over the DevTools protocol) must have received all 100
+/// frames. Prints the latency the page measured from the server reading each line to the frame
+/// being in the page. Skips with a message where no Chromium can be found.
 #[test]
 fn a_browser_receives_the_live_frames() {
-    let browser = std::env::var_os("MANUS_CHROMIUM")
-        .map(std::path::PathBuf::from)
-        .or_else(|| {
-            let path = std::env::var_os("PATH")?;
-            ["chromium", "chromium-browser", "google-chrome"]
-                .iter()
-                .flat_map(|n| std::env::split_paths(&path).map(move |d| d.join(n)))
-                .find(|p| p.is_file())
-        });
-    let Some(browser) = browser else {
-        eprintln!(
-            "skipped: no Chromium found (install Debian's `chromium`, or set MANUS_CHROMIUM)"
-        );
+    let Some(browser) = support::browser::chromium() else {
+        eprintln!("{}", support::browser::SKIP);
         return;
     };
     let mut server = start();
-    let profile = std::env::temp_dir().join(format!("manus-serve-browser-{}", std::process::id()));
-    let mut chrome = Command::new(browser)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--remote-debugging-port=0",
-            "--window-size=1200,800",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg(format!("http://{}/", server.addr))
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    struct Kill(Child);
-    impl Drop for Kill {
-        fn drop(&mut self) {
-            let _ = self.0.kill();
-            let _ = self.0.wait();
-        }
-    }
-    let mut err = BufReader::new(chrome.stderr.take().unwrap());
-    let chrome = Kill(chrome);
-    // "DevTools listening on ws://127.0.0.1:PORT/devtools/browser/..."
-    let devtools = loop {
-        let mut line = String::new();
-        assert!(
-            err.read_line(&mut line).unwrap() > 0,
-            "chromium ended without DevTools"
-        );
-        if let Some(rest) = line.split("ws://").nth(1) {
-            break rest.split('/').next().unwrap().to_string();
-        }
-    };
-    std::thread::spawn(move || for _ in err.lines() {});
-    // The page's DevTools socket (from /json/list, once the page is there).
-    let ws_url = {
-        let start = Instant::now();
-        loop {
-            // HTTP/1.1 (DevTools does not answer 1.0), read to its Content-Length.
-            let mut s = BufReader::new(TcpStream::connect(&devtools).unwrap());
-            s.get_ref()
-                .set_read_timeout(Some(Duration::from_secs(10)))
-                .unwrap();
-            write!(
-                s.get_mut(),
-                "GET /json/list HTTP/1.1\r\nHost: {devtools}\r\n\r\n"
-            )
-            .unwrap();
-            let mut length = 0;
-            loop {
-                let mut h = String::new();
-                s.read_line(&mut h).unwrap();
-                if h == "\r\n" || h.is_empty() {
-                    break;
-                }
-                if let Some((k, v)) = h.split_once(':') {
-                    if k.eq_ignore_ascii_case("content-length") {
-                        length = v.trim().parse().unwrap();
-                    }
-                }
-            }
-            let mut body = vec![0; length];
-            s.read_exact(&mut body).unwrap();
-            let body = String::from_utf8_lossy(&body);
-            let list: serde_json::Value = serde_json::from_str(&body).unwrap_or_default();
-            let page = list.as_array().and_then(|l| {
-                l.iter().find(|t| {
-                    t["type"] == "page"
-                        && t["url"].as_str().is_some_and(|u| u.contains(&server.addr))
-                })
-            });
-            if let Some(url) = page.and_then(|p| p["webSocketDebuggerUrl"].as_str()) {
-                break url.to_string();
-            }
-            assert!(
-                start.elapsed() < Duration::from_secs(60),
-                "no page in DevTools: {body}"
-            );
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    };
-    let (mut ws, _) = tungstenite::connect(ws_url.as_str()).unwrap();
-    let mut id = 0;
-    let mut eval = |expr: &str| -> serde_json::Value {
-        id += 1;
-        let msg = serde_json::json!({"id": id, "method": "Runtime.evaluate",
-            "params": {"expression": expr, "returnByValue": true}});
-        ws.send(tungstenite::Message::text(msg.to_string()))
-            .unwrap();
-        loop {
-            let m = ws.read().unwrap();
-            if let Ok(text) = m.to_text() {
-                let v: serde_json::Value = serde_json::from_str(text).unwrap_or_default();
-                if v["id"] == id {
-                    return v["result"]["result"]["value"].clone();
-                }
-            }
-        }
-    };
-    let wait_for = |eval: &mut dyn FnMut(&str) -> serde_json::Value, expr: &str| {
-        let start = Instant::now();
-        loop {
-            let v = eval(expr);
-            if v == serde_json::Value::Bool(true) {
-                return;
-            }
-            assert!(
-                start.elapsed() < Duration::from_secs(60),
-                "timed out waiting for {expr}"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    };
-    wait_for(
-        &mut eval,
-        "!!(window.manusView && window.manusView.live().connected)",
-    );
+    let mut page = support::browser::Page::open(&browser, &format!("http://{}/", server.addr));
+    page.wait_for("!!(window.manusView && window.manusView.live().connected)");
     for line in postures(100) {
         writeln!(server.stdin, "{line}").unwrap();
         server.stdin.flush().unwrap();
         std::thread::sleep(Duration::from_millis(10));
     }
-    wait_for(&mut eval, "window.manusView.frames() === 100");
-    let live = eval("window.manusView.live()");
+    page.wait_for("window.manusView.frames() === 100");
+    let live = page.eval("window.manusView.live()");
     assert_eq!(live["received"], 100, "{live}");
     assert_eq!(live["skipped"], 0, "{live}");
     let l = &live["latency"];
+    let ms = |k: &str| l[k].as_f64().unwrap();
     eprintln!(
         "manus serve -> Chromium: {} frames at 100 Hz, latency from reading the line to the frame in the page: median {:.2} ms, p90 {:.2} ms, max {:.2} ms",
-        l["n"], l["median_ms"].as_f64().unwrap(), l["p90_ms"].as_f64().unwrap(), l["max_ms"].as_f64().unwrap()
+        l["n"],
+        ms("median_ms"),
+        ms("p90_ms"),
+        ms("max_ms")
     );
-    drop(chrome);
-    let _ = std::fs::remove_dir_all(&profile);
 }

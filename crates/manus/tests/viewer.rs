@@ -1,14 +1,18 @@
 //! The 3D page (`manus view`, `simulate --view`, `transfer --view`): what it holds, checked
-//! without a browser, and what it draws, checked in a headless Chromium (Debian's `chromium`;
-//! `.ci/run` installs it; these tests skip with a message where none can be found). Set
-//! MANUS_CHROMIUM to use another binary.
+//! without a browser, and what it draws, checked in a headless Chromium driven over DevTools
+//! (`support/browser.rs`; Debian's `chromium`, which `.ci/run` installs; the browser parts skip
+//! with a message where none can be found).
+
+mod support {
+    pub mod browser;
+}
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
 
 use manus::view::Geometry;
+use support::browser::{chromium, Page, SKIP};
 
 fn manus(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_manus"))
@@ -22,72 +26,6 @@ fn scratch(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-fn chromium() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("MANUS_CHROMIUM") {
-        return Some(PathBuf::from(p));
-    }
-    let path = std::env::var_os("PATH")?;
-    ["chromium", "chromium-browser", "google-chrome"]
-        .iter()
-        .flat_map(|name| std::env::split_paths(&path).map(move |d| d.join(name)))
-        .find(|p| p.is_file())
-}
-
-/// Runs headless Chromium on `url` with `extra` arguments (a fresh profile, no network
-/// services), killed after two minutes.
-fn browse(browser: &Path, url: &str, extra: &[&str], profile: &Path) -> String {
-    let mut child = Command::new(browser)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--hide-scrollbars",
-            "--virtual-time-budget=10000",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .args(extra)
-        .arg(url)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("chromium starts");
-    // Read while it runs (a page's DOM is larger than a pipe holds).
-    let mut stdout = child.stdout.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        let mut text = Vec::new();
-        std::io::Read::read_to_end(&mut stdout, &mut text).map(|_| text)
-    });
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > Duration::from_secs(120) {
-            let _ = child.kill();
-            panic!("chromium did not finish {url} in two minutes");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    String::from_utf8_lossy(&reader.join().unwrap().unwrap()).into_owned()
-}
-
-/// The JSON the page writes into `#manus-probe` once drawn.
-fn probe(dom: &str) -> serde_json::Value {
-    let text = dom
-        .split("<pre id=\"manus-probe\">")
-        .nth(1)
-        .and_then(|r| r.split("</pre>").next())
-        .expect("the page filled #manus-probe");
-    let text = text
-        .replace("&quot;", "\"")
-        .replace("&lt;", "<")
-        .replace("&gt;", ">")
-        .replace("&amp;", "&");
-    serde_json::from_str(&text).expect("the probe is JSON")
 }
 
 /// The page's embedded data.
@@ -148,11 +86,16 @@ fn the_page_holds_every_frame_muscle_and_wrap_of_the_run() {
         let nw = g.wrap.len() / 7;
         (m.clone(), m.n_bodies(), nw)
     };
-    // Per-frame arrays of the documented sizes (base64 of little-endian f32).
+    // Per-frame arrays of the documented sizes (base64 of gzip of little-endian f32).
     let decode = |v: &serde_json::Value| -> Vec<f32> {
         use base64::Engine as _;
-        let b = base64::engine::general_purpose::STANDARD
+        use std::io::Read as _;
+        let gz = base64::engine::general_purpose::STANDARD
             .decode(v.as_str().unwrap())
+            .unwrap();
+        let mut b = Vec::new();
+        flate2::read::GzDecoder::new(&gz[..])
+            .read_to_end(&mut b)
             .unwrap();
         b.chunks(4)
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
@@ -237,14 +180,12 @@ fn a_transfer_page_shows_the_three_hands() {
         .collect();
     assert!(frames.windows(2).all(|w| w[0] == w[1]), "{frames:?}");
     if let Some(browser) = chromium() {
-        let url = format!("file://{}?probe=EPL:0", dir.join("view.html").display());
-        let p = probe(&browse(
+        let mut page = Page::open(
             &browser,
-            &url,
-            &["--dump-dom"],
-            &dir.join("profile"),
-        ));
-        assert_eq!(p["hands"], 3);
+            &format!("file://{}", dir.join("view.html").display()),
+        );
+        page.wait_for("!!(window.manusView && window.manusView.ready)");
+        assert_eq!(page.eval("manusView.hands"), 3);
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -324,9 +265,7 @@ fn results_that_do_not_match_the_model_or_motion_are_refused() {
 #[test]
 fn chromium_draws_the_open_close_page() {
     let Some(browser) = chromium() else {
-        eprintln!(
-            "skipped: no Chromium found (install Debian's `chromium`, or set MANUS_CHROMIUM)"
-        );
+        eprintln!("{SKIP}");
         return;
     };
     let dir = scratch("browser");
@@ -350,35 +289,29 @@ fn chromium_draws_the_open_close_page() {
     };
     let (low, high) = (by(|x, y| x < y), by(|x, y| x > y));
     assert!(rows[high][edc] - rows[low][edc] > 0.05);
-    let page = out.join("view.html");
+    let page_file = out.join("view.html");
+    let mut page = Page::open(&browser, &format!("file://{}", page_file.display()));
+    page.wait_for("!!(window.manusView && window.manusView.ready)");
+    assert_eq!(page.eval("manusView.muscles"), 38);
+    assert_eq!(page.eval("manusView.frames()"), 201);
     // The two frames, and every 20th for the geometry.
     let mut frames: Vec<usize> = (0..rows.len()).step_by(20).collect();
     frames.extend([low, high]);
-    let list: Vec<String> = frames.iter().map(usize::to_string).collect();
-    let url = format!("file://{}?probe=EDC:{}", page.display(), list.join(","));
-    let p = probe(&browse(
-        &browser,
-        &url,
-        &["--dump-dom"],
-        &dir.join("profile"),
-    ));
-    assert_eq!(p["ready"], true);
-    assert_eq!(p["muscles"], 38);
-    assert_eq!(p["frames"], 201);
-    let (a, b) = (
-        &p["probed"][low.to_string()],
-        &p["probed"][high.to_string()],
-    );
+    let mut probed = std::collections::BTreeMap::new();
+    for &k in &frames {
+        let v = page.eval(&format!(
+            "manusView.setFrame({k}); ({{colour: manusView.muscleColour('EDC'), drawn: manusView.drawnColours('EDC'), lengths: manusView.pathLengths({k})}})"
+        ));
+        probed.insert(k, v);
+    }
+    let (a, b) = (&probed[&low], &probed[&high]);
     assert_ne!(
         a["colour"], b["colour"],
         "EDC's colour follows its activation"
     );
-    // What the renderer stroke EDC's segments with is that colour.
+    // What the renderer stroked EDC's segments with is that colour.
     for x in [a, b] {
-        assert_eq!(
-            x["drawn_colours"].as_array().unwrap(),
-            &[x["colour"].clone()]
-        );
+        assert_eq!(x["drawn"].as_array().unwrap(), &[x["colour"].clone()]);
     }
     // The page's own geometry (body poses x local places, arcs and helices in 512 pieces)
     // gives every branch the model's length at those frames. 2e-7 m covers f32 positions
@@ -397,7 +330,7 @@ fn chromium_draws_the_open_close_page() {
     g.pose(&q_at(0)).unwrap();
     let mut worst = 0f64;
     for &k in &frames {
-        let probed = &p["probed"][k.to_string()];
+        let probed = &probed[&k];
         g.pose(&q_at(k)).unwrap();
         let want = g.branch_lengths();
         let got: Vec<f64> = probed["lengths"]
@@ -416,20 +349,16 @@ fn chromium_draws_the_open_close_page() {
         }
     }
     eprintln!("page path lengths vs the model's: largest difference {worst:.2e} m");
-    // A screenshot that is not blank: many pixels away from the background, many colours.
-    let shot = dir.join("shot.png");
-    browse(
-        &browser,
-        &format!("file://{}?frame=100", page.display()),
-        &[
-            "--window-size=1200,800",
-            &format!("--screenshot={}", shot.display()),
-        ],
-        &dir.join("profile"),
+    // How fast it draws (software rendering, no GPU: a laptop's browser is faster).
+    let ms = page.eval("manusView.benchmark(201)").as_f64().unwrap();
+    let ready = page.eval("manusView.readyMs").as_f64().unwrap();
+    eprintln!(
+        "view.html of open-close: ready {ready:.0} ms after navigation, {ms:.2} ms to draw a frame"
     );
-    let decoder = png::Decoder::new(std::io::BufReader::new(
-        std::fs::File::open(&shot).expect("chromium wrote the screenshot"),
-    ));
+    // A screenshot that is not blank: many pixels away from the background, many colours.
+    page.eval("manusView.setFrame(100)");
+    let shot = page.screenshot();
+    let decoder = png::Decoder::new(std::io::Cursor::new(shot));
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
