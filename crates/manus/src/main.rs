@@ -151,10 +151,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         } => {
             let loaded = source.load()?;
             let model = &loaded.model;
-            let mut config = match config {
-                Some(path) => SimConfig::read(&path)?,
-                None => SimConfig::default(),
-            };
+            let mut config = config_of(config.as_deref())?;
             cli::override_config(
                 &mut config,
                 solver,
@@ -213,10 +210,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             loads,
         } => {
             let model = source.load()?.model;
-            let config = match config {
-                Some(path) => SimConfig::read(&path)?,
-                None => SimConfig::default(),
-            };
+            let config = config_of(config.as_deref())?;
             let loads = match &loads {
                 Some(path) => Some(manus::loads::read(path, &model)?),
                 None => None,
@@ -236,10 +230,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             out,
         } => {
             let model = source.load()?.model;
-            let config = match config {
-                Some(path) => SimConfig::read(&path)?,
-                None => SimConfig::default(),
-            };
+            let config = config_of(config.as_deref())?;
             let options = TableOptions {
                 csv_in_degrees: csv_degrees,
                 clamp,
@@ -269,10 +260,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             bind,
         } => {
             let model = source.load()?.model;
-            let config = match config {
-                Some(path) => SimConfig::read(&path)?,
-                None => SimConfig::default(),
-            };
+            let config = config_of(config.as_deref())?;
             let loads = loads.map(|p| manus::loads::read(&p, &model)).transpose()?;
             let setup = manus::serve::Setup {
                 bind,
@@ -522,6 +510,11 @@ fn load_motion(args: &MotionArgs, model: &anatomy::Model) -> Result<Trajectory, 
         eprintln!("warning: {w}");
     }
     Ok(t)
+}
+
+/// The `--config FILE.ron` given, or the default configuration.
+fn config_of(path: Option<&Path>) -> Result<SimConfig, Error> {
+    path.map_or_else(|| Ok(SimConfig::default()), SimConfig::read)
 }
 
 /// `--q NAME=DEG,...` over the neutral posture, or the neutral posture.
