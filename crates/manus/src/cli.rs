@@ -172,16 +172,7 @@ pub enum Command {
     /// postures on stdin in `manus stream`'s format (server-sent events at /events).
     Serve {
         #[command(flatten)]
-        source: ModelArgs,
-        /// Frames per second of the input (for differentiating q when only q is given).
-        #[arg(long, default_value_t = 100.0)]
-        rate: f64,
-        /// A RON simulation config (gravity, solver, bounds, reserve_cost).
-        #[arg(long, value_name = "FILE.ron")]
-        config: Option<PathBuf>,
-        /// External loads by stream time, as for `manus stream --loads`.
-        #[arg(long, value_name = "FILE.ron")]
-        loads: Option<PathBuf>,
+        input: StreamArgs,
         /// TCP port (0: any free port; the address is printed on stderr).
         #[arg(long, default_value_t = 8765)]
         port: u16,
@@ -194,16 +185,7 @@ pub enum Command {
     /// result line per frame on stdout as soon as it is computed.
     Stream {
         #[command(flatten)]
-        source: ModelArgs,
-        /// Frames per second of the input (for differentiating q when only q is given).
-        #[arg(long, default_value_t = 100.0)]
-        rate: f64,
-        /// A RON simulation config (gravity, solver, bounds, reserve_cost).
-        #[arg(long, value_name = "FILE.ron")]
-        config: Option<PathBuf>,
-        /// External loads by stream time (frame / rate), as for `simulate --loads`.
-        #[arg(long, value_name = "FILE.ron")]
-        loads: Option<PathBuf>,
+        input: StreamArgs,
     },
     /// Run a study of many jobs (a model, operations on it, a movement, a config) on all cores:
     /// one file per job in DIR (`<name>.json`: summary and arrays), a summary.csv of all, and
@@ -295,6 +277,22 @@ pub enum MotionCommand {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+}
+
+/// A stream of postures: the model, the input's rate, the configuration and loads.
+#[derive(Debug, Args)]
+pub struct StreamArgs {
+    #[command(flatten)]
+    pub source: ModelArgs,
+    /// Frames per second of the input (for differentiating q when only q is given).
+    #[arg(long, default_value_t = 100.0)]
+    pub rate: f64,
+    /// A RON simulation config (gravity, solver, bounds, reserve_cost).
+    #[arg(long, value_name = "FILE.ron")]
+    pub config: Option<PathBuf>,
+    /// External loads by stream time (frame / rate), as for `simulate --loads`.
+    #[arg(long, value_name = "FILE.ron")]
+    pub loads: Option<PathBuf>,
 }
 
 /// Which movement, and how to read a table of angles.

@@ -203,20 +203,11 @@ fn run(cli: Cli) -> Result<(), Error> {
             print!("{}", report::simulation_summary(model, &name, &finished));
             Ok(())
         }
-        Command::Stream {
-            source,
-            rate,
-            config,
-            loads,
-        } => {
-            let model = source.load()?.model;
-            let config = config_of(config.as_deref())?;
-            let loads = match &loads {
-                Some(path) => Some(manus::loads::read(path, &model)?),
-                None => None,
-            };
+        Command::Stream { input } => {
+            let input_rate = input.rate;
+            let (model, config, loads) = stream_input(input)?;
             let (stdin, stdout) = (std::io::stdin().lock(), std::io::stdout().lock());
-            let report = manus::stream::run(model, config, rate, loads, stdin, stdout)?;
+            let report = manus::stream::run(model, config, input_rate, loads, stdin, stdout)?;
             eprintln!("{}", report.summary());
             Ok(())
         }
@@ -251,17 +242,9 @@ fn run(cli: Cli) -> Result<(), Error> {
             );
             Ok(())
         }
-        Command::Serve {
-            source,
-            rate,
-            config,
-            loads,
-            port,
-            bind,
-        } => {
-            let model = source.load()?.model;
-            let config = config_of(config.as_deref())?;
-            let loads = loads.map(|p| manus::loads::read(&p, &model)).transpose()?;
+        Command::Serve { input, port, bind } => {
+            let rate = input.rate;
+            let (model, config, loads) = stream_input(input)?;
             let setup = manus::serve::Setup {
                 bind,
                 port,
@@ -510,6 +493,19 @@ fn load_motion(args: &MotionArgs, model: &anatomy::Model) -> Result<Trajectory, 
         eprintln!("warning: {w}");
     }
     Ok(t)
+}
+
+/// A stream's model, configuration and loads (`manus stream`, `manus serve`).
+fn stream_input(
+    input: StreamArgs,
+) -> Result<(Arc<anatomy::Model>, SimConfig, Option<manus::loads::Loads>), Error> {
+    let model = input.source.load()?.model;
+    let config = config_of(input.config.as_deref())?;
+    let loads = input
+        .loads
+        .map(|p| manus::loads::read(&p, &model))
+        .transpose()?;
+    Ok((model, config, loads))
 }
 
 /// The `--config FILE.ron` given, or the default configuration.

@@ -21,6 +21,16 @@ fn manus(args: &[&str]) -> Output {
         .expect("manus runs")
 }
 
+/// `manus args` that must succeed.
+fn manus_ok(args: &[&str]) {
+    let run = manus(args);
+    assert!(
+        run.status.success(),
+        "manus {args:?}: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("manus-viewer-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -58,7 +68,7 @@ fn read_sto(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 fn the_page_holds_every_frame_muscle_and_wrap_of_the_run() {
     let dir = scratch("data");
     let out = dir.join("oc");
-    let run = manus(&[
+    manus_ok(&[
         "simulate",
         "--motion",
         "open-close",
@@ -66,11 +76,6 @@ fn the_page_holds_every_frame_muscle_and_wrap_of_the_run() {
         out.to_str().unwrap(),
         "--view",
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     let html = std::fs::read_to_string(out.join("view.html")).unwrap();
     assert!(
         !html.contains("http://") && !html.contains("https://"),
@@ -150,7 +155,7 @@ fn the_page_holds_every_frame_muscle_and_wrap_of_the_run() {
 #[test]
 fn a_transfer_page_shows_the_three_hands() {
     let dir = scratch("transfer");
-    let run = manus(&[
+    manus_ok(&[
         "transfer",
         "--preset",
         "eip-to-epl",
@@ -158,11 +163,6 @@ fn a_transfer_page_shows_the_three_hands() {
         dir.to_str().unwrap(),
         "--view",
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
     let html = std::fs::read_to_string(dir.join("view.html")).unwrap();
     let data = page_data(&html);
     let labels: Vec<&str> = data["hands"]
@@ -270,7 +270,7 @@ fn chromium_draws_the_open_close_page() {
     };
     let dir = scratch("browser");
     let out = dir.join("oc");
-    let run = manus(&[
+    manus_ok(&[
         "simulate",
         "--motion",
         "open-close",
@@ -278,7 +278,6 @@ fn chromium_draws_the_open_close_page() {
         out.to_str().unwrap(),
         "--view",
     ]);
-    assert!(run.status.success());
     // Two frames where EDC's activation differs most.
     let (columns, rows) = read_sto(&out.join("activations.sto"));
     let edc = columns.iter().position(|c| c == "EDC").unwrap();
