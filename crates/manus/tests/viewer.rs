@@ -31,6 +31,20 @@ fn manus_ok(args: &[&str]) {
     );
 }
 
+/// `manus simulate --motion open-close --view` into `dir/oc`.
+fn open_close_with_view(dir: &Path) -> PathBuf {
+    let out = dir.join("oc");
+    manus_ok(&[
+        "simulate",
+        "--motion",
+        "open-close",
+        "--out",
+        out.to_str().unwrap(),
+        "--view",
+    ]);
+    out
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("manus-viewer-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -67,15 +81,7 @@ fn read_sto(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 #[test]
 fn the_page_holds_every_frame_muscle_and_wrap_of_the_run() {
     let dir = scratch("data");
-    let out = dir.join("oc");
-    manus_ok(&[
-        "simulate",
-        "--motion",
-        "open-close",
-        "--out",
-        out.to_str().unwrap(),
-        "--view",
-    ]);
+    let out = open_close_with_view(&dir);
     let html = std::fs::read_to_string(out.join("view.html")).unwrap();
     assert!(
         !html.contains("http://") && !html.contains("https://"),
@@ -269,15 +275,7 @@ fn chromium_draws_the_open_close_page() {
         return;
     };
     let dir = scratch("browser");
-    let out = dir.join("oc");
-    manus_ok(&[
-        "simulate",
-        "--motion",
-        "open-close",
-        "--out",
-        out.to_str().unwrap(),
-        "--view",
-    ]);
+    let out = open_close_with_view(&dir);
     // Two frames where EDC's activation differs most.
     let (columns, rows) = read_sto(&out.join("activations.sto"));
     let edc = columns.iter().position(|c| c == "EDC").unwrap();
