@@ -7,25 +7,20 @@ use crate::anatomy::Model;
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
 use crate::plot::PlotError;
 
-/// A muscle's colour group, from its name (hand38's roster; other names are "other").
+/// A muscle's colour group, from its name (`view::muscle_group`).
 fn group(name: &str) -> (&'static str, RGBColor) {
-    let n = name.to_ascii_uppercase();
-    let starts = |p: &[&str]| p.iter().any(|x| n.starts_with(x));
-    if starts(&["FDS", "FDP", "FCR", "FCU", "PL", "FPL"]) {
-        ("forearm flexors", RGBColor(213, 94, 0))
-    } else if starts(&["EDC", "EDM", "EIP", "ECR", "ECU", "EPL", "EPB", "APL"]) {
-        ("forearm extensors", RGBColor(0, 114, 178))
-    } else if starts(&["BRD", "ANC", "PT", "PQ", "SUP"]) {
-        ("elbow and forearm rotators", RGBColor(0, 158, 115))
-    } else if starts(&["APB", "FPB", "OPP", "ADP"]) {
-        ("thenar", RGBColor(204, 121, 167))
-    } else if starts(&["ADM", "FDM", "ODM"]) {
-        ("hypothenar", RGBColor(230, 159, 0))
-    } else if starts(&["DI", "PI"]) {
-        ("interossei", RGBColor(86, 180, 233))
-    } else {
-        ("other", RGBColor(120, 120, 120))
-    }
+    let g = crate::view::muscle_group(name);
+    let colour = match g {
+        "forearm flexors" => RGBColor(213, 94, 0),
+        "forearm extensors" => RGBColor(0, 114, 178),
+        "elbow and forearm rotators" => RGBColor(0, 158, 115),
+        "thenar" => RGBColor(204, 121, 167),
+        "hypothenar" => RGBColor(230, 159, 0),
+        "interossei" => RGBColor(86, 180, 233),
+        "lumbricals" => RGBColor(240, 228, 66),
+        _ => RGBColor(120, 120, 120),
+    };
+    (g, colour)
 }
 
 /// SVG of `model` at posture `q` [rad]: a palmar and a lateral view side by side.

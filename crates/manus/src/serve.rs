@@ -182,16 +182,15 @@ impl Server {
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0.0, |d| d.as_secs_f64() * 1e3);
             let number = stream.frames();
-            let text = String::from_utf8_lossy(&bytes);
             let bad = |message: &str| {
                 serde_json::json!({ "line": lines, "message": message }).to_string()
             };
-            if std::str::from_utf8(&bytes).is_err() {
+            let Ok(text) = std::str::from_utf8(&bytes) else {
                 self.hub
                     .publish("badline", &bad("the line is not UTF-8 text"));
                 continue;
-            }
-            match stream.step_line(&text) {
+            };
+            match stream.step_line(text) {
                 None => {}
                 Some(Ok(f)) => {
                     let status = crate::results::status_name(&f.status);
@@ -208,6 +207,8 @@ impl Server {
 /// One HTTP request: the page, the event stream, or an error status.
 fn serve_client(mut conn: TcpStream, hub: &Hub, page: &str, busy: bool) -> std::io::Result<()> {
     conn.set_read_timeout(Some(Duration::from_secs(10)))?;
+    // A client that stops reading is dropped after half a minute instead of holding a thread.
+    conn.set_write_timeout(Some(Duration::from_secs(30)))?;
     conn.set_nodelay(true)?;
     // The request head (at most 16 kB).
     let mut head = Vec::new();
