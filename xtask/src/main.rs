@@ -5,6 +5,8 @@
 //!   validate), stopping at the first failure.
 //! - `build-model`: regenerates `fixtures/models/hand38.ron`, `hand42.ron` and their tables in
 //!   `fixtures/models/README.md` from the vendored MyoArm MJCF and `../shared/data`.
+//! - `osim-reference DIR`: hand38 as OpenSim and manus's numbers for OpenSim to be checked
+//!   against (`tools/opensim/check_export.py`).
 //! - `validate`: the paper's figures and expectations and the EMG comparison, in
 //!   `target/validate/`, checked against `fixtures/validation/thresholds.ron`.
 
@@ -12,6 +14,7 @@ mod build_model;
 mod finger_tables;
 mod fuzz;
 mod hood;
+mod osim_reference;
 mod passive;
 mod validate;
 mod validate_fingers;
@@ -36,6 +39,13 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("osim-reference") => match osim_reference::run(&args[1..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Some("validate") => match validate::run() {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -45,7 +55,7 @@ fn main() -> ExitCode {
         },
         Some("help") | Some("--help") | None => {
             println!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)\n  osim-reference DIR  hand38 as .osim and manus's numbers for tools/opensim/check_export.py"
             );
             ExitCode::SUCCESS
         }

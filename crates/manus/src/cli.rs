@@ -347,6 +347,18 @@ pub enum EmgCommand {
 pub enum ModelCommand {
     /// The models shipped inside manus (`--model NAME` takes them by name).
     List,
+    /// Write the model in another format: `osim` (OpenSim 4; also FILE's stem + `.names.csv`,
+    /// the map from OpenSim muscles to manus muscles and slips; docs/opensim.md) or `ron` (the
+    /// model's spec, manus's own format).
+    Export {
+        #[command(flatten)]
+        source: ModelArgs,
+        #[arg(long, value_enum)]
+        format: ExportFormat,
+        /// The file to write.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
     /// Counts, the DoF table and the muscle table of a model.
     Info {
         #[command(flatten)]
@@ -426,6 +438,12 @@ pub struct ModelArgs {
         value_delimiter = ','
     )]
     pub dofs: Option<Vec<String>>,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ExportFormat {
+    Osim,
+    Ron,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]

@@ -87,6 +87,8 @@ pub enum Error {
     ForceSet(#[from] ForceSetQueryError),
     #[error(transparent)]
     Jobs(#[from] crate::batch::JobError),
+    #[error(transparent)]
+    Osim(#[from] crate::osim::OsimError),
     /// A name (of a muscle, a procedure) that is not there, with the ones that are.
     #[error("no {what} named `{name}`; {known_as}: {known}")]
     UnknownName {

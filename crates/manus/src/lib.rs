@@ -43,6 +43,7 @@ pub fn muscle_params(model: &anatomy::Model) -> Vec<muscle::MuscleParams> {
 pub mod loads;
 pub mod motion;
 pub mod motions;
+pub mod osim;
 pub mod output;
 pub mod plot;
 pub mod posture;

@@ -403,6 +403,27 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
                 write_file(&out, svg.as_bytes())?;
             }
         }
+        ModelCommand::Export {
+            source,
+            format,
+            out,
+        } => {
+            let loaded = source.load()?;
+            match format {
+                ExportFormat::Ron => write_file(&out, loaded.spec.to_ron().as_bytes())?,
+                ExportFormat::Osim => {
+                    let export = manus::osim::export(&loaded.model)?;
+                    write_file(&out, export.xml.as_bytes())?;
+                    write_file(
+                        &out.with_extension("names.csv"),
+                        export.names_csv().as_bytes(),
+                    )?;
+                    for n in &export.notes {
+                        eprintln!("note: {n}");
+                    }
+                }
+            }
+        }
         ModelCommand::Render { source, q, out } => {
             let model = source.load()?.model;
             let q = posture_of(&model, q.as_deref())?;

@@ -1,0 +1,636 @@
+//! OpenSim 4 model files (`.osim`): `export` writes a compiled model as one, for OpenSim 4.6 and
+//! OpenSim Creator to open (`manus model export --format osim`).
+//!
+//! How manus's model maps onto OpenSim's (docs/opensim.md has the full table and the checks):
+//! - Bodies keep their frames, so sites, centres of mass, inertias and surfaces are copied as they
+//!   are. The root is welded to ground at its pose. A body without DoF is welded to its parent;
+//!   one with DoF gets a `CustomJoint` whose parent frame is the body's zero-angle pose at the
+//!   joints' common anchor, and whose rotations are the hinges in order (OpenSim's rotations are
+//!   body-fixed, as MuJoCo composes a body's hinges), each `q - reference` (a `LinearFunction`).
+//! - A muscle becomes a `DeGrooteFregly2016Muscle` with a rigid tendon (manus's tendon is
+//!   rigid: the paper, section 4) and the same f_max, optimal fibre length, tendon slack length
+//!   and pennation; Walter's force-length curve has no OpenSim counterpart (OpenSim's own curves
+//!   are used). OpenSim has no branching tendon: each slip becomes its own muscle, named
+//!   `<muscle>_<slip>`, with the whole path (common part + slip) and f_max x share; manus's
+//!   moment arm of the muscle is the shares' sum of the slips'. [`OsimExport::names`] is the map.
+//! - A wrap between two path points becomes a `PathWrap` of that surface limited to that segment
+//!   (its `range`), the way MuJoCo wraps one segment. A side site becomes the quadrant of the
+//!   surface's axis it lies furthest along. Where the two wrapping rules differ: OpenSim's
+//!   cylinder has a length (MuJoCo's is infinite: the length written is the model's drawn
+//!   length), OpenSim has no "inside" wrap (a side site inside the surface), and OpenSim decides
+//!   whether to wrap by its own test, so near the point where a path starts to touch a surface
+//!   the two can disagree; [`OsimExport::notes`] names each such case in the model.
+//! - A joint's passive moment becomes an `ExpressionBasedCoordinateForce` with the same curve
+//!   (a polynomial's continuation beyond its range written with min/max) and damping.
+//! - Sites that no path uses (side sites among them) become markers.
+
+use std::fmt::Write as _;
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+use crate::anatomy::{Model, PassiveElastic, PathNode, Shape};
+
+/// An exported model: the `.osim` text, the muscle name map, and what did not map exactly.
+#[derive(Debug, Clone)]
+pub struct OsimExport {
+    pub xml: String,
+    /// (OpenSim muscle, manus muscle, slip or "", share of the manus muscle's force).
+    pub names: Vec<(String, String, String, f64)>,
+    pub notes: Vec<String>,
+}
+
+impl OsimExport {
+    /// The name map as CSV (`osim_muscle,manus_muscle,slip,share`).
+    pub fn names_csv(&self) -> String {
+        let mut s = String::from("osim_muscle,manus_muscle,slip,share\n");
+        for (o, m, slip, share) in &self.names {
+            let _ = writeln!(s, "{o},{m},{slip},{share}");
+        }
+        s
+    }
+}
+
+/// A model that cannot be written as an OpenSim model, naming the item.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OsimError {
+    #[error("body `{body}`: its joints have different anchors ({first} and {other}); OpenSim's CustomJoint turns about one point (split the body, or give its joints one `pos`)")]
+    SplitAnchor {
+        body: String,
+        first: String,
+        other: String,
+    },
+    #[error("body `{body}` has {count} DoF; a CustomJoint has at most 3 rotations")]
+    TooManyDof { body: String, count: usize },
+}
+
+/// A name OpenSim accepts: its invalid characters (`\\ * + / tab` and space) as `_`.
+fn osim_name(s: &str) -> String {
+    s.chars()
+        .map(|c| if "\\*+/ \t".contains(c) { '_' } else { c })
+        .collect()
+}
+
+/// A name as OpenSim takes it, escaped for XML.
+fn nm(s: &str) -> String {
+    esc(&osim_name(s))
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+fn v3(v: &Vector3<f64>) -> String {
+    format!("{} {} {}", v.x, v.y, v.z)
+}
+
+/// OpenSim's orientation: body-fixed X-Y-Z Euler angles [rad] of rotation `r`
+/// (r = Rx(a) Ry(b) Rz(c)).
+fn xyz_euler(r: &Matrix3<f64>) -> Vector3<f64> {
+    let b = r[(0, 2)].clamp(-1.0, 1.0).asin();
+    if b.cos() > 1e-12 {
+        Vector3::new(
+            (-r[(1, 2)]).atan2(r[(2, 2)]),
+            b,
+            (-r[(0, 1)]).atan2(r[(0, 0)]),
+        )
+    } else {
+        // Gimbal lock: c folds into a.
+        Vector3::new(r[(2, 1)].atan2(r[(1, 1)]), b, 0.0)
+    }
+}
+
+fn euler_of(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    xyz_euler(q.to_rotation_matrix().matrix())
+}
+
+/// Two unit vectors that complete `used` (one or two independent axes) to three independent
+/// rotation axes, as a CustomJoint needs.
+fn complete_axes(used: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    let mut axes: Vec<Vector3<f64>> = used.to_vec();
+    while axes.len() < 3 {
+        let next = match axes.len() {
+            1 => {
+                let a = axes[0];
+                let helper = if a.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                };
+                a.cross(&helper).normalize()
+            }
+            _ => axes[0].cross(&axes[1]).normalize(),
+        };
+        axes.push(next);
+    }
+    axes
+}
+
+/// The Lepton expression of a passive moment in `q` and `qdot` [N m].
+fn passive_expression(p: &crate::anatomy::Passive) -> String {
+    let elastic = match &p.elastic {
+        PassiveElastic::Polynomial {
+            coefficients,
+            valid_range: [lo, hi],
+        } => {
+            // The polynomial at q clamped into its range, plus the continuation's lines.
+            let c = format!("min(max(q,{lo}),{hi})");
+            let mut poly = String::from("0");
+            for (k, a) in coefficients.iter().enumerate() {
+                let _ = write!(poly, "+({a})*({c})^{k}");
+            }
+            format!(
+                "{poly}+({})*min(q-({lo}),0)+({})*max(q-({hi}),0)",
+                p.extension_slope[0], p.extension_slope[1]
+            )
+        }
+        PassiveElastic::DoubleExponential {
+            a1,
+            k1,
+            q1,
+            a2,
+            k2,
+            q2,
+        } => format!("({a1})*(exp(-({k1})*(q-({q1})))-1)-({a2})*(exp(({k2})*(q-({q2})))-1)"),
+        PassiveElastic::Linear {
+            rest,
+            k_positive,
+            k_negative,
+        } => format!("-({k_positive})*max(q-({rest}),0)-({k_negative})*min(q-({rest}),0)"),
+    };
+    format!("{elastic}-({})*qdot", p.damping)
+}
+
+/// Writes `model` as an OpenSim 4 model (see the module docs for the mapping).
+pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
+    let m = model;
+    let mut notes = Vec::new();
+    let mut x = String::with_capacity(1 << 20);
+    let _ = writeln!(x, "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>");
+    let _ = writeln!(x, "<OpenSimDocument Version=\"40600\">");
+    let _ = writeln!(x, "<Model name=\"{}\">", esc(m.name()));
+    let _ = writeln!(
+        x,
+        "<credits>Written by manus (manus model export --format osim) from the model `{}`. {}</credits>",
+        esc(m.name()),
+        esc(m.description())
+    );
+    let _ = writeln!(x, "<publications>See the manus model's README for the sources of every number.</publications>");
+    let _ = writeln!(
+        x,
+        "<length_units>meters</length_units>\n<force_units>N</force_units>"
+    );
+    let g = crate::kinematics::DEFAULT_GRAVITY;
+    let _ = writeln!(x, "<gravity>{} {} {}</gravity>", g[0], g[1], g[2]);
+    let _ = writeln!(x, "<Ground name=\"ground\" />");
+
+    // The quadrant each path element over a surface needs (from its side site). OpenSim keeps
+    // one quadrant per wrap object, MuJoCo one side per path element: a surface that paths
+    // need on different sides is written once per side (`<surface>`, `<surface>_<side>`).
+    let node_quadrant = |node: &PathNode, notes: &mut Vec<String>| -> String {
+        match node {
+            PathNode::Wrap {
+                surface,
+                side: Some(side),
+            } => side_quadrant(m, surface.index(), side.index()).unwrap_or_else(|| {
+                notes.push(format!(
+                    "{}: side site `{}` is inside the surface (MuJoCo's inside wrap), which OpenSim does not have: quadrant all, so OpenSim may wrap it another way",
+                    m.surface_name()[surface.index()],
+                    m.site_name()[side.index()]
+                ));
+                "all".into()
+            }),
+            _ => "all".into(),
+        }
+    };
+    let mut objects: Vec<Vec<String>> = vec![Vec::new(); m.n_surfaces()];
+    for k in m.branch_ids() {
+        for node in m.branch_path(k) {
+            if let PathNode::Wrap { surface, .. } = node {
+                let q = node_quadrant(node, &mut notes);
+                let list = &mut objects[surface.index()];
+                if !list.contains(&q) {
+                    list.push(q);
+                }
+            }
+        }
+    }
+    let object_name = |w: usize, q: &str| -> String {
+        let base = &m.surface_name()[w];
+        if objects[w].first().is_none_or(|first| first == q) {
+            base.clone()
+        } else {
+            format!("{base}_{}", q.replace('+', "p").replace('-', "m"))
+        }
+    };
+
+    // Bodies, with their wrap surfaces.
+    let _ = writeln!(x, "<BodySet name=\"bodyset\"><objects>");
+    for b in 0..m.n_bodies() {
+        let name = nm(&m.body_name()[b]);
+        let i = m.body_inertia()[b];
+        let _ = writeln!(x, "<Body name=\"{name}\">");
+        let _ = writeln!(
+            x,
+            "<mass>{}</mass><mass_center>{}</mass_center><inertia>{} {} {} {} {} {}</inertia>",
+            m.body_mass()[b],
+            v3(&m.body_com()[b]),
+            i[(0, 0)],
+            i[(1, 1)],
+            i[(2, 2)],
+            i[(0, 1)],
+            i[(0, 2)],
+            i[(1, 2)]
+        );
+        let surfaces: Vec<usize> = (0..m.n_surfaces())
+            .filter(|&s| m.surface_body()[s].index() == b)
+            .collect();
+        if !surfaces.is_empty() {
+            let _ = writeln!(x, "<WrapObjectSet name=\"wrapobjectset\"><objects>");
+            for s in surfaces {
+                let (kind, size) = match m.surface_shape()[s] {
+                    Shape::Sphere { radius } => {
+                        ("WrapSphere", format!("<radius>{radius}</radius>"))
+                    }
+                    Shape::Cylinder {
+                        radius,
+                        half_length,
+                    } => (
+                        "WrapCylinder",
+                        format!(
+                            "<radius>{radius}</radius><length>{}</length>",
+                            2.0 * half_length
+                        ),
+                    ),
+                };
+                // A surface no path uses is written once, quadrant all.
+                let quadrants = if objects[s].is_empty() {
+                    vec!["all".to_string()]
+                } else {
+                    objects[s].clone()
+                };
+                for q in &quadrants {
+                    let _ = writeln!(
+                        x,
+                        "<{kind} name=\"{}\"><xyz_body_rotation>{}</xyz_body_rotation><translation>{}</translation><quadrant>{q}</quadrant>{size}</{kind}>",
+                        nm(&object_name(s, q)),
+                        v3(&euler_of(&m.surface_quat()[s])),
+                        v3(&m.surface_pos()[s])
+                    );
+                }
+            }
+            let _ = writeln!(x, "</objects></WrapObjectSet>");
+        }
+        let _ = writeln!(x, "</Body>");
+    }
+    let _ = writeln!(x, "</objects></BodySet>");
+
+    // Joints: the root welded to ground, DoF-less bodies welded, the rest CustomJoints.
+    let _ = writeln!(x, "<JointSet name=\"jointset\"><objects>");
+    let neutral = m.neutral_posture();
+    for body in m.body_ids() {
+        let b = body.index();
+        let name = nm(&m.body_name()[b]);
+        let parent = m.body_parent()[b];
+        let parent_path = match parent {
+            None => "/ground".to_string(),
+            Some(p) => format!("/bodyset/{}", nm(&m.body_name()[p.index()])),
+        };
+        let joints = m.body_joints(body);
+        if joints.len() > 3 {
+            return Err(OsimError::TooManyDof {
+                body: m.body_name()[b].clone(),
+                count: joints.len(),
+            });
+        }
+        let anchor = joints
+            .first()
+            .map_or(Vector3::zeros(), |j| m.joint_pos()[j.index()]);
+        if let Some(j) = joints
+            .iter()
+            .find(|j| (m.joint_pos()[j.index()] - anchor).norm() > 1e-12)
+        {
+            return Err(OsimError::SplitAnchor {
+                body: m.body_name()[b].clone(),
+                first: m.joint_name()[joints[0].index()].clone(),
+                other: m.joint_name()[j.index()].clone(),
+            });
+        }
+        let q = m.body_quat()[b];
+        let in_parent = m.body_pos()[b] + q * anchor;
+        let kind = if joints.is_empty() {
+            "WeldJoint"
+        } else {
+            "CustomJoint"
+        };
+        let _ = writeln!(x, "<{kind} name=\"{name}_joint\">");
+        let _ = writeln!(
+            x,
+            "<socket_parent_frame>{name}_parent_offset</socket_parent_frame><socket_child_frame>{name}_offset</socket_child_frame>"
+        );
+        if !joints.is_empty() {
+            let _ = writeln!(x, "<coordinates>");
+            for j in joints {
+                let [lo, hi] = m.joint_range()[j.index()];
+                let _ = writeln!(
+                    x,
+                    "<Coordinate name=\"{}\"><default_value>{}</default_value><range>{lo} {hi}</range><clamped>false</clamped><locked>false</locked></Coordinate>",
+                    nm(&m.joint_name()[j.index()]),
+                    neutral[j.index()]
+                );
+            }
+            let _ = writeln!(x, "</coordinates>");
+        }
+        let _ = writeln!(
+            x,
+            "<frames><PhysicalOffsetFrame name=\"{name}_parent_offset\"><socket_parent>{parent_path}</socket_parent><translation>{}</translation><orientation>{}</orientation></PhysicalOffsetFrame>",
+            v3(&in_parent),
+            v3(&euler_of(&q))
+        );
+        let _ = writeln!(
+            x,
+            "<PhysicalOffsetFrame name=\"{name}_offset\"><socket_parent>/bodyset/{name}</socket_parent><translation>{}</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames>",
+            v3(&anchor)
+        );
+        if !joints.is_empty() {
+            let used: Vec<Vector3<f64>> = joints
+                .iter()
+                .map(|j| m.joint_axis()[j.index()].into_inner())
+                .collect();
+            let axes = complete_axes(&used);
+            let _ = writeln!(x, "<SpatialTransform>");
+            for (k, axis) in axes.iter().enumerate() {
+                let _ = write!(x, "<TransformAxis name=\"rotation{}\">", k + 1);
+                match joints.get(k) {
+                    Some(j) => {
+                        let _ = write!(
+                            x,
+                            "<coordinates>{}</coordinates><axis>{}</axis><LinearFunction name=\"function\"><coefficients>1 {}</coefficients></LinearFunction>",
+                            nm(&m.joint_name()[j.index()]),
+                            v3(axis),
+                            -m.joint_reference()[j.index()]
+                        );
+                    }
+                    None => {
+                        let _ = write!(
+                            x,
+                            "<coordinates></coordinates><axis>{}</axis><Constant name=\"function\"><value>0</value></Constant>",
+                            v3(axis)
+                        );
+                    }
+                }
+                let _ = writeln!(x, "</TransformAxis>");
+            }
+            for (k, axis) in ["1 0 0", "0 1 0", "0 0 1"].iter().enumerate() {
+                let _ = writeln!(
+                    x,
+                    "<TransformAxis name=\"translation{}\"><coordinates></coordinates><axis>{axis}</axis><Constant name=\"function\"><value>0</value></Constant></TransformAxis>",
+                    k + 1
+                );
+            }
+            let _ = writeln!(x, "</SpatialTransform>");
+        }
+        let _ = writeln!(x, "</{kind}>");
+    }
+    let _ = writeln!(x, "</objects></JointSet>");
+
+    // Muscles: one per branch.
+    let mut names = Vec::new();
+    let mut used_sites = vec![false; m.n_sites()];
+    let _ = writeln!(x, "<ForceSet name=\"forceset\"><objects>");
+    for k in m.branch_ids() {
+        let mi = m.branch_muscle()[k.index()].index();
+        let muscle = &m.muscle_name()[mi];
+        let slip = m.branch_slip()[k.index()].clone().unwrap_or_default();
+        let share = m.branch_share()[k.index()];
+        let name = osim_name(&if slip.is_empty() {
+            muscle.clone()
+        } else {
+            format!("{muscle}_{slip}")
+        });
+        names.push((name.clone(), muscle.clone(), slip, share));
+        let _ = writeln!(
+            x,
+            "<DeGrooteFregly2016Muscle name=\"{}\"><GeometryPath name=\"path\"><PathPointSet><objects>",
+            nm(&name)
+        );
+        let path = m.branch_path(k);
+        let mut point = 0usize; // path points written so far
+        let mut wraps = String::new();
+        for (i, node) in path.iter().enumerate() {
+            match node {
+                PathNode::Site(s) => {
+                    let s = s.index();
+                    used_sites[s] = true;
+                    point += 1;
+                    let _ = writeln!(
+                        x,
+                        "<PathPoint name=\"{}-P{point}\"><socket_parent_frame>/bodyset/{}</socket_parent_frame><location>{}</location></PathPoint>",
+                        nm(&name),
+                        nm(&m.body_name()[m.site_body()[s].index()]),
+                        v3(&m.site_pos()[s])
+                    );
+                }
+                PathNode::Wrap { surface, .. } => {
+                    let w = surface.index();
+                    let q = node_quadrant(node, &mut Vec::new());
+                    // The segment from the point before (index `point`) to the next (point + 1).
+                    let _ = writeln!(
+                        wraps,
+                        "<PathWrap name=\"wrap{}\"><wrap_object>{}</wrap_object><method>hybrid</method><range>{point} {}</range></PathWrap>",
+                        i,
+                        nm(&object_name(w, &q)),
+                        point + 1
+                    );
+                }
+            }
+        }
+        let _ = writeln!(x, "</objects></PathPointSet>");
+        if !wraps.is_empty() {
+            let _ = writeln!(x, "<PathWrapSet><objects>\n{wraps}</objects></PathWrapSet>");
+        }
+        let _ = writeln!(
+            x,
+            "</GeometryPath><max_isometric_force>{}</max_isometric_force><optimal_fiber_length>{}</optimal_fiber_length><tendon_slack_length>{}</tendon_slack_length><pennation_angle_at_optimal>{}</pennation_angle_at_optimal><ignore_tendon_compliance>true</ignore_tendon_compliance></DeGrooteFregly2016Muscle>",
+            m.muscle_f_max()[mi] * share,
+            m.muscle_optimal_fiber_length()[mi],
+            m.muscle_tendon_slack_length()[mi],
+            m.muscle_pennation()[mi]
+        );
+    }
+    // Passive joint moments.
+    for j in 0..m.n_dof() {
+        if let Some(p) = &m.joint_passive()[j] {
+            let _ = writeln!(
+                x,
+                "<ExpressionBasedCoordinateForce name=\"{}_passive\"><coordinate>{}</coordinate><expression>{}</expression></ExpressionBasedCoordinateForce>",
+                nm(&m.joint_name()[j]),
+                nm(&m.joint_name()[j]),
+                esc(&passive_expression(p))
+            );
+        }
+    }
+    let _ = writeln!(x, "</objects></ForceSet>");
+
+    // Sites no path uses, as markers.
+    let _ = writeln!(x, "<MarkerSet name=\"markerset\"><objects>");
+    for s in (0..m.n_sites()).filter(|&s| !used_sites[s]) {
+        let _ = writeln!(
+            x,
+            "<Marker name=\"{}\"><socket_parent_frame>/bodyset/{}</socket_parent_frame><location>{}</location><fixed>true</fixed></Marker>",
+            nm(&m.site_name()[s]),
+            nm(&m.body_name()[m.site_body()[s].index()]),
+            v3(&m.site_pos()[s])
+        );
+    }
+    let _ = writeln!(x, "</objects></MarkerSet>");
+    let _ = writeln!(x, "</Model>\n</OpenSimDocument>");
+    notes.sort();
+    notes.dedup();
+    Ok(OsimExport {
+        xml: x,
+        names,
+        notes,
+    })
+}
+
+/// The quadrant of surface `w` a side site picks: the axis of the surface's frame it lies
+/// furthest along, with its sign (x or y only for a cylinder, whose z is its axis); None for a
+/// side site inside the surface.
+fn side_quadrant(m: &Model, w: usize, side: usize) -> Option<String> {
+    let body = m.surface_body()[w];
+    // Both in the body frame when they are on the same body; otherwise at the neutral pose.
+    let side_in_surface = if m.site_body()[side] == body {
+        m.surface_quat()[w].inverse() * (m.site_pos()[side] - m.surface_pos()[w])
+    } else {
+        let mut data = crate::kinematics::KinematicsData::new(m);
+        if crate::kinematics::forward(m, &mut data, &m.neutral_posture()).is_err() {
+            return None;
+        }
+        let r = data.surface_xrot()[w];
+        r.transpose() * (data.site_xpos()[side] - data.surface_xpos()[w])
+    };
+    let (radius, axes) = match m.surface_shape()[w] {
+        Shape::Sphere { radius } => (radius, 3),
+        Shape::Cylinder { radius, .. } => (radius, 2),
+    };
+    let reach = side_in_surface.rows(0, axes).norm();
+    if reach < radius {
+        return None;
+    }
+    let (k, v) = (0..axes)
+        .map(|k| (k, side_in_surface[k]))
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))?;
+    let axis = ["x", "y", "z"][k];
+    Some(if v >= 0.0 {
+        format!("+{axis}")
+    } else {
+        format!("-{axis}")
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn euler_angles_rebuild_the_rotation() {
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
+        };
+        for _ in 0..200 {
+            let q = UnitQuaternion::from_euler_angles(next(), next(), next());
+            let e = euler_of(&q);
+            // Body-fixed X-Y-Z: R = Rx(a) Ry(b) Rz(c).
+            let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), e.x)
+                * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), e.y)
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), e.z);
+            assert!(r.angle_to(&q) < 1e-12, "{q:?} -> {e:?}");
+        }
+    }
+
+    #[test]
+    fn completed_axes_are_independent_and_keep_the_given_ones() {
+        for used in [
+            vec![Vector3::new(0.0, 0.0, 1.0)],
+            vec![Vector3::new(1.0, 0.0, 0.0)],
+            vec![
+                Vector3::new(0.995, 0.0998, 0.0).normalize(),
+                Vector3::new(-0.055, 0.0859, 0.9948).normalize(),
+            ],
+        ] {
+            let axes = complete_axes(&used);
+            assert_eq!(&axes[..used.len()], &used[..]);
+            let det = Matrix3::from_columns(&[axes[0], axes[1], axes[2]]).determinant();
+            assert!(det.abs() > 0.1, "{axes:?}");
+        }
+    }
+
+    #[test]
+    fn hand38_is_one_well_formed_document_with_a_muscle_per_branch() {
+        let model = crate::anatomy::default_model();
+        let e = export(&model).unwrap();
+        let doc = roxmltree::Document::parse(&e.xml).expect("well-formed XML");
+        let count = |tag: &str| doc.descendants().filter(|n| n.has_tag_name(tag)).count();
+        assert_eq!(count("DeGrooteFregly2016Muscle"), model.n_branches());
+        assert_eq!(count("Coordinate"), model.n_dof());
+        assert_eq!(count("Body"), model.n_bodies());
+        assert_eq!(
+            count("ExpressionBasedCoordinateForce"),
+            model.joint_passive().iter().flatten().count()
+        );
+        // OpenSim's invalid name characters are gone, and f_max is split by the shares.
+        for (osim, manus_name, _, _) in &e.names {
+            assert!(!osim.contains([' ', '/', '\\', '*', '+', '\t']), "{osim}");
+            assert!(model.muscle_id(manus_name).is_some());
+        }
+        let edc: f64 = e.names.iter().filter(|n| n.1 == "EDC").map(|n| n.3).sum();
+        assert!((edc - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_passive_polynomial_is_written_with_its_continuation() {
+        let p = crate::anatomy::Passive {
+            elastic: PassiveElastic::Polynomial {
+                coefficients: vec![0.01, -0.02, 0.003],
+                valid_range: [-0.2, 1.0],
+            },
+            damping: 0.005,
+            extension_slope: [-0.03, -0.01],
+            source: String::new(),
+        };
+        let text = passive_expression(&p);
+        // Evaluate the expression by hand at three angles: below, inside and above the range.
+        let eval = |q: f64| {
+            let c = q.clamp(-0.2, 1.0);
+            0.01 - 0.02 * c + 0.003 * c * c - 0.03 * (q + 0.2).min(0.0) - 0.01 * (q - 1.0).max(0.0)
+        };
+        let kinematics = |q: f64| crate::kinematics::passive::elastic_torque(&p, q);
+        for q in [-0.5, 0.3, 1.4] {
+            assert!((eval(q) - kinematics(q)).abs() < 1e-15, "{q}");
+        }
+        assert!(text.contains("min(max(q,-0.2),1)"), "{text}");
+        assert!(text.ends_with("-(0.005)*qdot"), "{text}");
+    }
+
+    #[test]
+    fn a_body_whose_hinges_turn_about_two_points_is_refused_by_name() {
+        let mut spec = crate::anatomy::default_spec();
+        let j = spec
+            .joints
+            .iter()
+            .position(|j| j.name == "mcp2_abduction")
+            .unwrap();
+        spec.joints[j].pos = [0.001, 0.0, 0.0];
+        let model = crate::anatomy::compile(&spec).unwrap();
+        let err = export(&model).unwrap_err();
+        assert!(err.to_string().contains("proxph2"), "{err}");
+        assert!(err.to_string().contains("mcp2_abduction"), "{err}");
+    }
+}

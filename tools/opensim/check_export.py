@@ -1,0 +1,182 @@
+#!/usr/bin/env python3
+"""OpenSim 4.6 checks manus's OpenSim export (`manus model export --format osim`).
+
+Reads DIR/hand38.osim and DIR/reference.json (both from `cargo xtask osim-reference DIR`) and
+compares what OpenSim computes on the file with manus's numbers:
+
+1. The model loads, initialises and prints back (OpenSim's own writer) with no warning.
+2. Muscle parameters read back equal the exported ones (f_max split over slips by share).
+3. At 30 seeded postures, every OpenSim muscle's length and moment arm about every coordinate
+   (computeMomentArm) equal manus's for the same branch within 1e-6 m wherever neither manus nor
+   OpenSim wraps the path; where a wrap is active in either, the differences are reported per
+   muscle with the reason (the two wrapping rules differ: docs/opensim.md).
+   The passive joint moments (ExpressionBasedCoordinateForce) equal manus's within 1e-9 N m.
+4. Inverse dynamics on open-close (OpenSim's InverseDynamicsSolver with every force off) equals
+   manus's torques within 1e-6 relative (to the largest torque of the frame, floor 1e-9 N m).
+
+Exit status 0 when every check holds, 1 otherwise. Prints a report either way.
+"""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+TOL_M = 1e-6
+TOL_ID = 1e-6
+
+
+def main(directory):
+    import opensim as osim
+
+    d = Path(directory)
+    ref = json.loads((d / "reference.json").read_text())
+    failures = []
+
+    # 1. Load, initialise, print back.
+    log = d / "opensim.log"
+    osim.Logger.removeFileSink()
+    osim.Logger.addFileSink(str(log))
+    model = osim.Model(str(d / "hand38.osim"))
+    state = model.initSystem()
+    model.printToXML(str(d / "hand38.printed.osim"))
+    osim.Logger.removeFileSink()
+    warnings = [line for line in log.read_text().splitlines() if "[warning]" in line or "[error]" in line]
+    print(f"load: {model.getNumBodies()} bodies, {model.getNumCoordinates()} coordinates, "
+          f"{model.getMuscles().getSize()} muscles; {len(warnings)} warnings")
+    for w in warnings:
+        print("  ", w)
+    if warnings:
+        failures.append(f"{len(warnings)} warnings on load/print")
+
+    coords = model.getCoordinateSet()
+    names = [coords.get(i).getName() for i in range(coords.getSize())]
+    if sorted(names) != sorted(ref["dofs"]):
+        failures.append(f"coordinates {names} are not manus's DoF {ref['dofs']}")
+    coord = {n: coords.get(n) for n in names}
+
+    # 2. Parameters.
+    muscles = model.getMuscles()
+    worst_param = 0.0
+    for m in ref["muscles"]:
+        mu = muscles.get(m["osim"])
+        for got, want in [
+            (mu.getMaxIsometricForce(), m["f_max"]),
+            (mu.getOptimalFiberLength(), m["optimal_fiber_length"]),
+            (mu.getTendonSlackLength(), m["tendon_slack_length"]),
+            (mu.getPennationAngleAtOptimalFiberLength(), m["pennation"]),
+        ]:
+            worst_param = max(worst_param, abs(got - want) / max(abs(want), 1e-12))
+    print(f"parameters: {len(ref['muscles'])} muscles read back, largest relative difference {worst_param:.1e}")
+    if worst_param > 1e-12:
+        failures.append(f"parameters differ by {worst_param:.1e} (relative)")
+
+    # 3. Lengths and moment arms.
+    branches = ref["branches"]
+    worst = {"length": 0.0, "arm": 0.0}
+    compared = 0
+    wrapped = {}  # muscle -> [postures, largest length difference, reason]
+    for p in ref["postures"]:
+        for j, n in enumerate(ref["dofs"]):
+            coord[n].setValue(state, p["q"][j], False)
+        model.assemble(state)
+        model.realizePosition(state)
+        for k, name in enumerate(branches):
+            mu = muscles.get(name)
+            path = mu.getGeometryPath()
+            osim_wraps = path.getCurrentPath(state).getSize() > path.getPathPointSet().getSize()
+            manus_wraps = p["wrapping"][k]
+            dl = abs(mu.getLength(state) - p["length"][k])
+            arms = [abs(mu.computeMomentArm(state, coord[n]) - p["arm"][j][k]) for j, n in enumerate(ref["dofs"])]
+            if manus_wraps or osim_wraps:
+                reason = ("both wrap" if manus_wraps and osim_wraps
+                          else "only manus wraps" if manus_wraps else "only OpenSim wraps")
+                entry = wrapped.setdefault(name, [0, 0.0, 0.0, set()])
+                entry[0] += 1
+                entry[1] = max(entry[1], dl)
+                entry[2] = max(entry[2], max(arms))
+                entry[3].add(reason)
+                continue
+            compared += 1
+            worst["length"] = max(worst["length"], dl)
+            worst["arm"] = max(worst["arm"], max(arms))
+            if dl > TOL_M or max(arms) > TOL_M:
+                failures.append(f"{name} at a posture with no wrap: length differs by {dl:.2e} m, "
+                                f"moment arm by {max(arms):.2e} m")
+    # 3b. Passive joint moments (ExpressionBasedCoordinateForce) at the same postures.
+    forces = model.getForceSet()
+    passive = [osim.ExpressionBasedCoordinateForce.safeDownCast(forces.get(i)) for i in range(forces.getSize())]
+    passive = [f for f in passive if f is not None]
+    worst_passive = 0.0
+    for p in ref["postures"]:
+        for j, n in enumerate(ref["dofs"]):
+            coord[n].setValue(state, p["q"][j], False)
+            coord[n].setSpeedValue(state, p["qd"][j])
+        model.realizeVelocity(state)
+        for f in passive:
+            j = ref["dofs"].index(f.get_coordinate())
+            worst_passive = max(worst_passive, abs(f.calcExpressionForce(state) - p["passive"][j]))
+    print(f"passive moments: {len(passive)} ExpressionBasedCoordinateForces at {len(ref['postures'])} "
+          f"postures, largest difference {worst_passive:.2e} N m")
+    if not passive or worst_passive > 1e-9:
+        failures.append(f"passive moments differ by {worst_passive:.2e} N m")
+
+    print(f"paths: {compared} muscle-postures with no wrap active in either: largest difference "
+          f"length {worst['length']:.2e} m, moment arm {worst['arm']:.2e} m (tolerance {TOL_M:g} m)")
+    print(f"paths with a wrap active in manus or OpenSim ({sum(v[0] for v in wrapped.values())} "
+          f"muscle-postures), reported, not checked:")
+    print("  muscle                          postures  length diff [m]  arm diff [m]  why")
+    for name in sorted(wrapped):
+        n, dl, da, why = wrapped[name]
+        print(f"  {name:32s} {n:8d}  {dl:15.2e}  {da:12.2e}  {', '.join(sorted(why))}")
+
+    # 4. Inverse dynamics, every force off (manus's torques are the net joint torques).
+    for i in range(model.getForceSet().getSize()):
+        model.getForceSet().get(i).set_appliesForce(False)
+    model.setGravity(osim.Vec3(*ref["id"]["gravity"]))
+    state = model.initSystem()
+    # The mobility index of each coordinate (OpenSim's generalized forces are in that order).
+    index = {}
+    for n in names:
+        for m in names:
+            coord[m] = model.getCoordinateSet().get(m)
+            coord[m].setSpeedValue(state, 0.0)
+        coord[n].setSpeedValue(state, 1.0)
+        u = state.getU()
+        index[n] = max(range(u.size()), key=lambda i: abs(u.get(i)))
+    solver = osim.InverseDynamicsSolver(model)
+    worst_id = 0.0
+    idd = ref["id"]
+    for f in range(len(idd["q"])):
+        for j, n in enumerate(ref["dofs"]):
+            coord[n].setValue(state, idd["q"][f][j], False)
+            coord[n].setSpeedValue(state, idd["qd"][f][j])
+        model.assemble(state)
+        model.realizeVelocity(state)
+        udot = osim.Vector(state.getNU(), 0.0)
+        for j, n in enumerate(ref["dofs"]):
+            udot.set(index[n], idd["qdd"][f][j])
+        tau = solver.solve(state, udot)
+        want = idd["torque"][f]
+        scale = max(max(abs(x) for x in want), 1e-9)
+        for j, n in enumerate(ref["dofs"]):
+            worst_id = max(worst_id, abs(tau.get(index[n]) - want[j]) / scale)
+    print(f"inverse dynamics: {len(idd['q'])} frames of open-close, largest difference "
+          f"{worst_id:.2e} of the frame's largest torque (tolerance {TOL_ID:g})")
+    if worst_id > TOL_ID:
+        failures.append(f"inverse dynamics differs by {worst_id:.2e} (relative)")
+
+    if failures:
+        print("FAILED:")
+        for f in failures[:40]:
+            print("  ", f)
+        return 1
+    print("all checks hold")
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        print(__doc__)
+        sys.exit(2)
+    sys.exit(main(sys.argv[1]))

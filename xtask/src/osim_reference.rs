@@ -1,0 +1,147 @@
+//! `cargo xtask osim-reference DIR`: hand38 exported as OpenSim (`DIR/hand38.osim`, with its
+//! name map) and manus's own numbers for OpenSim to be checked against
+//! (`DIR/reference.json`), which `tools/opensim/check_export.py DIR` compares with what OpenSim
+//! 4.6 computes on the exported file:
+//! - 30 seeded postures (uniform in each DoF's range): per branch (= OpenSim muscle) its length,
+//!   its moment arms -dL_k/dq (central differences of the analytic length, h = 1e-6 rad: error
+//!   below 1e-11 m) and whether any of its wraps is active; the passive joint moments there at
+//!   0.3 rad/s on every DoF;
+//! - open-close (no external loads): q, qd, qdd and manus's inverse-dynamics torques per frame;
+//! - each muscle's parameters, f_max split by the slips' shares.
+
+use std::path::Path;
+
+use manus::anatomy::PathNode;
+use manus::kinematics::wrap::{wrap_segment, WrapShape};
+use manus::kinematics::{forward, muscle_paths, KinematicsData};
+use manus::motions::{self, TableOptions};
+
+/// Whether any wrap of branch `k` is active at the posture `data` holds.
+fn wrapping(
+    model: &manus::anatomy::Model,
+    data: &KinematicsData,
+    k: manus::anatomy::BranchId,
+) -> bool {
+    let path = model.branch_path(k);
+    let site = data.site_xpos();
+    path.iter().enumerate().any(|(i, node)| {
+        let PathNode::Wrap { surface, side } = node else {
+            return false;
+        };
+        let (Some(PathNode::Site(a)), Some(PathNode::Site(b))) =
+            (path.get(i.wrapping_sub(1)), path.get(i + 1))
+        else {
+            return false;
+        };
+        let w = surface.index();
+        let (radius, shape) = match model.surface_shape()[w] {
+            manus::anatomy::Shape::Sphere { radius } => (radius, WrapShape::Sphere),
+            manus::anatomy::Shape::Cylinder { radius, .. } => (radius, WrapShape::Cylinder),
+        };
+        let side = side.map(|s| site[s.index()]);
+        wrap_segment(
+            &site[a.index()],
+            &site[b.index()],
+            &data.surface_xpos()[w],
+            &data.surface_xrot()[w],
+            radius,
+            shape,
+            side.as_ref(),
+        )
+        .is_some()
+    })
+}
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    let dir = Path::new(
+        args.first()
+            .ok_or("usage: cargo xtask osim-reference DIR")?,
+    );
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let model = manus::anatomy::default_model();
+    let export = manus::osim::export(&model).map_err(|e| e.to_string())?;
+    let write = |name: &str, text: &str| {
+        std::fs::write(dir.join(name), text).map_err(|e| format!("{name}: {e}"))
+    };
+    write("hand38.osim", &export.xml)?;
+    write("hand38.names.csv", &export.names_csv())?;
+
+    let mut data = KinematicsData::new(&model);
+    let lengths = |data: &mut KinematicsData, q: &[f64]| -> Result<Vec<f64>, String> {
+        forward(&model, data, q).map_err(|e| e.to_string())?;
+        muscle_paths(&model, data);
+        Ok(data.branch_length().to_vec())
+    };
+    let mut seed = 0x5eed_u64;
+    let mut postures = Vec::new();
+    for _ in 0..30 {
+        let q: Vec<f64> = model
+            .joint_range()
+            .iter()
+            .map(|[lo, hi]| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+            })
+            .collect();
+        let length = lengths(&mut data, &q)?;
+        let wraps: Vec<bool> = model
+            .branch_ids()
+            .map(|k| wrapping(&model, &data, k))
+            .collect();
+        // arm[dof][branch] = -dL/dq by central differences.
+        let h = 1e-6;
+        let mut arm = Vec::new();
+        for j in 0..model.n_dof() {
+            let (mut up, mut down) = (q.clone(), q.clone());
+            up[j] += h;
+            down[j] -= h;
+            let (lu, ld) = (lengths(&mut data, &up)?, lengths(&mut data, &down)?);
+            arm.push(
+                lu.iter()
+                    .zip(&ld)
+                    .map(|(a, b)| -(a - b) / (2.0 * h))
+                    .collect::<Vec<f64>>(),
+            );
+        }
+        // Passive moments at q, with a joint speed of 0.3 rad/s on every DoF (damping counts).
+        let qd = vec![0.3; model.n_dof()];
+        let mut passive = vec![0.0; model.n_dof()];
+        manus::kinematics::passive_torques(&model, &q, &qd, &mut passive);
+        postures.push(serde_json::json!({"q": q, "length": length, "arm": arm, "wrapping": wraps, "qd": qd, "passive": passive}));
+    }
+
+    let t =
+        motions::load("open-close", &model, TableOptions::default()).map_err(|e| e.to_string())?;
+    let g = nalgebra::Vector3::from(manus::kinematics::DEFAULT_GRAVITY);
+    let torque = manus::trajectory::joint_torques(&model, &t, &g).map_err(|e| e.to_string())?;
+    let muscles: Vec<serde_json::Value> = export
+        .names
+        .iter()
+        .map(|(osim, manus_name, slip, share)| {
+            let m = model.muscle_id(manus_name).map(|m| m.index()).unwrap_or(0);
+            serde_json::json!({
+                "osim": osim, "manus": manus_name, "slip": slip, "share": share,
+                "f_max": model.muscle_f_max()[m] * share,
+                "optimal_fiber_length": model.muscle_optimal_fiber_length()[m],
+                "tendon_slack_length": model.muscle_tendon_slack_length()[m],
+                "pennation": model.muscle_pennation()[m],
+            })
+        })
+        .collect();
+    let reference = serde_json::json!({
+        "dofs": model.joint_name(),
+        "branches": export.names.iter().map(|n| n.0.clone()).collect::<Vec<_>>(),
+        "postures": postures,
+        "id": {"q": t.q, "qd": t.qd, "qdd": t.qdd, "torque": torque, "gravity": manus::kinematics::DEFAULT_GRAVITY},
+        "muscles": muscles,
+        "notes": export.notes,
+    });
+    write("reference.json", &reference.to_string())?;
+    println!(
+        "wrote {}/hand38.osim, hand38.names.csv, reference.json",
+        dir.display()
+    );
+    Ok(())
+}
