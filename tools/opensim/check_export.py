@@ -125,10 +125,20 @@ def main(directory):
           f"length {worst['length']:.2e} m, moment arm {worst['arm']:.2e} m (tolerance {TOL_M:g} m)")
     print(f"paths with a wrap active in manus or OpenSim ({sum(v[0] for v in wrapped.values())} "
           f"muscle-postures), reported, not checked:")
-    print("  muscle                          postures  length diff [m]  arm diff [m]  why")
+    # Why they can differ: the surfaces over which manus (MuJoCo's rule) wraps "inside" (a side
+    # site inside the surface), which OpenSim does not have, else OpenSim's own wrap algorithm.
+    inside = {n.split(":")[0] for n in ref["notes"] if "inside the surface" in n}
+    print("  muscle                           postures  length diff [m]  arm diff [m]  active in         surfaces")
     for name in sorted(wrapped):
         n, dl, da, why = wrapped[name]
-        print(f"  {name:32s} {n:8d}  {dl:15.2e}  {da:12.2e}  {', '.join(sorted(why))}")
+        wraps = muscles.get(name).getGeometryPath().getWrapSet()
+        surfaces = []
+        for i in range(wraps.getSize()):
+            obj = wraps.get(i).getWrapObject()
+            label = f"{obj.getName()} ({obj.getConcreteClassName()[4:].lower()}"
+            label += ", MuJoCo inside wrap)" if obj.getName() in inside else ")"
+            surfaces.append(label)
+        print(f"  {name:32s} {n:8d}  {dl:15.2e}  {da:12.2e}  {'; '.join(sorted(why)):16s}  {', '.join(surfaces)}")
 
     # 4. Inverse dynamics, every force off (manus's torques are the net joint torques).
     for i in range(model.getForceSet().getSize()):
