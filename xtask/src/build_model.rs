@@ -245,7 +245,12 @@ fn assemble(repo: &Path, lumbricals: bool) -> Result<Assembled> {
             .joints
             .iter()
             .cloned()
-            .map(|j| manus_anatomy::JointSpec { damping: None, ..j })
+            .map(|j| manus_anatomy::JointSpec {
+                damping: None,
+                // MyoSuite's armature (1e-4 kg m^2) is a numerical stabiliser, not anatomy.
+                armature: None,
+                ..j
+            })
             .collect(),
         sites: Vec::new(),
         surfaces: Vec::new(),

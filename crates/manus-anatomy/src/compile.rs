@@ -141,6 +141,7 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
     let mut joint_pos = Vec::with_capacity(spec.joints.len());
     let mut joint_range = Vec::with_capacity(spec.joints.len());
     let mut joint_damping = Vec::with_capacity(spec.joints.len());
+    let mut joint_armature = Vec::with_capacity(spec.joints.len());
     let mut joint_reference = Vec::with_capacity(spec.joints.len());
     let mut joint_passive = Vec::with_capacity(spec.joints.len());
     for joint in &spec.joints {
@@ -171,6 +172,8 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         }
         let damping = joint.damping.unwrap_or(0.0);
         let damping = c.non_negative(ItemKind::Joint, item, "damping", damping);
+        let armature = joint.armature.unwrap_or(0.0);
+        let armature = c.non_negative(ItemKind::Joint, item, "armature", armature);
         let reference = c.finite(
             ItemKind::Joint,
             item,
@@ -182,6 +185,7 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         joint_pos.push(pos);
         joint_range.push([lo, hi]);
         joint_damping.push(damping);
+        joint_armature.push(armature);
         joint_reference.push(reference);
         joint_passive.push(
             joint
@@ -376,6 +380,7 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         joint_pos,
         joint_range,
         joint_damping,
+        joint_armature,
         joint_reference,
         joint_passive,
         site_name: spec.sites.iter().map(|s| s.name.clone()).collect(),

@@ -2,11 +2,22 @@
 //!
 //! Read: `<include>` (paths relative to the main file's folder, then the including file's),
 //! `<default>` classes (`class`, `childclass`, nested inheritance), `<compiler angle eulerseq
-//! balanceinertia boundmass boundinertia>`, bodies with `pos` and `quat`/`euler`/`axisangle`/
-//! `xyaxes`/`zaxis`, `<inertial>` (`mass`, `pos`, `diaginertia` or `fullinertia`, orientation),
-//! hinge joints (`axis`, `pos`, `range`, `ref`, `damping`), sites, sphere and cylinder geoms used
-//! by tendons (with `fromto` for cylinders), `<spatial>` tendons (`site`, `geom` with `sidesite`)
-//! and `<muscle>`/`<general>` actuators on tendons.
+//! balanceinertia boundmass boundinertia inertiafromgeom inertiagrouprange>`, bodies with `pos`
+//! and `quat`/`euler`/`axisangle`/`xyaxes`/`zaxis`, `<inertial>` (`mass`, `pos`, `diaginertia`
+//! or `fullinertia`, orientation), hinge joints (`axis`, `pos`, `range`, `ref`, `damping`,
+//! `armature`), sites, sphere and cylinder geoms used by tendons (with `fromto` for cylinders),
+//! `<spatial>` tendons (`site`, `geom` with `sidesite`) and `<muscle>`/`<general>` actuators on
+//! tendons.
+//!
+//! Mass properties follow MuJoCo's compiler: a body without `<inertial>` (or every body, with
+//! `inertiafromgeom="true"`) gets the sum of its geoms' (sphere, capsule, cylinder, ellipsoid,
+//! box; a geom's `mass`, else `density` (1000) x volume; MuJoCo's formulas, the capsule as a
+//! cylinder and two hemispheres), principal moments bounded by `boundinertia` and balanced by
+//! `balanceinertia`; every body, a massless one too, gets at least `boundmass` (a massless one
+//! then `boundinertia` on each axis, its centre of mass where MuJoCo 4.0.1 puts it: at the
+//! body's `pos` vector in its own frame). Mesh geoms are left out with a warning (mesh files are
+//! not read). Imported MyoArm's inverse dynamics equals MuJoCo's `mj_inverse` to 1e-15
+//! (crates/manus-kinematics/tests/myoarm_reference.rs).
 //!
 //! A MuJoCo muscle has no tendon slack length or optimal fibre length of its own: it normalises
 //! length as `range[0] + (L - lengthrange[0]) / L0` with `L0 = (lengthrange[1] -
@@ -279,6 +290,10 @@ struct Compiler {
     balance_inertia: bool,
     bound_mass: f64,
     bound_inertia: f64,
+    /// `inertiafromgeom`: None for auto (the default: bodies without <inertial>), or true/false.
+    inertia_from_geom: Option<bool>,
+    /// `inertiagrouprange`: the geom groups that count for inertia (default 0..5).
+    inertia_groups: [i64; 2],
 }
 
 struct Importer<'o> {
@@ -318,6 +333,8 @@ impl<'o> Importer<'o> {
                 balance_inertia: false,
                 bound_mass: 0.0,
                 bound_inertia: 0.0,
+                inertia_from_geom: None,
+                inertia_groups: [0, 5],
             },
             warnings: Vec::new(),
             ignored: HashMap::new(),
@@ -580,6 +597,23 @@ impl<'o> Importer<'o> {
         if let Some(v) = el.get("boundinertia") {
             self.compiler.bound_inertia = self.fixed::<1>(el, "boundinertia", v)?[0];
         }
+        if let Some(v) = el.get("inertiafromgeom") {
+            if !["auto", "true", "false"].contains(&v) {
+                return Err(self.err(
+                    el,
+                    format!("inertiafromgeom=\"{v}\": use auto, true or false"),
+                ));
+            }
+            self.compiler.inertia_from_geom = match v {
+                "true" => Some(true),
+                "false" => Some(false),
+                _ => None,
+            };
+        }
+        if let Some(v) = el.get("inertiagrouprange") {
+            let [a, b] = self.fixed::<2>(el, "inertiagrouprange", v)?;
+            self.compiler.inertia_groups = [a as i64, b as i64];
+        }
         Ok(())
     }
 
@@ -710,6 +744,10 @@ impl<'o> Importer<'o> {
                 .map(|[v]| self.angle(v))
                 .unwrap_or(0.0);
             let damping = self.opt_fixed::<1>(&r, "damping")?.map(|[v]| v);
+            let armature = self
+                .opt_fixed::<1>(&r, "armature")?
+                .map(|[v]| v)
+                .filter(|v| *v != 0.0);
             let axis_v = Vector3::new(axis[0], axis[1], axis[2]);
             let axis_u = Unit::try_new(axis_v, 1e-12)
                 .ok_or_else(|| self.err(j, format!("joint `{jname}` has a zero axis")))?;
@@ -761,6 +799,7 @@ impl<'o> Importer<'o> {
                     pos: anchor.coords.into(),
                     range,
                     damping,
+                    armature,
                     reference: (reference != 0.0).then_some(reference),
                     // MuJoCo joint springs (`stiffness`) are not imported; MyoSuite has none.
                     passive: None,
@@ -779,6 +818,7 @@ impl<'o> Importer<'o> {
                 let exported = parent_fixed * local;
                 (exported.translation.vector, exported.rotation)
             };
+            let inertial = self.body_inertial(el, &name, &class, &local, &fixed)?;
             self.bodies.push(BodySpec {
                 name: name.clone(),
                 parent: if is_root {
@@ -788,7 +828,7 @@ impl<'o> Importer<'o> {
                 },
                 pos: pos.into(),
                 quat: quat_array(&quat),
-                inertial: self.inertial(el, &fixed)?,
+                inertial,
             });
             if is_root && el.children.iter().any(|c| c.tag == "joint") {
                 self.warnings.push(format!(
@@ -890,6 +930,191 @@ impl<'o> Importer<'o> {
             }
         }
         Ok(())
+    }
+
+    /// A body's mass properties as MuJoCo's compiler makes them: its `<inertial>`, or (with
+    /// `inertiafromgeom` true, or auto and no `<inertial>`) the sum of its geoms'; then
+    /// `boundmass` and `boundinertia` for every body, a massless one included.
+    fn body_inertial(
+        &mut self,
+        el: &El,
+        name: &str,
+        class: &str,
+        local: &Isometry3<f64>,
+        fixed: &Isometry3<f64>,
+    ) -> Result<Option<Inertial>, MjcfError> {
+        let explicit = el.children("inertial").next().is_some();
+        let from_geoms = self.compiler.inertia_from_geom.unwrap_or(!explicit);
+        let inertial = if from_geoms {
+            self.geom_inertial(el, name, class, fixed)?
+        } else {
+            self.inertial(el, fixed)?
+        };
+        if inertial.is_some() || self.compiler.bound_mass <= 0.0 {
+            return Ok(inertial);
+        }
+        // A body with no mass of its own gets MuJoCo's bounds: boundmass, boundinertia on
+        // every axis, and (as MuJoCo 4.0.1 places it: seen, and reproduced) its centre of mass
+        // at the body's own `pos` vector read in the body's frame.
+        let com = fixed * Point3::from(local.translation.vector);
+        Ok(Some(Inertial::Principal {
+            mass: self.compiler.bound_mass,
+            com: com.coords.into(),
+            moments: [self.compiler.bound_inertia; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        }))
+    }
+
+    /// The mass properties of a body's geoms (MuJoCo's formulas for its primitive shapes; a
+    /// geom's `mass` or else `density` x volume), or None when they have no mass. Mesh geoms
+    /// are left out with a warning: their files are not read.
+    fn geom_inertial(
+        &mut self,
+        el: &El,
+        body: &str,
+        class: &str,
+        fixed: &Isometry3<f64>,
+    ) -> Result<Option<Inertial>, MjcfError> {
+        let mut parts: Vec<(f64, Vector3<f64>, Matrix3<f64>)> = Vec::new();
+        for g in el.children("geom") {
+            let r = Resolved {
+                el: g,
+                class: g.get("class").unwrap_or(class).to_string(),
+            };
+            let gname = g.get("name").unwrap_or("(unnamed)").to_string();
+            let group = self.opt_fixed::<1>(&r, "group")?.map_or(0, |[v]| v as i64);
+            let [lo, hi] = self.compiler.inertia_groups;
+            if group < lo || group > hi {
+                continue;
+            }
+            let kind = self.attr(&r, "type").unwrap_or("sphere").to_string();
+            if kind == "mesh" || self.attr(&r, "mesh").is_some() {
+                self.warnings.push(format!(
+                    "body `{body}`: mesh geom `{gname}` is left out of the body's mass and inertia (mesh files are not read; MuJoCo would count it)"
+                ));
+                continue;
+            }
+            let size = self
+                .attr(&r, "size")
+                .map(|t| self.numbers(g, "size", t))
+                .transpose()?
+                .unwrap_or_default();
+            let mut pose = self.pose(&r)?;
+            let mut size = size;
+            if let Some(ft) = self.opt_fixed::<6>(&r, "fromto")? {
+                let a = Vector3::new(ft[0], ft[1], ft[2]);
+                let b = Vector3::new(ft[3], ft[4], ft[5]);
+                let rot = UnitQuaternion::rotation_between(&Vector3::z(), &(b - a))
+                    .unwrap_or_else(UnitQuaternion::identity);
+                pose = Isometry3::from_parts(Translation3::from((a + b) * 0.5), rot);
+                size.resize(2, 0.0);
+                size[1] = (b - a).norm() * 0.5;
+            }
+            let need = |n: usize| -> Result<(), MjcfError> {
+                if size.len() < n || size[..n].iter().any(|x| !x.is_finite() || *x < 0.0) {
+                    Err(self.err(
+                        g,
+                        format!("geom `{gname}` ({kind}) needs {n} non-negative size values"),
+                    ))
+                } else {
+                    Ok(())
+                }
+            };
+            use std::f64::consts::PI;
+            // Volume and the moments per unit mass, about the geom's centre in its frame.
+            let (volume, unit): (f64, [f64; 3]) = match kind.as_str() {
+                "sphere" => {
+                    need(1)?;
+                    let r = size[0];
+                    (4.0 / 3.0 * PI * r.powi(3), [0.4 * r * r; 3])
+                }
+                "cylinder" => {
+                    need(2)?;
+                    let (r, h) = (size[0], 2.0 * size[1]);
+                    let a = (3.0 * r * r + h * h) / 12.0;
+                    (PI * r * r * h, [a, a, r * r / 2.0])
+                }
+                "capsule" => {
+                    need(2)?;
+                    let (r, h) = (size[0], 2.0 * size[1]);
+                    let v = PI * r * r * h + 4.0 / 3.0 * PI * r.powi(3);
+                    // The cylinder and the two hemispheres, each a share of the mass.
+                    let sphere = 4.0 * r / (4.0 * r + 3.0 * h);
+                    let cyl = 1.0 - sphere;
+                    let s = 0.4 * sphere * r * r;
+                    let off = sphere * h * (3.0 * r + 2.0 * h) / 8.0;
+                    let a = cyl * (3.0 * r * r + h * h) / 12.0 + s + off;
+                    (v, [a, a, cyl * r * r / 2.0 + s])
+                }
+                "ellipsoid" => {
+                    need(3)?;
+                    let (a, b, c) = (size[0], size[1], size[2]);
+                    (
+                        4.0 / 3.0 * PI * a * b * c,
+                        [
+                            (b * b + c * c) / 5.0,
+                            (a * a + c * c) / 5.0,
+                            (a * a + b * b) / 5.0,
+                        ],
+                    )
+                }
+                "box" => {
+                    need(3)?;
+                    let (a, b, c) = (size[0], size[1], size[2]);
+                    (
+                        8.0 * a * b * c,
+                        [
+                            (b * b + c * c) / 3.0,
+                            (a * a + c * c) / 3.0,
+                            (a * a + b * b) / 3.0,
+                        ],
+                    )
+                }
+                other => {
+                    self.warnings.push(format!(
+                        "body `{body}`: {other} geom `{gname}` is left out of the body's mass and inertia"
+                    ));
+                    continue;
+                }
+            };
+            let mass = match self.opt_fixed::<1>(&r, "mass")? {
+                Some([m]) => m,
+                None => self.opt_fixed::<1>(&r, "density")?.map_or(1000.0, |[d]| d) * volume,
+            };
+            if !(mass.is_finite() && mass >= 0.0) {
+                return Err(self.err(g, format!("geom `{gname}` has mass {mass}")));
+            }
+            let pose = fixed * pose;
+            let rot = pose.rotation.to_rotation_matrix().into_inner();
+            let inertia = rot
+                * Matrix3::from_diagonal(&Vector3::from(unit.map(|u| u * mass)))
+                * rot.transpose();
+            parts.push((mass, pose.translation.vector, inertia));
+        }
+        let mass: f64 = parts.iter().map(|p| p.0).sum();
+        if mass <= 0.0 {
+            return Ok(None);
+        }
+        let com = parts.iter().map(|p| p.1 * p.0).sum::<Vector3<f64>>() / mass;
+        let mut total = Matrix3::zeros();
+        for (m, c, i) in &parts {
+            let d = c - com;
+            total += i + *m * (Matrix3::identity() * d.dot(&d) - d * d.transpose());
+        }
+        let eig = total.symmetric_eigen();
+        let bound = |m: f64| m.max(self.compiler.bound_inertia);
+        let mut moments = [eig.eigenvalues[0], eig.eigenvalues[1], eig.eigenvalues[2]].map(bound);
+        self.balance(&mut moments);
+        let mut axes = eig.eigenvectors;
+        if axes.determinant() < 0.0 {
+            axes.column_mut(2).neg_mut();
+        }
+        Ok(Some(Inertial::Principal {
+            mass: mass.max(self.compiler.bound_mass),
+            com: com.into(),
+            moments,
+            orientation: quat_array(&UnitQuaternion::from_matrix(&axes)),
+        }))
     }
 
     fn inertial(&self, body: &El, fixed: &Isometry3<f64>) -> Result<Option<Inertial>, MjcfError> {

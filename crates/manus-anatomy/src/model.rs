@@ -109,6 +109,7 @@ pub struct Model {
     pub(crate) joint_pos: Vec<Vector3<f64>>,
     pub(crate) joint_range: Vec<[f64; 2]>,
     pub(crate) joint_damping: Vec<f64>,
+    pub(crate) joint_armature: Vec<f64>,
     pub(crate) joint_reference: Vec<f64>,
     pub(crate) joint_passive: Vec<Option<Passive>>,
 
@@ -230,6 +231,8 @@ impl Model {
         joint_range: [f64; 2];
         /// Viscous damping [N m s / rad], `n_dof`.
         joint_damping: f64;
+        /// Rotor inertia about the axis [kg m^2] (MuJoCo's armature; 0 unless imported), `n_dof`.
+        joint_armature: f64;
         /// Angle at which the body is at its spec pose [rad], `n_dof`.
         joint_reference: f64;
         /// Passive moment of each joint, if the model has one, `n_dof`.

@@ -102,6 +102,10 @@ pub struct JointSpec {
     /// Viscous damping [N m s / rad].
     #[serde(default)]
     pub damping: Option<f64>,
+    /// Rotor inertia added to the joint's own inertia [kg m^2] (MuJoCo's `armature`): the
+    /// inverse-dynamics torque gains armature x qdd. Imported models carry it; hand38 does not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub armature: Option<f64>,
     /// Angle at which the body sits at its spec pose [rad] (MuJoCo's `ref`); default 0.
     #[serde(default)]
     pub reference: Option<f64>,

@@ -109,15 +109,17 @@ fn spec() -> impl Strategy<Value = AnatomySpec> {
         proptest::option::of(num()),
         proptest::option::of(num()),
         proptest::option::of(passive()),
+        proptest::option::of(num()),
     )
         .prop_map(
-            |(name, body, axis, pos, range, damping, reference, passive)| JointSpec {
+            |(name, body, axis, pos, range, damping, reference, passive, armature)| JointSpec {
                 name,
                 body,
                 axis,
                 pos,
                 range,
                 damping,
+                armature,
                 reference,
                 passive,
             },

@@ -265,7 +265,9 @@ pub fn inverse_dynamics(
         let f = dyn_data.body_force[i];
         for &j in model.body_joints(b) {
             let jj = j.index();
-            dyn_data.torque[jj] = subspace(kin, jj).dot(&f) + model.joint_damping()[jj] * qd[jj];
+            dyn_data.torque[jj] = subspace(kin, jj).dot(&f)
+                + model.joint_damping()[jj] * qd[jj]
+                + model.joint_armature()[jj] * qdd[jj];
         }
         if let Some(p) = model.body_parent()[i] {
             dyn_data.body_force[p.index()] += f;

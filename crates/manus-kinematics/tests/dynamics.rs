@@ -45,6 +45,7 @@ fn hinge(name: &str, body: &str, axis: [f64; 3]) -> JointSpec {
         pos: [0.0; 3],
         range: [-3.0, 3.0],
         damping: None,
+        armature: None,
         reference: None,
         passive: None,
     }

@@ -316,3 +316,51 @@ fn locking_and_subtree_import_preserve_geometry() {
     eprintln!("subtree import: {compared} muscles compared");
     assert_eq!(compared, 45);
 }
+
+/// Imported MyoArm's inverse dynamics equals MuJoCo's `mj_inverse` on a dynamic trajectory
+/// (fixtures/reference/myoarm_inverse.csv, tools/reference/myoarm_inverse.py: all 24 DoF
+/// moving, joint damping, springs and constraints off there) within 1e-6 of each frame's largest
+/// torque, on every DoF: bodies without <inertial> get MuJoCo's geom-derived mass and inertia,
+/// and the joints' armature is in the torque.
+#[test]
+fn myoarm_inverse_dynamics_matches_mj_inverse() {
+    use manus_kinematics::{inverse_dynamics, DynamicsData};
+    let mut h = Harness::new();
+    let (header, rows) = csv("myoarm_inverse.csv");
+    let col = |prefix: &str, dof: &str| {
+        header
+            .iter()
+            .position(|c| *c == format!("{prefix}_{dof}"))
+            .unwrap_or_else(|| panic!("no column {prefix}_{dof}"))
+    };
+    let names: Vec<String> = h.model.joint_name().to_vec();
+    let mut dy = DynamicsData::new(&h.model);
+    let gravity = nalgebra::Vector3::new(0.0, 0.0, -9.81);
+    let mut worst = (0.0f64, String::new());
+    for row in &rows {
+        let get = |p: &str| -> Vec<f64> { names.iter().map(|n| num(&row[col(p, n)])).collect() };
+        let (q, qd, qdd, tau) = (get("q"), get("qd"), get("qdd"), get("tau"));
+        forward(&h.model, &mut h.data, &q).unwrap();
+        inverse_dynamics(&h.model, &h.data, &mut dy, &qd, &qdd, &gravity, &[]).unwrap();
+        let scale = tau.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for (j, n) in names.iter().enumerate() {
+            let err = (dy.torque()[j] - tau[j]).abs() / scale;
+            if err > worst.0 {
+                worst = (
+                    err,
+                    format!(
+                        "frame {}, {n}: manus {} vs MuJoCo {}",
+                        row[0],
+                        dy.torque()[j],
+                        tau[j]
+                    ),
+                );
+            }
+        }
+    }
+    eprintln!(
+        "MyoArm inverse dynamics vs mj_inverse: worst {:.2e} ({})",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 1e-6, "{}", worst.1);
+}

@@ -254,6 +254,7 @@ fn degenerate_paths_are_finite() {
             pos: [0.0; 3],
             range: [-1.0, 1.0],
             damping: None,
+            armature: None,
             reference: None,
             passive: None,
         }],

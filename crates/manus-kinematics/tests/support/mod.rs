@@ -93,6 +93,7 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
                 pos: rng.vec3(0.01),
                 range: [-1.5, 1.5],
                 damping: None,
+                armature: None,
                 reference: if rng.chance(0.3) {
                     Some(rng.uniform(-0.3, 0.3))
                 } else {
