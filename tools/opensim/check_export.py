@@ -176,6 +176,10 @@ def main(directory):
     if worst_id > TOL_ID:
         failures.append(f"inverse dynamics differs by {worst_id:.2e} (relative)")
 
+    # 5. Import: OpenSim's arm26 read by manus (`--osim`), against OpenSim on the same file.
+    if (d / "arm26.json").exists():
+        check_import(osim, d, failures)
+
     if failures:
         print("FAILED:")
         for f in failures[:40]:
@@ -183,6 +187,75 @@ def main(directory):
         return 1
     print("all checks hold")
     return 0
+
+
+def check_import(osim, d, failures):
+    """arm26 imported by manus: lengths and moment arms where neither wraps, and ID."""
+    ref = json.loads((d / "arm26.json").read_text())
+    model = osim.Model(str(d / "arm26.osim"))
+    state = model.initSystem()
+    coords = model.getCoordinateSet()
+    coord = {n: coords.get(n) for n in ref["dofs"]}
+    muscles = model.getMuscles()
+    worst, compared, wrapped = 0.0, 0, {}
+    for p in ref["postures"]:
+        for j, n in enumerate(ref["dofs"]):
+            coord[n].setValue(state, p["q"][j], False)
+        model.realizePosition(state)
+        for k, name in enumerate(ref["branches"]):
+            mu = muscles.get(name)
+            path = mu.getGeometryPath()
+            osim_wraps = path.getCurrentPath(state).getSize() > path.getPathPointSet().getSize()
+            d_len = abs(mu.getLength(state) - p["length"][k])
+            d_arm = max(abs(mu.computeMomentArm(state, coord[n]) - p["arm"][j][k]) for j, n in enumerate(ref["dofs"]))
+            if osim_wraps or p["wrapping"][k]:
+                e = wrapped.setdefault(name, [0, 0.0, 0.0])
+                e[0] += 1
+                e[1] = max(e[1], d_len)
+                e[2] = max(e[2], d_arm)
+                continue
+            compared += 1
+            worst = max(worst, d_len, d_arm)
+            if d_len > TOL_M or d_arm > TOL_M:
+                failures.append(f"arm26 {name}: length differs by {d_len:.2e} m, moment arm by {d_arm:.2e} m with no wrap active")
+    print(f"import of arm26: {compared} muscle-postures with no wrap active in either: largest "
+          f"difference {worst:.2e} m (tolerance {TOL_M:g} m)")
+    for name in sorted(wrapped):
+        n, dl, da = wrapped[name]
+        print(f"  {name:10s} wrapping at {n:2d} of {len(ref['postures'])} postures: length diff {dl:.2e} m, arm diff {da:.2e} m "
+              f"(OpenSim's wrap objects and rules; manus: MuJoCo's, ellipsoids left out)")
+    # Inverse dynamics.
+    for i in range(model.getForceSet().getSize()):
+        model.getForceSet().get(i).set_appliesForce(False)
+    model.setGravity(osim.Vec3(*ref["id"]["gravity"]))
+    state = model.initSystem()
+    coord = {n: model.getCoordinateSet().get(n) for n in ref["dofs"]}
+    index = {}
+    for n in ref["dofs"]:
+        for m in ref["dofs"]:
+            coord[m].setSpeedValue(state, 0.0)
+        coord[n].setSpeedValue(state, 1.0)
+        u = state.getU()
+        index[n] = max(range(u.size()), key=lambda i: abs(u.get(i)))
+    solver = osim.InverseDynamicsSolver(model)
+    worst_id = 0.0
+    idd = ref["id"]
+    for f in range(len(idd["q"])):
+        for j, n in enumerate(ref["dofs"]):
+            coord[n].setValue(state, idd["q"][f][j], False)
+            coord[n].setSpeedValue(state, idd["qd"][f][j])
+        model.realizeVelocity(state)
+        udot = osim.Vector(state.getNU(), 0.0)
+        for j, n in enumerate(ref["dofs"]):
+            udot.set(index[n], idd["qdd"][f][j])
+        tau = solver.solve(state, udot)
+        scale = max(max(abs(x) for x in idd["torque"][f]), 1e-9)
+        for j, n in enumerate(ref["dofs"]):
+            worst_id = max(worst_id, abs(tau.get(index[n]) - idd["torque"][f][j]) / scale)
+    print(f"import of arm26: inverse dynamics on {len(idd['q'])} frames, largest difference "
+          f"{worst_id:.2e} of the frame's largest torque (tolerance {TOL_ID:g})")
+    if worst_id > TOL_ID:
+        failures.append(f"arm26 inverse dynamics differs by {worst_id:.2e} (relative)")
 
 
 if __name__ == "__main__":

@@ -139,8 +139,68 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "notes": export.notes,
     });
     write("reference.json", &reference.to_string())?;
+
+    // OpenSim's arm26 imported (fixtures/opensim/): manus's numbers on it, for OpenSim to
+    // compute on the original file.
+    let arm26 = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/opensim/arm26.osim");
+    let import = manus::anatomy::osim::import_file(&arm26).map_err(|e| e.to_string())?;
+    let arm = manus::anatomy::compile(&import.spec).map_err(|e| e.to_string())?;
+    let mut data = KinematicsData::new(&arm);
+    let mut postures = Vec::new();
+    for _ in 0..20 {
+        let q: Vec<f64> = arm
+            .joint_range()
+            .iter()
+            .map(|[lo, hi]| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+            })
+            .collect();
+        forward(&arm, &mut data, &q).map_err(|e| e.to_string())?;
+        muscle_paths(&arm, &mut data);
+        let length = data.muscle_length().to_vec();
+        let r = data.moment_arm();
+        let arm_rows: Vec<Vec<f64>> = (0..arm.n_dof())
+            .map(|j| (0..arm.n_muscles()).map(|m| r[(j, m)]).collect())
+            .collect();
+        let wraps: Vec<bool> = arm.branch_ids().map(|k| wrapping(&arm, &data, k)).collect();
+        postures.push(
+            serde_json::json!({"q": q, "length": length, "arm": arm_rows, "wrapping": wraps}),
+        );
+    }
+    // A trajectory: both DoF on sinusoids within range, analytic qd, qdd.
+    let (mut tq, mut tqd, mut tqdd, mut ttau) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut dy = manus::kinematics::DynamicsData::new(&arm);
+    for k in 0..40 {
+        let t = k as f64 * 0.05;
+        let (mut q, mut qd, mut qdd) = (Vec::new(), Vec::new(), Vec::new());
+        for (j, [lo, hi]) in arm.joint_range().iter().enumerate() {
+            let (c, a, w) = (0.5 * (lo + hi), 0.3 * (hi - lo), 2.0 + 1.5 * j as f64);
+            q.push(c + a * (w * t).sin());
+            qd.push(a * w * (w * t).cos());
+            qdd.push(-a * w * w * (w * t).sin());
+        }
+        forward(&arm, &mut data, &q).map_err(|e| e.to_string())?;
+        manus::kinematics::inverse_dynamics(&arm, &data, &mut dy, &qd, &qdd, &g, &[])
+            .map_err(|e| e.to_string())?;
+        ttau.push(dy.torque().to_vec());
+        tq.push(q);
+        tqd.push(qd);
+        tqdd.push(qdd);
+    }
+    let arm_reference = serde_json::json!({
+        "dofs": arm.joint_name(),
+        "branches": arm.muscle_name(),
+        "postures": postures,
+        "id": {"q": tq, "qd": tqd, "qdd": tqdd, "torque": ttau, "gravity": manus::kinematics::DEFAULT_GRAVITY},
+        "warnings": import.warnings,
+    });
+    std::fs::copy(&arm26, dir.join("arm26.osim")).map_err(|e| e.to_string())?;
+    write("arm26.json", &arm_reference.to_string())?;
     println!(
-        "wrote {}/hand38.osim, hand38.names.csv, reference.json",
+        "wrote {}/hand38.osim, hand38.names.csv, reference.json, arm26.osim, arm26.json",
         dir.display()
     );
     Ok(())

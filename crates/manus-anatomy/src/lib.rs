@@ -17,6 +17,7 @@ mod compile;
 mod error;
 pub mod mjcf;
 mod model;
+pub mod osim;
 mod spec;
 pub mod surgery;
 

@@ -235,6 +235,13 @@ impl Model {
         Model::from_source(ModelSource::Mjcf { path, root, dofs })
     }
 
+    /// An OpenSim 4 model file (.osim), imported (the subset in docs/opensim.md; `import_notes`
+    /// says what was left out).
+    #[staticmethod]
+    fn from_osim(path: PathBuf) -> PyResult<Model> {
+        Model::from_source(ModelSource::Osim(path))
+    }
+
     /// The model's name.
     #[getter]
     fn name(&self) -> String {
@@ -247,7 +254,7 @@ impl Model {
         self.loaded.origin.clone()
     }
 
-    /// What an MJCF import left out or adjusted (empty otherwise).
+    /// What an import (MJCF or OpenSim) left out or adjusted (empty otherwise).
     #[getter]
     fn import_notes(&self) -> Vec<String> {
         self.loaded.warnings.clone()

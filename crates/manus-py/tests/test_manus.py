@@ -172,6 +172,15 @@ def test_bad_inputs_raise_the_right_exception_naming_the_item(hand38, tmp_path):
         hand38.scale_fmax({"FDX2": 1.2})
 
 
+def test_an_opensim_model_imports_and_a_bad_one_names_the_element():
+    arm = manus.Model.from_osim(REPO / "fixtures/opensim/arm26.osim")
+    assert arm.dof_names == ["r_shoulder_elev", "r_elbow_flex"]
+    assert len(arm.muscle_names) == 6
+    assert any("TRIlonghh" in w for w in arm.import_notes)
+    with pytest.raises(ValueError, match="BallJoint is not supported"):
+        manus.Model.from_osim(REPO / "fixtures/bad-input/ball-joint.osim")
+
+
 def test_simulator_step_matches_simulate_and_threads_agree(hand38):
     reference = manus.simulate(hand38, "pinch")
     q = reference.q

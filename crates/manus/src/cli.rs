@@ -425,8 +425,11 @@ pub struct ModelArgs {
     #[arg(long, value_name = "FILE", conflicts_with = "mjcf")]
     pub model: Option<PathBuf>,
     /// MuJoCo XML model to import (the MyoSuite subset).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "osim")]
     pub mjcf: Option<PathBuf>,
+    /// OpenSim 4 model to import (the subset in docs/opensim.md).
+    #[arg(long, value_name = "FILE", conflicts_with = "model")]
+    pub osim: Option<PathBuf>,
     /// With --mjcf: import only this body's subtree, fixed at its neutral world pose.
     #[arg(long, value_name = "BODY", requires = "mjcf")]
     pub root: Option<String>,
@@ -485,6 +488,9 @@ pub enum PostureName {
 impl ModelArgs {
     /// The library's model source these options name.
     pub fn source(&self) -> manus::ModelSource {
+        if let Some(path) = &self.osim {
+            return manus::ModelSource::Osim(path.clone());
+        }
         match (&self.mjcf, &self.model) {
             (Some(path), _) => manus::ModelSource::Mjcf {
                 path: path.clone(),

@@ -50,6 +50,8 @@ pub enum Error {
     Model(#[from] LoadError),
     #[error(transparent)]
     Mjcf(#[from] MjcfError),
+    #[error(transparent)]
+    OsimImport(#[from] crate::anatomy::osim::OsimImportError),
     #[error("{origin}: the model is invalid: {source}")]
     InvalidModel { origin: String, source: ModelError },
     #[error("no built-in model named `{name}`; the built-in models are: {known}")]
@@ -127,6 +129,7 @@ impl Error {
         match self {
             Error::Model(LoadError::Io { source, .. })
             | Error::Mjcf(MjcfError::Io { source, .. })
+            | Error::OsimImport(crate::anatomy::osim::OsimImportError::Io { source, .. })
             | Error::Read { source, .. } => io_kind(source),
             Error::Recording(RecordingError::Io { source, .. }) => io_kind(source),
             // A motion name that is neither built in nor a file is a wrong name; a file that

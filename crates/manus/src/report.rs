@@ -557,10 +557,7 @@ pub fn builtin_models_text() -> String {
 pub fn loaded_model_info(loaded: &crate::LoadedModel) -> String {
     let mut s = model_info(&loaded.model, &loaded.origin);
     if !loaded.warnings.is_empty() {
-        let _ = writeln!(
-            s,
-            "\nImport notes (what the MJCF import left out or adjusted):"
-        );
+        let _ = writeln!(s, "\nImport notes (what the import left out or adjusted):");
         for w in &loaded.warnings {
             let _ = writeln!(s, "  - {w}");
         }

@@ -29,6 +29,8 @@ pub enum ModelSource {
         /// at 0 clipped into range.
         dofs: Option<Vec<String>>,
     },
+    /// An OpenSim 4 model file, imported (`anatomy::osim`).
+    Osim(PathBuf),
 }
 
 /// A loaded model: its spec (for surgery and path listings), the compiled model, where it came
@@ -103,6 +105,16 @@ impl ModelSource {
                 };
                 let import = import_file(path, &options)?;
                 let origin = format!("MJCF file {}", path.display());
+                let model =
+                    anatomy::compile(&import.spec).map_err(|source| Error::InvalidModel {
+                        origin: origin.clone(),
+                        source,
+                    })?;
+                (import.spec, model, origin, import.warnings)
+            }
+            ModelSource::Osim(path) => {
+                let import = anatomy::osim::import_file(path)?;
+                let origin = format!("OpenSim file {}", path.display());
                 let model =
                     anatomy::compile(&import.spec).map_err(|source| Error::InvalidModel {
                         origin: origin.clone(),

@@ -1,0 +1,709 @@
+//! Import of OpenSim 4 model files (`.osim`) into an [`AnatomySpec`]: the subset that maps onto
+//! manus's model, with a warning for everything left out or adjusted and an error naming the
+//! element for what cannot be imported.
+//!
+//! Read: `Ground`; `Body` (mass, mass_center, inertia about it: Ixx Iyy Izz Ixy Ixz Iyz) with its
+//! `WrapSphere` and `WrapCylinder`s; `WeldJoint`, `PinJoint` and `CustomJoint` (rotations whose
+//! function is a `LinearFunction` of one coordinate with slope +1 or -1, or `Constant` 0;
+//! constant translations) with `PhysicalOffsetFrame`s; coordinates (range, default value);
+//! muscles of every class with `max_isometric_force`, `optimal_fiber_length`,
+//! `tendon_slack_length`, `pennation_angle_at_optimal` (Thelen2003Muscle,
+//! Millard2012EquilibriumMuscle, DeGrooteFregly2016Muscle, Schutte1993Muscle_Deprecated, ...)
+//! with `PathPoint`s and `PathWrap`s; `Marker`s as sites.
+//!
+//! Where OpenSim and manus differ (docs/opensim.md): manus wraps with MuJoCo's rule, one path
+//! segment per wrap. A `PathWrap` limited to two consecutive points (as manus exports them)
+//! wraps that segment; one over the whole path wraps the first segment that leaves the wrap
+//! object's body (a warning says which). A wrap object's quadrant becomes a side site two radii
+//! out along that axis. `WrapEllipsoid` and `WrapTorus` are left out (the paths over them go
+//! straight), with a warning naming them. Not imported, with an error naming the element:
+//! other joint types, rotations that are not +-1 x one coordinate (coupled coordinates, splines),
+//! coordinate-coupling constraints, `ConditionalPathPoint` and `MovingPathPoint`, OpenSim 3 files.
+//! Other forces (coordinate actuators, expression forces, ligaments) are left out with a warning.
+
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+
+use crate::spec::{
+    AnatomySpec, BodySpec, Inertial, JointSpec, MuscleSpec, PathElement, Shape, SiteSpec,
+    SurfaceSpec,
+};
+
+/// An imported OpenSim model and what the import left out or adjusted.
+#[derive(Debug, Clone)]
+pub struct OsimImport {
+    pub spec: AnatomySpec,
+    pub warnings: Vec<String>,
+}
+
+/// Why an .osim file could not be imported.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OsimImportError {
+    #[error("cannot read OpenSim file {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: XML error: {message}", path.display())]
+    Xml { path: PathBuf, message: String },
+    #[error("{}:{line}: <{element} name=\"{name}\">: {message}", path.display())]
+    Element {
+        path: PathBuf,
+        line: u32,
+        element: String,
+        name: String,
+        message: String,
+    },
+}
+
+type Node<'a> = roxmltree::Node<'a, 'a>;
+
+fn child<'a>(n: Node<'a>, tag: &str) -> Option<Node<'a>> {
+    n.children().find(|c| c.has_tag_name(tag))
+}
+
+fn text<'a>(n: Node<'a>, tag: &str) -> Option<&'a str> {
+    child(n, tag).and_then(|c| c.text()).map(str::trim)
+}
+
+/// Every element with tag `tag` under `n`'s `<objects>` lists, in order.
+fn objects<'a>(n: Node<'a>) -> impl Iterator<Item = Node<'a>> {
+    child(n, "objects")
+        .into_iter()
+        .flat_map(|o| o.children().filter(|c| c.is_element()))
+}
+
+struct Reader<'a> {
+    path: &'a Path,
+    doc: &'a roxmltree::Document<'a>,
+}
+
+impl Reader<'_> {
+    fn err(&self, n: Node<'_>, message: impl Into<String>) -> OsimImportError {
+        OsimImportError::Element {
+            path: self.path.to_path_buf(),
+            line: self.doc.text_pos_at(n.range().start).row,
+            element: n.tag_name().name().to_string(),
+            name: n.attribute("name").unwrap_or("").to_string(),
+            message: message.into(),
+        }
+    }
+
+    fn numbers<const N: usize>(
+        &self,
+        n: Node<'_>,
+        tag: &str,
+    ) -> Result<Option<[f64; N]>, OsimImportError> {
+        let Some(t) = text(n, tag) else {
+            return Ok(None);
+        };
+        let v: Vec<f64> = t
+            .split_whitespace()
+            .map(|x| x.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| self.err(n, format!("<{tag}> `{t}` is not {N} number(s)")))?;
+        if v.len() != N || v.iter().any(|x| !x.is_finite()) {
+            return Err(self.err(n, format!("<{tag}> `{t}` is not {N} finite number(s)")));
+        }
+        let mut out = [0.0; N];
+        out.copy_from_slice(&v);
+        Ok(Some(out))
+    }
+
+    fn number(&self, n: Node<'_>, tag: &str) -> Result<Option<f64>, OsimImportError> {
+        Ok(self.numbers::<1>(n, tag)?.map(|[v]| v))
+    }
+}
+
+/// Body-fixed X-Y-Z Euler angles (OpenSim's orientation) as a rotation.
+fn from_euler(e: [f64; 3]) -> Rotation3<f64> {
+    Rotation3::from_axis_angle(&Vector3::x_axis(), e[0])
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), e[1])
+        * Rotation3::from_axis_angle(&Vector3::z_axis(), e[2])
+}
+
+fn quat_array(r: &Rotation3<f64>) -> [f64; 4] {
+    let q = UnitQuaternion::from_rotation_matrix(r);
+    [q.w, q.i, q.j, q.k]
+}
+
+/// The body a frame path names ("/bodyset/x", "/ground", "../x"): its last component.
+fn body_of(path: &str) -> String {
+    path.trim_end_matches('/')
+        .rsplit('/')
+        .next()
+        .unwrap_or("")
+        .to_string()
+}
+
+/// A frame fixed on a body: the body and the frame's pose in it.
+#[derive(Clone)]
+struct Frame {
+    body: String,
+    rot: Rotation3<f64>,
+    pos: Vector3<f64>,
+}
+
+/// Imports the OpenSim model at `path`.
+pub fn import_file(path: &Path) -> Result<OsimImport, OsimImportError> {
+    let source = std::fs::read_to_string(path).map_err(|source| OsimImportError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    import_str(&source, path)
+}
+
+/// Imports OpenSim model text (`path` names it in messages).
+pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportError> {
+    let doc = roxmltree::Document::parse(source).map_err(|e| OsimImportError::Xml {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let r = Reader { path, doc: &doc };
+    let root = doc.root_element();
+    let model = if root.has_tag_name("OpenSimDocument") {
+        child(root, "Model").ok_or_else(|| r.err(root, "has no <Model>"))?
+    } else {
+        return Err(r.err(root, "not an OpenSim model file (no <OpenSimDocument>)"));
+    };
+    let version: u32 = root
+        .attribute("Version")
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    if version < 40000 {
+        return Err(r.err(
+            root,
+            format!("OpenSim file version {version}: only OpenSim 4 files are read (open and save it in OpenSim 4 first)"),
+        ));
+    }
+    let mut warnings = Vec::new();
+    let name = model.attribute("name").unwrap_or("osim").to_string();
+
+    let ground = child(model, "Ground")
+        .and_then(|g| g.attribute("name"))
+        .unwrap_or("ground")
+        .to_string();
+    let mut bodies: Vec<BodySpec> = vec![BodySpec {
+        name: ground.clone(),
+        parent: None,
+        pos: [0.0; 3],
+        quat: [1.0, 0.0, 0.0, 0.0],
+        inertial: None,
+    }];
+    let mut surfaces: Vec<SurfaceSpec> = Vec::new();
+    let mut sites: Vec<SiteSpec> = Vec::new();
+    // Wrap object -> its quadrant (side site name), for PathWraps.
+    let mut side_of: HashMap<String, Option<String>> = HashMap::new();
+    let mut inertials: HashMap<String, Option<Inertial>> = HashMap::new();
+    let mut known_bodies: HashSet<String> = HashSet::from([ground.clone()]);
+
+    // Bodies (placed by their joints below) and their wrap objects.
+    if let Some(set) = child(model, "BodySet") {
+        for b in objects(set).filter(|b| b.has_tag_name("Body")) {
+            let bname = b
+                .attribute("name")
+                .ok_or_else(|| r.err(b, "a Body needs a name"))?
+                .to_string();
+            let mass = r.number(b, "mass")?.unwrap_or(0.0);
+            if mass < 0.0 {
+                return Err(r.err(b, format!("mass {mass} is negative")));
+            }
+            let com = r.numbers::<3>(b, "mass_center")?.unwrap_or([0.0; 3]);
+            let i = r.numbers::<6>(b, "inertia")?.unwrap_or([0.0; 6]);
+            let inertial = (mass > 0.0).then(|| Inertial::Full {
+                mass,
+                com,
+                inertia: [[i[0], i[3], i[4]], [i[3], i[1], i[5]], [i[4], i[5], i[2]]],
+            });
+            inertials.insert(bname.clone(), inertial);
+            known_bodies.insert(bname.clone());
+            if let Some(ws) = child(b, "WrapObjectSet") {
+                for w in objects(ws) {
+                    let wname = w.attribute("name").unwrap_or("").to_string();
+                    let rot =
+                        from_euler(r.numbers::<3>(w, "xyz_body_rotation")?.unwrap_or([0.0; 3]));
+                    let pos = r.numbers::<3>(w, "translation")?.unwrap_or([0.0; 3]);
+                    let radius = r.number(w, "radius")?;
+                    let shape = match w.tag_name().name() {
+                        "WrapSphere" => Shape::Sphere {
+                            radius: radius.ok_or_else(|| r.err(w, "needs <radius>"))?,
+                        },
+                        "WrapCylinder" => Shape::Cylinder {
+                            radius: radius.ok_or_else(|| r.err(w, "needs <radius>"))?,
+                            half_length: 0.5 * r.number(w, "length")?.unwrap_or(1.0),
+                        },
+                        other => {
+                            warnings.push(format!(
+                                "{other} `{wname}` on body `{bname}` is left out: manus wraps over spheres and cylinders; the paths over it go straight"
+                            ));
+                            continue;
+                        }
+                    };
+                    let quadrant = text(w, "quadrant").unwrap_or("all").to_ascii_lowercase();
+                    let side = match quadrant.as_str() {
+                        "all" | "" => None,
+                        q => {
+                            let (sign, axis) = match q.strip_prefix('-') {
+                                Some(a) => (-1.0, a),
+                                None => (1.0, q.trim_start_matches('+')),
+                            };
+                            let k = match axis {
+                                "x" => 0,
+                                "y" => 1,
+                                "z" => 2,
+                                _ => {
+                                    return Err(r.err(
+                                        w,
+                                        format!("quadrant `{q}` is not all, x, -x, y, -y, z or -z"),
+                                    ))
+                                }
+                            };
+                            let mut dir = Vector3::zeros();
+                            dir[k] = sign;
+                            let rad = match shape {
+                                Shape::Sphere { radius } | Shape::Cylinder { radius, .. } => radius,
+                            };
+                            let at = Vector3::from(pos) + rot * dir * (2.0 * rad);
+                            let site = format!("{wname}_quadrant_{q}");
+                            sites.push(SiteSpec {
+                                name: site.clone(),
+                                body: bname.clone(),
+                                pos: at.into(),
+                            });
+                            Some(site)
+                        }
+                    };
+                    side_of.insert(wname.clone(), side);
+                    surfaces.push(SurfaceSpec {
+                        name: wname,
+                        body: bname.clone(),
+                        pos,
+                        quat: quat_array(&rot),
+                        shape,
+                    });
+                }
+            }
+        }
+    }
+    if child(model, "ConstraintSet").is_some_and(|c| objects(c).next().is_some()) {
+        let c = objects(child(model, "ConstraintSet").unwrap_or(model))
+            .next()
+            .unwrap_or(model);
+        return Err(r.err(
+            c,
+            "constraints between coordinates (coupled coordinates) are not supported: manus's DoF are independent hinges",
+        ));
+    }
+
+    // Joints: each places its child body in its parent and gives it its hinges.
+    let mut joints: Vec<JointSpec> = Vec::new();
+    let mut placed: HashSet<String> = HashSet::from([ground.clone()]);
+    let mut coordinate_seen: HashSet<String> = HashSet::new();
+    let mut body_specs: Vec<BodySpec> = Vec::new();
+    if let Some(set) = child(model, "JointSet") {
+        for j in objects(set) {
+            let kind = j.tag_name().name();
+            if !["WeldJoint", "PinJoint", "CustomJoint"].contains(&kind) {
+                return Err(r.err(
+                    j,
+                    format!("{kind} is not supported (WeldJoint, PinJoint and CustomJoint are)"),
+                ));
+            }
+            // The joint's own offset frames.
+            let mut frames: HashMap<String, Frame> = HashMap::new();
+            if let Some(fs) = child(j, "frames") {
+                for f in fs
+                    .children()
+                    .filter(|f| f.has_tag_name("PhysicalOffsetFrame"))
+                {
+                    let fname = f.attribute("name").unwrap_or("").to_string();
+                    let parent = text(f, "socket_parent").unwrap_or("");
+                    frames.insert(
+                        fname,
+                        Frame {
+                            body: body_of(parent),
+                            rot: from_euler(r.numbers::<3>(f, "orientation")?.unwrap_or([0.0; 3])),
+                            pos: Vector3::from(
+                                r.numbers::<3>(f, "translation")?.unwrap_or([0.0; 3]),
+                            ),
+                        },
+                    );
+                }
+            }
+            let frame = |socket: &str| -> Result<Frame, OsimImportError> {
+                let target =
+                    text(j, socket).ok_or_else(|| r.err(j, format!("needs <{socket}>")))?;
+                let fname = body_of(target);
+                Ok(match frames.get(&fname) {
+                    Some(f) => f.clone(),
+                    None => Frame {
+                        body: fname,
+                        rot: Rotation3::identity(),
+                        pos: Vector3::zeros(),
+                    },
+                })
+            };
+            let (p, c) = (frame("socket_parent_frame")?, frame("socket_child_frame")?);
+            for f in [&p, &c] {
+                if !known_bodies.contains(&f.body) {
+                    return Err(r.err(
+                        j,
+                        format!(
+                            "its frame is on `{}`, which is not a body of the model",
+                            f.body
+                        ),
+                    ));
+                }
+            }
+            if placed.contains(&c.body) {
+                return Err(r.err(
+                    j,
+                    format!(
+                        "body `{}` already has a joint (closed loops are not supported)",
+                        c.body
+                    ),
+                ));
+            }
+            // The hinges: (axis in the joint frame, coordinate, slope, offset).
+            let mut hinges: Vec<(Vector3<f64>, Node<'_>, f64, f64)> = Vec::new();
+            let mut shift = Vector3::zeros();
+            let coordinates: HashMap<String, Node<'_>> = child(j, "coordinates")
+                .into_iter()
+                .flat_map(|cs| cs.children().filter(|c| c.has_tag_name("Coordinate")))
+                .map(|c| (c.attribute("name").unwrap_or("").to_string(), c))
+                .collect();
+            match kind {
+                "PinJoint" => {
+                    let coord = coordinates
+                        .values()
+                        .next()
+                        .copied()
+                        .ok_or_else(|| r.err(j, "a PinJoint needs its coordinate"))?;
+                    hinges.push((Vector3::z(), coord, 1.0, 0.0));
+                }
+                "CustomJoint" => {
+                    let st = child(j, "SpatialTransform")
+                        .ok_or_else(|| r.err(j, "needs <SpatialTransform>"))?;
+                    for ax in st.children().filter(|a| a.has_tag_name("TransformAxis")) {
+                        let aname = ax.attribute("name").unwrap_or("");
+                        let axis =
+                            Vector3::from(r.numbers::<3>(ax, "axis")?.unwrap_or([1.0, 0.0, 0.0]));
+                        let coords: Vec<&str> = text(ax, "coordinates")
+                            .unwrap_or("")
+                            .split_whitespace()
+                            .collect();
+                        let func = ax.children().find(|f| {
+                            f.is_element()
+                                && !f.has_tag_name("coordinates")
+                                && !f.has_tag_name("axis")
+                        });
+                        let func = match func {
+                            Some(f) if f.has_tag_name("function") => {
+                                f.children().find(|x| x.is_element())
+                            }
+                            other => other,
+                        };
+                        let (kind_f, value) = match func {
+                            None => ("Constant", 0.0),
+                            Some(f) if f.has_tag_name("Constant") => {
+                                ("Constant", r.number(f, "value")?.unwrap_or(0.0))
+                            }
+                            Some(f) if f.has_tag_name("LinearFunction") => ("LinearFunction", 0.0),
+                            Some(f) => {
+                                return Err(r.err(j, format!("{aname}: a {} of the coordinates is not supported (only LinearFunction with slope +-1 and Constant)", f.tag_name().name())));
+                            }
+                        };
+                        let translation = aname.starts_with("translation");
+                        match (kind_f, coords.as_slice()) {
+                            ("Constant", _) if translation => shift += axis * value,
+                            ("Constant", _) if value.abs() < 1e-15 => {}
+                            ("Constant", _) => {
+                                return Err(r.err(j, format!("{aname}: a constant rotation of {value} rad is not supported")));
+                            }
+                            ("LinearFunction", [coord]) if !translation => {
+                                let f = func.unwrap_or(ax);
+                                let coeffs: Vec<f64> = text(f, "coefficients")
+                                    .unwrap_or("1 0")
+                                    .split_whitespace()
+                                    .filter_map(|x| x.parse().ok())
+                                    .collect();
+                                let (slope, offset) = (
+                                    coeffs.first().copied().unwrap_or(1.0),
+                                    coeffs.get(1).copied().unwrap_or(0.0),
+                                );
+                                if (slope.abs() - 1.0).abs() > 1e-12 {
+                                    return Err(r.err(j, format!("{aname}: slope {slope} of `{coord}` is not supported (only +1 or -1: one coordinate, one hinge)")));
+                                }
+                                let c = coordinates.get(*coord).copied().ok_or_else(|| {
+                                    r.err(j, format!("{aname} uses coordinate `{coord}`, which is another joint's (coupled coordinates are not supported)"))
+                                })?;
+                                hinges.push((axis, c, slope, offset));
+                            }
+                            _ => {
+                                return Err(r.err(j, format!("{aname}: {} of {:?} is not supported (translations must be constant; a rotation one coordinate)", kind_f, coords)));
+                            }
+                        }
+                    }
+                }
+                _ => {}
+            }
+            // The body's pose in its parent at zero angles: X_AB = X_AP (shift) X_CB.
+            let rot_ab = p.rot * c.rot.inverse();
+            let pos_ab = p.pos + p.rot * shift - rot_ab * c.pos;
+            body_specs.push(BodySpec {
+                name: c.body.clone(),
+                parent: Some(p.body.clone()),
+                pos: pos_ab.into(),
+                quat: quat_array(&rot_ab),
+                inertial: inertials.get(&c.body).cloned().flatten(),
+            });
+            placed.insert(c.body.clone());
+            for (axis, coord, slope, offset) in hinges {
+                let cname = coord.attribute("name").unwrap_or("").to_string();
+                if !coordinate_seen.insert(cname.clone()) {
+                    return Err(r.err(
+                        coord,
+                        "the coordinate drives two hinges (coupled coordinates are not supported)",
+                    ));
+                }
+                let range = r
+                    .numbers::<2>(coord, "range")?
+                    .unwrap_or([-std::f64::consts::PI, std::f64::consts::PI]);
+                if text(coord, "locked") == Some("true") {
+                    warnings.push(format!(
+                        "coordinate `{cname}` is locked in OpenSim; imported as a free DoF"
+                    ));
+                }
+                // angle = slope q + offset = slope (q - reference), about slope x axis.
+                let reference = -offset * slope;
+                let axis_b = c.rot * (axis * slope);
+                joints.push(JointSpec {
+                    name: cname,
+                    body: c.body.clone(),
+                    axis: axis_b.into(),
+                    pos: c.pos.into(),
+                    range,
+                    damping: None,
+                    armature: None,
+                    reference: (reference != 0.0).then_some(reference),
+                    passive: None,
+                });
+            }
+        }
+    }
+    // Parents before children (manus's body order).
+    let mut ordered: Vec<BodySpec> = Vec::new();
+    let mut done: HashSet<String> = HashSet::from([ground.clone()]);
+    while ordered.len() < body_specs.len() {
+        let before = ordered.len();
+        for b in &body_specs {
+            if !done.contains(&b.name) && b.parent.as_ref().is_some_and(|p| done.contains(p)) {
+                done.insert(b.name.clone());
+                ordered.push(b.clone());
+            }
+        }
+        if ordered.len() == before {
+            let lost: Vec<&str> = body_specs
+                .iter()
+                .filter(|b| !done.contains(&b.name))
+                .map(|b| b.name.as_str())
+                .collect();
+            return Err(r.err(
+                model,
+                format!(
+                    "bodies {} are not connected to ground by joints",
+                    lost.join(", ")
+                ),
+            ));
+        }
+    }
+    for b in known_bodies.iter().filter(|b| !placed.contains(*b)) {
+        warnings.push(format!("body `{b}` has no joint: left out"));
+    }
+    bodies.extend(ordered);
+    let bodies_parent: HashMap<String, String> = bodies
+        .iter()
+        .filter_map(|b| b.parent.clone().map(|p| (b.name.clone(), p)))
+        .collect();
+
+    // Markers.
+    if let Some(set) = child(model, "MarkerSet") {
+        for m in objects(set).filter(|m| m.has_tag_name("Marker")) {
+            let body = body_of(text(m, "socket_parent_frame").unwrap_or(""));
+            if !placed.contains(&body) {
+                return Err(r.err(m, format!("is on `{body}`, which is not a placed body")));
+            }
+            sites.push(SiteSpec {
+                name: m.attribute("name").unwrap_or("").to_string(),
+                body,
+                pos: r.numbers::<3>(m, "location")?.unwrap_or([0.0; 3]),
+            });
+        }
+    }
+
+    // Muscles (anything with a GeometryPath and a max_isometric_force).
+    let mut muscles = Vec::new();
+    let mut left_out: Vec<String> = Vec::new();
+    if let Some(set) = child(model, "ForceSet") {
+        for f in objects(set) {
+            let fname = f.attribute("name").unwrap_or("").to_string();
+            let (Some(gp), Some(fmax)) = (
+                child(f, "GeometryPath"),
+                r.number(f, "max_isometric_force")?,
+            ) else {
+                left_out.push(format!("{} `{fname}`", f.tag_name().name()));
+                continue;
+            };
+            let l0 = r
+                .number(f, "optimal_fiber_length")?
+                .ok_or_else(|| r.err(f, "needs <optimal_fiber_length>"))?;
+            let lts = r
+                .number(f, "tendon_slack_length")?
+                .ok_or_else(|| r.err(f, "needs <tendon_slack_length>"))?;
+            let pennation = r.number(f, "pennation_angle_at_optimal")?.unwrap_or(0.0);
+            let mut points: Vec<String> = Vec::new();
+            if let Some(pps) = child(gp, "PathPointSet") {
+                for p in objects(pps) {
+                    if !p.has_tag_name("PathPoint") {
+                        return Err(r.err(p, format!("{} is not supported (path points that move or switch with a coordinate)", p.tag_name().name())));
+                    }
+                    let body = body_of(text(p, "socket_parent_frame").unwrap_or(""));
+                    if !placed.contains(&body) {
+                        return Err(r.err(
+                            p,
+                            format!("is on `{body}`, which is not a body of the model"),
+                        ));
+                    }
+                    // The point's own name, unless another path point or marker has it.
+                    let point = p.attribute("name").unwrap_or("");
+                    let site = if sites.iter().any(|s| s.name == point) || point.is_empty() {
+                        format!("{fname}-{point}")
+                    } else {
+                        point.to_string()
+                    };
+                    sites.push(SiteSpec {
+                        name: site.clone(),
+                        body,
+                        pos: r.numbers::<3>(p, "location")?.unwrap_or([0.0; 3]),
+                    });
+                    points.push(site);
+                }
+            }
+            if points.len() < 2 {
+                return Err(r.err(f, "a muscle path needs at least two path points"));
+            }
+            // Wraps: on a segment (range a..a+1), or over the whole path on the first segment
+            // that leaves the wrap object's body.
+            let body_of_site: HashMap<&str, &str> = sites
+                .iter()
+                .map(|s| (s.name.as_str(), s.body.as_str()))
+                .collect();
+            let mut wrap_at: Vec<Vec<(String, Option<String>)>> = vec![Vec::new(); points.len()];
+            if let Some(ws) = child(gp, "PathWrapSet") {
+                for w in objects(ws) {
+                    let object = text(w, "wrap_object").unwrap_or("").to_string();
+                    let Some(side) = side_of.get(&object) else {
+                        warnings.push(format!("{fname}: wrap over `{object}` left out (not a sphere or cylinder of the model)"));
+                        continue;
+                    };
+                    let [a, b] = r.numbers::<2>(w, "range")?.unwrap_or([-1.0, -1.0]);
+                    let segment = if a >= 1.0 && b == a + 1.0 && (b as usize) <= points.len() {
+                        a as usize - 1
+                    } else {
+                        // The segment that crosses the joint distal of the wrap object's body
+                        // (from its body to a child), else the first that leaves its body.
+                        let home = surfaces
+                            .iter()
+                            .find(|s| s.name == object)
+                            .map(|s| s.body.clone())
+                            .unwrap_or_default();
+                        let parent_of = |b: &str| bodies_parent.get(b).cloned().unwrap_or_default();
+                        let ends = |k: usize| {
+                            (
+                                body_of_site[points[k].as_str()],
+                                body_of_site[points[k + 1].as_str()],
+                            )
+                        };
+                        let k = (0..points.len() - 1)
+                            .find(|&k| {
+                                let (x, y) = ends(k);
+                                (x == home && parent_of(y) == home)
+                                    || (y == home && parent_of(x) == home)
+                            })
+                            .or_else(|| {
+                                (0..points.len() - 1).find(|&k| {
+                                    let (x, y) = ends(k);
+                                    x != y && (x == home || y == home)
+                                })
+                            })
+                            .unwrap_or(points.len() - 2);
+                        warnings.push(format!(
+                            "{fname}: wrap over `{object}` covers the whole path in OpenSim; manus wraps one segment: {} to {}",
+                            points[k], points[k + 1]
+                        ));
+                        k
+                    };
+                    wrap_at[segment].push((object, side.clone()));
+                }
+            }
+            let mut path = Vec::new();
+            for (k, p) in points.iter().enumerate() {
+                path.push(PathElement::Site(p.clone()));
+                for (surface, side) in wrap_at[k].iter().take(1) {
+                    path.push(PathElement::Wrap {
+                        surface: surface.clone(),
+                        side: side.clone(),
+                    });
+                }
+                if wrap_at[k].len() > 1 {
+                    warnings.push(format!(
+                        "{fname}: more than one wrap on the segment after {p}: the first kept"
+                    ));
+                }
+            }
+            muscles.push(MuscleSpec {
+                name: fname,
+                f_max: fmax,
+                optimal_fiber_length: l0,
+                tendon_slack_length: lts,
+                pennation,
+                ia: 1.0,
+                path,
+                slips: Vec::new(),
+                source: format!(
+                    "OpenSim model `{name}` ({}), {}",
+                    r.path.file_name().map_or_else(
+                        || r.path.display().to_string(),
+                        |n| n.to_string_lossy().into_owned()
+                    ),
+                    f.tag_name().name()
+                ),
+            });
+        }
+    }
+    if !left_out.is_empty() {
+        warnings.push(format!(
+            "forces left out (not muscles with a path): {}",
+            left_out.join(", ")
+        ));
+    }
+    if !muscles.is_empty() {
+        warnings.push("muscles get Walter's ia = 1 (not in OpenSim files) and manus's Hill model with a rigid tendon".into());
+    }
+    Ok(OsimImport {
+        spec: AnatomySpec {
+            name,
+            description: format!("imported from the OpenSim model {}", path.display()),
+            bodies,
+            joints,
+            sites,
+            surfaces,
+            muscles,
+            operations: Vec::new(),
+        },
+        warnings,
+    })
+}

@@ -1,0 +1,231 @@
+//! OpenSim files: hand38 exported and imported back keeps its skeleton, inertias, paths and
+//! muscles (`manus::osim::export`, `anatomy::osim::import_str`); arm26 (OpenSim's own test
+//! model, fixtures/opensim/) imports with its wraps; bad files are errors naming the element;
+//! random edits of a valid file never panic the importer.
+
+use std::path::Path;
+
+use manus::anatomy::{compile, osim::import_str, Model};
+use manus::kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
+
+fn seeded_postures(model: &Model, n: usize, mut seed: u64) -> Vec<Vec<f64>> {
+    (0..n)
+        .map(|_| {
+            model
+                .joint_range()
+                .iter()
+                .map(|[lo, hi]| {
+                    seed = seed
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// `q` of `from` in the DoF order of `to` (by name).
+fn reorder(from: &Model, to: &Model, q: &[f64]) -> Vec<f64> {
+    to.joint_name()
+        .iter()
+        .map(|n| q[from.joint_id(n).expect("same DoF").index()])
+        .collect()
+}
+
+#[test]
+fn hand38_round_trips_through_an_osim_file() {
+    let original = manus::anatomy::default_model();
+    let export = manus::osim::export(&original).unwrap();
+    let import = import_str(&export.xml, Path::new("hand38.osim")).unwrap();
+    let back = compile(&import.spec).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(back.n_dof(), original.n_dof());
+    assert_eq!(back.n_muscles(), original.n_branches());
+
+    // Inverse dynamics on open-close: the same skeleton and inertias.
+    let t = manus::motions::load("open-close", &original, Default::default()).unwrap();
+    let g = nalgebra::Vector3::new(0.0, 0.0, -9.81);
+    let (mut ka, mut kb) = (KinematicsData::new(&original), KinematicsData::new(&back));
+    let (mut da, mut db) = (DynamicsData::new(&original), DynamicsData::new(&back));
+    let mut worst_id = 0.0f64;
+    for f in 0..t.n_frames() {
+        let q = reorder(&original, &back, &t.q[f]);
+        let (qd, qdd) = (
+            reorder(&original, &back, &t.qd[f]),
+            reorder(&original, &back, &t.qdd[f]),
+        );
+        forward(&original, &mut ka, &t.q[f]).unwrap();
+        forward(&back, &mut kb, &q).unwrap();
+        inverse_dynamics(&original, &ka, &mut da, &t.qd[f], &t.qdd[f], &g, &[]).unwrap();
+        inverse_dynamics(&back, &kb, &mut db, &qd, &qdd, &g, &[]).unwrap();
+        let scale = da.torque().iter().fold(1e-9f64, |m, x| m.max(x.abs()));
+        for (j, name) in original.joint_name().iter().enumerate() {
+            let jb = back.joint_id(name).unwrap().index();
+            worst_id = worst_id.max((da.torque()[j] - db.torque()[jb]).abs() / scale);
+        }
+    }
+    assert!(worst_id < 1e-12, "inverse dynamics differs by {worst_id:e}");
+
+    // Paths: each imported muscle is one branch of hand38; the same length where the branch's
+    // wraps have no side sites (the quadrant -> side-site round trip changes which way some
+    // wrapped paths go, so those are compared only where no wrap is active: manus's wrap
+    // geometry is otherwise the same).
+    let branches: Vec<manus::anatomy::BranchId> = original.branch_ids().collect();
+    let branch_of: Vec<usize> = export
+        .names
+        .iter()
+        .map(|(osim, ..)| back.muscle_id(osim).unwrap().index())
+        .collect();
+    let mut worst = 0.0f64;
+    let mut compared = 0;
+    for q in seeded_postures(&original, 30, 99) {
+        forward(&original, &mut ka, &q).unwrap();
+        muscle_paths(&original, &mut ka);
+        forward(&back, &mut kb, &reorder(&original, &back, &q)).unwrap();
+        muscle_paths(&back, &mut kb);
+        for (k, &m) in branch_of.iter().enumerate() {
+            let k = branches[k];
+            let sided = original
+                .branch_path(k)
+                .iter()
+                .any(|n| matches!(n, manus::anatomy::PathNode::Wrap { side: Some(_), .. }));
+            if sided {
+                continue;
+            }
+            let d = (ka.branch_length()[k.index()] - kb.muscle_length()[m]).abs();
+            worst = worst.max(d);
+            compared += 1;
+        }
+    }
+    assert!(compared > 300, "{compared}");
+    assert!(worst < 1e-12, "lengths differ by {worst:e} m");
+    // Parameters: f_max split by the shares, the rest as they were.
+    for (osim, manus_name, _, share) in &export.names {
+        let (a, b) = (
+            original.muscle_id(manus_name).unwrap().index(),
+            back.muscle_id(osim).unwrap().index(),
+        );
+        assert!((back.muscle_f_max()[b] - original.muscle_f_max()[a] * share).abs() < 1e-9);
+        assert_eq!(
+            back.muscle_tendon_slack_length()[b],
+            original.muscle_tendon_slack_length()[a]
+        );
+    }
+}
+
+#[test]
+fn arm26_imports_with_its_elbow_wrap_on_the_segment_that_crosses_the_elbow() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/opensim/arm26.osim");
+    let import = manus::anatomy::osim::import_file(&path).unwrap();
+    let model = compile(&import.spec).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(model.n_dof(), 2);
+    assert_eq!(model.n_muscles(), 6);
+    let tri = &import.spec.muscles[0];
+    assert_eq!(tri.name, "TRIlong");
+    // The elbow cylinder TRI wraps TRIlong between its 4th (humerus) and 5th (ulna) points.
+    let wrap = tri
+        .path
+        .iter()
+        .position(
+            |e| matches!(e, manus::anatomy::PathElement::Wrap { surface, .. } if surface == "TRI"),
+        )
+        .unwrap();
+    assert_eq!(wrap, 4, "{:?}", tri.path);
+    assert!(import.warnings.iter().any(|w| w.contains("TRIlonghh")));
+}
+
+#[test]
+fn bad_files_are_errors_naming_the_element() {
+    let good = manus::osim::export(&manus::anatomy::default_model())
+        .unwrap()
+        .xml;
+    // (edits, what the error says; "" = still imports)
+    let cases: [(&[(&str, &str)], &str); 6] = [
+        (&[("<?xml", "not XML <<< <?xml")], "XML error"),
+        (
+            &[("<Model name=\"hand38\">", "<Model name=\"hand38\"><!-- -->")],
+            "",
+        ),
+        (
+            &[
+                (
+                    "<CustomJoint name=\"ulna_joint\">",
+                    "<BallJoint name=\"ulna_joint\">",
+                ),
+                ("</CustomJoint>", "</BallJoint>"),
+            ],
+            "BallJoint is not supported",
+        ),
+        (
+            &[("<mass>0</mass>", "<mass>NaN</mass>")],
+            "not 1 finite number",
+        ),
+        (
+            &[(
+                "/bodyset/ulna</socket_parent_frame><location>",
+                "/bodyset/nowhere</socket_parent_frame><location>",
+            )],
+            "`nowhere`",
+        ),
+        (
+            &[(
+                "OpenSimDocument Version=\"40600\"",
+                "OpenSimDocument Version=\"30000\"",
+            )],
+            "only OpenSim 4",
+        ),
+    ];
+    for (edits, says) in cases {
+        let mut text = good.clone();
+        for (from, to) in edits {
+            assert!(text.contains(from), "{from}");
+            text = text.replacen(from, to, 1);
+        }
+        let to = edits[0].1;
+        let result = import_str(&text, Path::new("bad.osim"));
+        if says.is_empty() {
+            assert!(result.is_ok());
+            continue;
+        }
+        let err = result.err().unwrap_or_else(|| panic!("{to}: accepted"));
+        assert!(err.to_string().contains(says), "{to}: {err}");
+        assert!(err.to_string().contains("bad.osim"), "{err}");
+    }
+}
+
+#[test]
+fn random_edits_of_a_valid_file_never_panic_the_importer() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/opensim/arm26.osim");
+    let good = std::fs::read_to_string(path).unwrap();
+    let bytes = good.as_bytes();
+    let mut seed = 0x0515_u64;
+    let mut next = |n: usize| {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 33) as usize % n.max(1)
+    };
+    let pieces: [&[u8]; 8] = [b"nan", b"-1", b"<", b">", b"\"", b"1e400", b"</Body>", b" "];
+    for _ in 0..400 {
+        let mut text = bytes.to_vec();
+        for _ in 0..1 + next(4) {
+            let at = next(text.len());
+            match next(3) {
+                0 => {
+                    let end = (at + next(40)).min(text.len());
+                    text.drain(at..end);
+                }
+                1 => {
+                    let p = pieces[next(pieces.len())];
+                    text.splice(at..at, p.iter().copied());
+                }
+                _ => text.truncate(at),
+            }
+        }
+        let text = String::from_utf8_lossy(&text);
+        if let Ok(import) = import_str(&text, Path::new("edited.osim")) {
+            // What imports either compiles or is an invalid model with named faults.
+            let _ = compile(&import.spec);
+        }
+    }
+}
