@@ -29,12 +29,13 @@ pub const CORPUS_MAX: usize = 64;
 const MAX_LEN: usize = 64 * 1024;
 
 /// The targets: name, what it runs.
-pub const TARGETS: [(&str, &str); 12] = [
+pub const TARGETS: [(&str, &str); 13] = [
     (
         "model",
         "a RON model: parse and compile (manus model check)",
     ),
     ("mjcf", "an MJCF file: import and compile (--mjcf)"),
+    ("osim", "an OpenSim 4 file: import and compile (--osim)"),
     (
         "motion",
         "a RON motion: parse and compile against hand38 (--motion FILE.ron)",
@@ -137,6 +138,7 @@ fn seeds(target: &str) -> Vec<Vec<u8>> {
         "stream" => vec![stream_seed()],
         "jobs" => vec![br#"(jobs: [(name: "a", motion: "pinch", operations: [Scale(muscle: "FDS2", factor: 1.2)], seed: Some(1)), (name: "b", model: Some("hand42"), motion: "open-close", config: (bounds: Fmax))])"#.to_vec()],
         "mjcf" => vec![MJCF_SEED.as_bytes().to_vec(), read("fixtures/mjcf/myoarm/myohand_manus.xml")],
+        "osim" => vec![read("fixtures/opensim/arm26.osim"), read("fixtures/bad-input/ball-joint.osim")],
         _ => Vec::new(),
     }
 }
@@ -245,6 +247,15 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
                     }),
             )
         }
+        "osim" => outcome(
+            anatomy::osim::import_str(&text(), std::path::Path::new("fuzz.osim"))
+                .map_err(|e| e.to_string())
+                .and_then(|i| {
+                    anatomy::compile(&i.spec)
+                        .map(|_| ())
+                        .map_err(|e| e.to_string())
+                }),
+        ),
         // As `manus simulate` uses a motion: compiled, then sampled frame by frame (here the
         // first, middle and last frames: a long motion is long to simulate, not a hang).
         "motion" => outcome(
