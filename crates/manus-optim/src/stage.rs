@@ -22,6 +22,14 @@ pub enum SolverKind {
     Clarabel,
 }
 
+/// Largest reserve [N m] of a frame that the fast path, when its Newton re-solve without
+/// reserves does not converge, solves again with a reserve cost [`RESOLVE_COST_FACTOR`] times
+/// higher: a trade-off's leftover is r = lambda / 2c, tenths of a mN m at the default cost.
+pub const EXACT_RESOLVE_BELOW: f64 = 1e-3;
+
+/// How much dearer reserves are in that re-solve.
+pub const RESOLVE_COST_FACTOR: f64 = 1e3;
+
 /// The solvers of one simulation, kept across frames (warm starts, clarabel's factorisation).
 #[derive(Debug)]
 pub struct StaticStage {
@@ -31,6 +39,10 @@ pub struct StaticStage {
     /// The same solver without reserves, for frames the reserves' cost left reserve on
     /// ([`DualSolver::solve_without_reserves`]).
     exact: DualSolver,
+    /// The same solver with dearer reserves, and its answer, for frames that need less
+    /// reserve than counts ([`EXACT_RESOLVE_BELOW`]); cold each time (no warm state to keep).
+    strict: DualSolver,
+    scratch: StaticSolution,
     /// The cubic and min/max criteria's solver (made by `new` when the criterion needs it).
     interior: Option<InteriorSolver>,
     /// Built on first use (the reference solver, or the fast solver's fallback).
@@ -48,6 +60,8 @@ impl StaticStage {
             criterion,
             fast: DualSolver::new(n_dof, n_muscles),
             exact: DualSolver::new(n_dof, n_muscles),
+            strict: DualSolver::new(n_dof, n_muscles),
+            scratch: StaticSolution::zeros(n_dof, n_muscles),
             interior: (criterion != Criterion::Quadratic)
                 .then(|| InteriorSolver::new(n_dof, n_muscles, criterion)),
             clarabel: None,
@@ -82,12 +96,28 @@ impl StaticStage {
             }
             (SolverKind::Fast, None) => {
                 self.fast.solve(p, out);
-                if matches!(out.status, Status::SolvedWithReserves { .. }) {
+                if let Status::SolvedWithReserves { torque, .. } = out.status {
                     // Reserve where the muscles may make the torques: the cost trade-off's
                     // (r = lambda / 2c), or a frame that really needs them. Without reserves
                     // the first gets its exact optimum; the second does not converge and
                     // keeps the reserves.
-                    self.exact.solve_without_reserves(p, out);
+                    let polished = self.exact.solve_without_reserves(p, out);
+                    // A frame that needs less reserve than counts as needing one (under
+                    // RESERVE_THRESHOLD: the "reachable" frames of diagnose_reserves) keeps
+                    // the cost trade-off's larger leftover r = lambda / 2c; with a cost
+                    // RESOLVE_COST_FACTOR times higher the leftover shrinks towards what the
+                    // frame needs. Kept when that is below the threshold.
+                    if !polished && torque.abs() < EXACT_RESOLVE_BELOW {
+                        if let Some(c) = p.reserve_cost {
+                            p.reserve_cost = Some(c * RESOLVE_COST_FACTOR);
+                            self.strict.reset();
+                            self.strict.solve(p, &mut self.scratch);
+                            p.reserve_cost = Some(c);
+                            if matches!(self.scratch.status, Status::Solved) {
+                                out.clone_from(&self.scratch);
+                            }
+                        }
+                    }
                 }
                 if matches!(out.status, Status::MaxIterations | Status::NumericalError) {
                     let c = self.clarabel.get_or_insert_with(|| {

@@ -82,39 +82,65 @@ fn get(addr: &str, path: &str) -> String {
 }
 
 impl Page {
-    /// Opens `url` in `browser` at 1200 x 800.
+    /// Opens `url` in `browser` at 1200 x 800. A browser that exits before it listens (seen
+    /// once in CI when two started at the same moment) is started again, up to three times;
+    /// the tests of one binary start their browsers one at a time.
     pub fn open(browser: &Path, url: &str) -> Page {
-        let profile = std::env::temp_dir().join(format!(
-            "manus-chromium-{}-{}",
-            std::process::id(),
-            url.len() ^ (Instant::now().elapsed().subsec_nanos() as usize)
-        ));
-        let mut child = Command::new(browser)
-            .args(FLAGS)
-            .args(["--remote-debugging-port=0", "--window-size=1200,800"])
-            .arg(format!("--user-data-dir={}", profile.display()))
-            .arg(url)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("chromium starts");
-        let mut err = BufReader::new(child.stderr.take().unwrap());
-        // "DevTools listening on ws://127.0.0.1:PORT/devtools/browser/..."
-        let devtools = loop {
-            let mut line = String::new();
-            assert!(
-                err.read_line(&mut line).unwrap() > 0,
-                "chromium ended without DevTools"
-            );
-            if let Some(rest) = line.split("ws://").nth(1) {
-                break rest.split('/').next().unwrap().to_string();
+        static STARTING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        static COUNT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let _one_at_a_time = STARTING.lock().unwrap_or_else(|e| e.into_inner());
+        let mut said = String::new();
+        for _attempt in 0..3 {
+            let profile = std::env::temp_dir().join(format!(
+                "manus-chromium-{}-{}",
+                std::process::id(),
+                COUNT.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+            ));
+            let mut child = Command::new(browser)
+                .args(FLAGS)
+                .args(["--remote-debugging-port=0", "--window-size=1200,800"])
+                .arg(format!("--user-data-dir={}", profile.display()))
+                .arg(url)
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("chromium starts");
+            let mut err = BufReader::new(child.stderr.take().unwrap());
+            // "DevTools listening on ws://127.0.0.1:PORT/devtools/browser/..."
+            let mut devtools = None;
+            loop {
+                let mut line = String::new();
+                if err.read_line(&mut line).unwrap_or(0) == 0 {
+                    break;
+                }
+                if let Some(rest) = line.split("ws://").nth(1) {
+                    devtools = Some(rest.split('/').next().unwrap().to_string());
+                    break;
+                }
+                said.push_str(&line);
             }
-        };
+            let Some(devtools) = devtools else {
+                let _ = child.kill();
+                let _ = child.wait();
+                let _ = std::fs::remove_dir_all(&profile);
+                continue;
+            };
+            return Page::attach(child, profile, err, &devtools);
+        }
+        panic!("chromium ended three times without DevTools; it said:\n{said}");
+    }
+
+    fn attach(
+        child: Child,
+        profile: PathBuf,
+        err: BufReader<std::process::ChildStderr>,
+        devtools: &str,
+    ) -> Page {
         std::thread::spawn(move || for _ in err.lines() {});
         let start = Instant::now();
         let ws_url = loop {
             let list: serde_json::Value =
-                serde_json::from_str(&get(&devtools, "/json/list")).unwrap_or_default();
+                serde_json::from_str(&get(devtools, "/json/list")).unwrap_or_default();
             let page = list.as_array().and_then(|l| {
                 l.iter().find(|t| {
                     t["type"] == "page" && t["url"].as_str().is_some_and(|u| u != "about:blank")
