@@ -46,43 +46,8 @@ pub enum Command {
         /// List the built-in procedures and exit.
         #[arg(long)]
         list: bool,
-        /// Donor muscle of a transfer stated on the command line.
-        #[arg(long, value_name = "MUSCLE", requires = "recipient")]
-        donor: Option<String>,
-        /// Recipient muscle: the donor follows its path to its insertion.
-        #[arg(long, value_name = "MUSCLE", requires = "donor")]
-        recipient: Option<String>,
-        /// The donor's last site kept (default: its last element at the body both insertions
-        /// descend from, e.g. the wrist).
-        #[arg(long, value_name = "SITE", requires = "donor")]
-        cut: Option<String>,
-        /// The recipient's site where the donor joins its path (default: its first element
-        /// distal of that body).
-        #[arg(long, value_name = "SITE", requires = "donor")]
-        join: Option<String>,
-        /// Existing sites the rerouted tendon passes through, in order (pulleys).
-        #[arg(
-            long,
-            value_name = "SITE,...",
-            value_delimiter = ',',
-            requires = "donor"
-        )]
-        via: Vec<String>,
-        /// Posture at which the donor is tensioned: `neutral` or DoF angles in degrees over
-        /// neutral, e.g. "flexion=-30".
-        #[arg(long, value_name = "neutral|NAME=DEG,...", requires = "donor")]
-        tension_posture: Option<String>,
-        /// Fibre strain the donor is tensioned to (0: optimal fibre length).
-        #[arg(long, default_value_t = 0.0, requires = "donor")]
-        tension_strain: f64,
-        /// Muscles the lesion disables (ruptured or paralysed).
-        #[arg(
-            long,
-            value_name = "MUSCLE,...",
-            value_delimiter = ',',
-            requires = "donor"
-        )]
-        disable: Vec<String>,
+        #[command(flatten)]
+        custom: CustomTransferArgs,
         /// The movement (default: the preset's).
         #[arg(long, value_name = "NAME|FILE")]
         motion: Option<String>,
@@ -277,6 +242,85 @@ pub enum MotionCommand {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+}
+
+/// A transfer stated on the command line (`manus transfer --donor M --recipient M ...`).
+#[derive(Debug, Args)]
+pub struct CustomTransferArgs {
+    /// Donor muscle of a transfer stated on the command line.
+    #[arg(long, value_name = "MUSCLE", requires = "recipient")]
+    pub donor: Option<String>,
+    /// Recipient muscle: the donor follows its path to its insertion.
+    #[arg(long, value_name = "MUSCLE", requires = "donor")]
+    pub recipient: Option<String>,
+    /// The donor's last site kept (default: its last element at the body both insertions
+    /// descend from, e.g. the wrist).
+    #[arg(long, value_name = "SITE", requires = "donor")]
+    pub cut: Option<String>,
+    /// The recipient's site where the donor joins its path (default: its first element
+    /// distal of that body).
+    #[arg(long, value_name = "SITE", requires = "donor")]
+    pub join: Option<String>,
+    /// Existing sites the rerouted tendon passes through, in order (pulleys).
+    #[arg(
+        long,
+        value_name = "SITE,...",
+        value_delimiter = ',',
+        requires = "donor"
+    )]
+    pub via: Vec<String>,
+    /// Posture at which the donor is tensioned: `neutral` or DoF angles in degrees over
+    /// neutral, e.g. "flexion=-30".
+    #[arg(long, value_name = "neutral|NAME=DEG,...", requires = "donor")]
+    pub tension_posture: Option<String>,
+    /// Fibre strain the donor is tensioned to (0: optimal fibre length).
+    #[arg(long, default_value_t = 0.0, requires = "donor")]
+    pub tension_strain: f64,
+    /// Muscles the lesion disables (ruptured or paralysed).
+    #[arg(
+        long,
+        value_name = "MUSCLE,...",
+        value_delimiter = ',',
+        requires = "donor"
+    )]
+    pub disable: Vec<String>,
+}
+
+impl CustomTransferArgs {
+    /// The procedure these options state, if `--donor` and `--recipient` are given (`motion` is
+    /// the movement it is judged on, which a custom transfer needs).
+    pub fn procedure(
+        &self,
+        motion: Option<&str>,
+    ) -> Result<Option<manus::surgery::CustomTransfer>, manus::Error> {
+        let (Some(donor), Some(recipient)) = (&self.donor, &self.recipient) else {
+            return Ok(None);
+        };
+        Ok(Some(manus::surgery::CustomTransfer {
+            donor: donor.clone(),
+            recipient: recipient.clone(),
+            cut: self.cut.clone(),
+            join: self.join.clone(),
+            via: self.via.clone(),
+            tension_posture: match self.tension_posture.as_deref() {
+                Some(text) => manus::posture::parse_degrees(text)
+                    .map_err(|e| manus::Error::invalid_value("--tension-posture", e.to_string()))?
+                    .into_iter()
+                    .collect(),
+                None => Default::default(),
+            },
+            tension_strain: self.tension_strain,
+            disable: self.disable.clone(),
+            motion: motion
+                .ok_or_else(|| {
+                    manus::Error::invalid_value(
+                        "--motion",
+                        "--donor/--recipient need --motion NAME|FILE",
+                    )
+                })?
+                .to_string(),
+        }))
+    }
 }
 
 /// A stream of postures: the model, the input's rate, the configuration and loads.

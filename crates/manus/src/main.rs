@@ -72,14 +72,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             source,
             preset,
             list,
-            donor,
-            recipient,
-            cut,
-            join,
-            via,
-            tension_posture,
-            tension_strain,
-            disable,
+            custom,
             motion,
             out,
             view,
@@ -89,31 +82,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 print!("{}", report::transfer_presets_text());
                 return Ok(());
             }
-            let custom = match (donor, recipient) {
-                (Some(donor), Some(recipient)) => Some(surgery::CustomTransfer {
-                    donor,
-                    recipient,
-                    cut,
-                    join,
-                    via,
-                    tension_posture: match tension_posture.as_deref() {
-                        Some(text) => posture::parse_degrees(text)
-                            .map_err(|e| Error::invalid_value("--tension-posture", e.to_string()))?
-                            .into_iter()
-                            .collect(),
-                        None => Default::default(),
-                    },
-                    tension_strain,
-                    disable,
-                    motion: motion.clone().ok_or_else(|| {
-                        Error::invalid_value(
-                            "--motion",
-                            "--donor/--recipient need --motion NAME|FILE",
-                        )
-                    })?,
-                }),
-                _ => None,
-            };
+            let custom = custom.procedure(motion.as_deref())?;
             let procedure = surgery::choose(preset.as_deref(), custom)?;
             let loaded = source.load()?;
             let models = surgery::models(&loaded.spec, &procedure)?;
