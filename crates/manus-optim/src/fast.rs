@@ -590,7 +590,7 @@ impl DualSolver {
 /// read or written. Column-major storage makes every inner product one of two contiguous column
 /// slices (the lower-triangle [`cholesky_factor`] strides across columns instead): about a third
 /// faster at n = 24. No allocation.
-pub(crate) fn cholesky_upper(a: &mut DMatrix<f64>) -> bool {
+pub fn cholesky_upper(a: &mut DMatrix<f64>) -> bool {
     let n = a.nrows();
     let s = a.as_mut_slice();
     for j in 0..n {
@@ -611,7 +611,7 @@ pub(crate) fn cholesky_upper(a: &mut DMatrix<f64>) -> bool {
 }
 
 /// Solves U^T U x = b in place, with U from [`cholesky_upper`].
-pub(crate) fn cholesky_upper_substitute(a: &DMatrix<f64>, b: &mut DVector<f64>) {
+pub fn cholesky_upper_substitute(a: &DMatrix<f64>, b: &mut DVector<f64>) {
     let n = a.nrows();
     let s = a.as_slice();
     let b = b.as_mut_slice();

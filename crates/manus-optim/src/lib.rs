@@ -52,6 +52,13 @@ pub use reach::{certificate_bound, reach, scaled_certificate_bound, Reach, Reach
 pub use reference::{solve_criterion as clarabel_solve_criterion, ClarabelSolver};
 pub use stage::{SolverKind, StaticStage};
 
+/// The dense factorisation the solvers share (the n_dof x n_dof Schur complements), public for
+/// the `cholesky` benchmark that measures it against faer's.
+#[doc(hidden)]
+pub mod dense {
+    pub use crate::fast::{cholesky_upper, cholesky_upper_substitute};
+}
+
 use nalgebra::{DMatrix, DVector};
 
 /// A problem whose inputs are inconsistent or not finite.
