@@ -141,36 +141,7 @@ def main(directory):
         print(f"  {name:32s} {n:8d}  {dl:15.2e}  {da:12.2e}  {'; '.join(sorted(why)):16s}  {', '.join(surfaces)}")
 
     # 4. Inverse dynamics, every force off (manus's torques are the net joint torques).
-    for i in range(model.getForceSet().getSize()):
-        model.getForceSet().get(i).set_appliesForce(False)
-    model.setGravity(osim.Vec3(*ref["id"]["gravity"]))
-    state = model.initSystem()
-    # The mobility index of each coordinate (OpenSim's generalized forces are in that order).
-    index = {}
-    for n in names:
-        for m in names:
-            coord[m] = model.getCoordinateSet().get(m)
-            coord[m].setSpeedValue(state, 0.0)
-        coord[n].setSpeedValue(state, 1.0)
-        u = state.getU()
-        index[n] = max(range(u.size()), key=lambda i: abs(u.get(i)))
-    solver = osim.InverseDynamicsSolver(model)
-    worst_id = 0.0
-    idd = ref["id"]
-    for f in range(len(idd["q"])):
-        for j, n in enumerate(ref["dofs"]):
-            coord[n].setValue(state, idd["q"][f][j], False)
-            coord[n].setSpeedValue(state, idd["qd"][f][j])
-        model.assemble(state)
-        model.realizeVelocity(state)
-        udot = osim.Vector(state.getNU(), 0.0)
-        for j, n in enumerate(ref["dofs"]):
-            udot.set(index[n], idd["qdd"][f][j])
-        tau = solver.solve(state, udot)
-        want = idd["torque"][f]
-        scale = max(max(abs(x) for x in want), 1e-9)
-        for j, n in enumerate(ref["dofs"]):
-            worst_id = max(worst_id, abs(tau.get(index[n]) - want[j]) / scale)
+    worst_id, idd = inverse_dynamics_gap(osim, model, ref)
     print(f"inverse dynamics: {len(idd['q'])} frames of open-close, largest difference "
           f"{worst_id:.2e} of the frame's largest torque (tolerance {TOL_ID:g})")
     if worst_id > TOL_ID:
@@ -187,6 +158,41 @@ def main(directory):
         return 1
     print("all checks hold")
     return 0
+
+
+def inverse_dynamics_gap(osim, model, ref):
+    """OpenSim's inverse dynamics of ref["id"] (every force off) against manus's torques: the
+    largest difference relative to each frame's largest torque, and the trajectory."""
+    for i in range(model.getForceSet().getSize()):
+        model.getForceSet().get(i).set_appliesForce(False)
+    model.setGravity(osim.Vec3(*ref["id"]["gravity"]))
+    state = model.initSystem()
+    coord = {n: model.getCoordinateSet().get(n) for n in ref["dofs"]}
+    # The mobility index of each coordinate (OpenSim's generalized forces are in that order).
+    index = {}
+    for n in ref["dofs"]:
+        for m in ref["dofs"]:
+            coord[m].setSpeedValue(state, 0.0)
+        coord[n].setSpeedValue(state, 1.0)
+        u = state.getU()
+        index[n] = max(range(u.size()), key=lambda i: abs(u.get(i)))
+    solver = osim.InverseDynamicsSolver(model)
+    worst = 0.0
+    idd = ref["id"]
+    for f in range(len(idd["q"])):
+        for j, n in enumerate(ref["dofs"]):
+            coord[n].setValue(state, idd["q"][f][j], False)
+            coord[n].setSpeedValue(state, idd["qd"][f][j])
+        model.assemble(state)
+        model.realizeVelocity(state)
+        udot = osim.Vector(state.getNU(), 0.0)
+        for j, n in enumerate(ref["dofs"]):
+            udot.set(index[n], idd["qdd"][f][j])
+        tau = solver.solve(state, udot)
+        scale = max(max(abs(x) for x in idd["torque"][f]), 1e-9)
+        for j, n in enumerate(ref["dofs"]):
+            worst = max(worst, abs(tau.get(index[n]) - idd["torque"][f][j]) / scale)
+    return worst, idd
 
 
 def check_import(osim, d, failures):
@@ -224,34 +230,7 @@ def check_import(osim, d, failures):
         n, dl, da = wrapped[name]
         print(f"  {name:10s} wrapping at {n:2d} of {len(ref['postures'])} postures: length diff {dl:.2e} m, arm diff {da:.2e} m "
               f"(OpenSim's wrap objects and rules; manus: MuJoCo's, ellipsoids left out)")
-    # Inverse dynamics.
-    for i in range(model.getForceSet().getSize()):
-        model.getForceSet().get(i).set_appliesForce(False)
-    model.setGravity(osim.Vec3(*ref["id"]["gravity"]))
-    state = model.initSystem()
-    coord = {n: model.getCoordinateSet().get(n) for n in ref["dofs"]}
-    index = {}
-    for n in ref["dofs"]:
-        for m in ref["dofs"]:
-            coord[m].setSpeedValue(state, 0.0)
-        coord[n].setSpeedValue(state, 1.0)
-        u = state.getU()
-        index[n] = max(range(u.size()), key=lambda i: abs(u.get(i)))
-    solver = osim.InverseDynamicsSolver(model)
-    worst_id = 0.0
-    idd = ref["id"]
-    for f in range(len(idd["q"])):
-        for j, n in enumerate(ref["dofs"]):
-            coord[n].setValue(state, idd["q"][f][j], False)
-            coord[n].setSpeedValue(state, idd["qd"][f][j])
-        model.realizeVelocity(state)
-        udot = osim.Vector(state.getNU(), 0.0)
-        for j, n in enumerate(ref["dofs"]):
-            udot.set(index[n], idd["qdd"][f][j])
-        tau = solver.solve(state, udot)
-        scale = max(max(abs(x) for x in idd["torque"][f]), 1e-9)
-        for j, n in enumerate(ref["dofs"]):
-            worst_id = max(worst_id, abs(tau.get(index[n]) - idd["torque"][f][j]) / scale)
+    worst_id, idd = inverse_dynamics_gap(osim, model, ref)
     print(f"import of arm26: inverse dynamics on {len(idd['q'])} frames, largest difference "
           f"{worst_id:.2e} of the frame's largest torque (tolerance {TOL_ID:g})")
     if worst_id > TOL_ID:

@@ -882,21 +882,8 @@ impl<'o> Importer<'o> {
                         self.ignore(&format!("{kind} geom(s)"), name);
                         continue;
                     }
-                    let size = self
-                        .attr(&r, "size")
-                        .map(|t| self.numbers(c, "size", t))
-                        .transpose()?
-                        .unwrap_or_default();
-                    let mut pose = self.pose(&r)?;
-                    let mut half_length = size.get(1).copied();
-                    if let Some(ft) = self.opt_fixed::<6>(&r, "fromto")? {
-                        let a = Vector3::new(ft[0], ft[1], ft[2]);
-                        let b = Vector3::new(ft[3], ft[4], ft[5]);
-                        let rot = UnitQuaternion::rotation_between(&Vector3::z(), &(b - a))
-                            .unwrap_or_else(UnitQuaternion::identity);
-                        pose = Isometry3::from_parts(Translation3::from((a + b) * 0.5), rot);
-                        half_length = Some((b - a).norm() * 0.5);
-                    }
+                    let (pose, size) = self.geom_pose_size(&r, c)?;
+                    let half_length = size.get(1).copied();
                     let Some(&radius) = size.first() else {
                         return Err(self.err(c, format!("geom `{name}` has no size")));
                     };
@@ -930,6 +917,31 @@ impl<'o> Importer<'o> {
             }
         }
         Ok(())
+    }
+
+    /// A geom's pose in its body and its `size`; with `fromto`, the segment's midpoint and
+    /// direction (along z) and its half length as the second size.
+    fn geom_pose_size(
+        &self,
+        r: &Resolved<'_>,
+        g: &El,
+    ) -> Result<(Isometry3<f64>, Vec<f64>), MjcfError> {
+        let mut size = self
+            .attr(r, "size")
+            .map(|t| self.numbers(g, "size", t))
+            .transpose()?
+            .unwrap_or_default();
+        let mut pose = self.pose(r)?;
+        if let Some(ft) = self.opt_fixed::<6>(r, "fromto")? {
+            let a = Vector3::new(ft[0], ft[1], ft[2]);
+            let b = Vector3::new(ft[3], ft[4], ft[5]);
+            let rot = UnitQuaternion::rotation_between(&Vector3::z(), &(b - a))
+                .unwrap_or_else(UnitQuaternion::identity);
+            pose = Isometry3::from_parts(Translation3::from((a + b) * 0.5), rot);
+            size.resize(2, 0.0);
+            size[1] = (b - a).norm() * 0.5;
+        }
+        Ok((pose, size))
     }
 
     /// A body's mass properties as MuJoCo's compiler makes them: its `<inertial>`, or (with
@@ -994,22 +1006,7 @@ impl<'o> Importer<'o> {
                 ));
                 continue;
             }
-            let size = self
-                .attr(&r, "size")
-                .map(|t| self.numbers(g, "size", t))
-                .transpose()?
-                .unwrap_or_default();
-            let mut pose = self.pose(&r)?;
-            let mut size = size;
-            if let Some(ft) = self.opt_fixed::<6>(&r, "fromto")? {
-                let a = Vector3::new(ft[0], ft[1], ft[2]);
-                let b = Vector3::new(ft[3], ft[4], ft[5]);
-                let rot = UnitQuaternion::rotation_between(&Vector3::z(), &(b - a))
-                    .unwrap_or_else(UnitQuaternion::identity);
-                pose = Isometry3::from_parts(Translation3::from((a + b) * 0.5), rot);
-                size.resize(2, 0.0);
-                size[1] = (b - a).norm() * 0.5;
-            }
+            let (pose, size) = self.geom_pose_size(&r, g)?;
             let need = |n: usize| -> Result<(), MjcfError> {
                 if size.len() < n || size[..n].iter().any(|x| !x.is_finite() || *x < 0.0) {
                     Err(self.err(
