@@ -288,10 +288,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
             }
         }
     }
-    if child(model, "ConstraintSet").is_some_and(|c| objects(c).next().is_some()) {
-        let c = objects(child(model, "ConstraintSet").unwrap_or(model))
-            .next()
-            .unwrap_or(model);
+    if let Some(c) = child(model, "ConstraintSet").and_then(|cs| objects(cs).next()) {
         return Err(r.err(
             c,
             "constraints between coordinates (coupled coordinates) are not supported: manus's DoF are independent hinges",
@@ -520,9 +517,19 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
             ));
         }
     }
-    for b in known_bodies.iter().filter(|b| !placed.contains(*b)) {
-        warnings.push(format!("body `{b}` has no joint: left out"));
+    let mut unplaced: Vec<&String> = known_bodies
+        .iter()
+        .filter(|b| !placed.contains(*b))
+        .collect();
+    unplaced.sort();
+    for b in unplaced {
+        warnings.push(format!(
+            "body `{b}` has no joint: left out, with its wrap objects"
+        ));
     }
+    surfaces.retain(|s| placed.contains(&s.body));
+    sites.retain(|s| placed.contains(&s.body));
+    side_of.retain(|w, _| surfaces.iter().any(|s| s.name == *w));
     bodies.extend(ordered);
     let bodies_parent: HashMap<String, String> = bodies
         .iter()
