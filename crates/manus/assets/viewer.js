@@ -30,6 +30,14 @@
       nm: s.muscles.length, nd: s.dofs.length, stride: h.stride, inRun: h.frames_in_run,
       count: h.frames, arrays: {}, live: null,
     };
+    // Each childless body's farthest site from its origin (where its bone ends).
+    hand.tips = {};
+    const hasChild = new Set(s.bodies.map((b) => b.parent));
+    s.sites.forEach(([b, local], i) => {
+      if (hasChild.has(b)) return;
+      const t = hand.tips[b];
+      if (t === undefined || Math.hypot(...local) > Math.hypot(...s.sites[t][1])) hand.tips[b] = i;
+    });
     if (DATA.live) {
       hand.live = [];
       hand.count = 0;
@@ -255,13 +263,17 @@
             depth: highlight ? -0.5 : 0.5 * (a[2] + b[2]), colour, width: px, highlight });
         }
       });
-      // bones, from each moving body to its parent (the fixed root's own bone is left out)
-      hand.scene.bodies.forEach((bd, b) => {
-        if (bd.parent <= 0) return;
-        const a = project(pts.poses[bd.parent].p), c = project(pts.poses[b].p);
+      // bones, from each moving body to its parent (the fixed root's own bone is left out),
+      // and for a body with no child (a distal phalanx) from its origin to its farthest site
+      const bone = (p, q) => {
+        const a = project(p), c = project(q);
         if (a[2] <= 0 || c[2] <= 0) return;
         const px = Math.min(14, Math.max(2, f * 0.0045 / (0.5 * (a[2] + c[2]))));
         items.push({ kind: "bone", a, b: c, depth: 0.5 * (a[2] + c[2]) + 0.002, colour: "#cfc7b6", width: px });
+      };
+      hand.scene.bodies.forEach((bd, b) => {
+        if (bd.parent > 0) bone(pts.poses[bd.parent].p, pts.poses[b].p);
+        if (bd.parent >= 0 && hand.tips[b] !== undefined) bone(pts.poses[b].p, pts.sites[hand.tips[b]]);
       });
       // joints and their reserves
       let rmax = 1e-9;
