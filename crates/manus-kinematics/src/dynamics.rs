@@ -277,7 +277,8 @@ pub fn inverse_dynamics(
 }
 
 /// Kinetic and potential energy [J] of the bodies at the last [`inverse_dynamics`] call's
-/// velocities, with potential -sum m g . c (zero at the world origin).
+/// velocities, with potential -sum m g . c (zero at the world origin). The joints' armature
+/// (rotor inertia, imported models only) adds sum armature qd^2 / 2, which is not in it.
 pub fn energy(
     model: &Model,
     kin: &KinematicsData,

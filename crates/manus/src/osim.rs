@@ -487,6 +487,16 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
     }
     let _ = writeln!(x, "</objects></MarkerSet>");
     let _ = writeln!(x, "</Model>\n</OpenSimDocument>");
+    let with_armature: Vec<&str> = (0..m.n_dof())
+        .filter(|&j| m.joint_armature()[j] != 0.0)
+        .map(|j| m.joint_name()[j].as_str())
+        .collect();
+    if !with_armature.is_empty() {
+        notes.push(format!(
+            "joint armature (MuJoCo's rotor inertia) is not written, OpenSim has none: inverse dynamics differs by armature x qdd at {}",
+            with_armature.join(", ")
+        ));
+    }
     notes.sort();
     notes.dedup();
     Ok(OsimExport {
