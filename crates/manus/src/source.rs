@@ -104,23 +104,19 @@ impl ModelSource {
                     ..MjcfOptions::default()
                 };
                 let import = import_file(path, &options)?;
-                let origin = format!("MJCF file {}", path.display());
-                let model =
-                    anatomy::compile(&import.spec).map_err(|source| Error::InvalidModel {
-                        origin: origin.clone(),
-                        source,
-                    })?;
-                (import.spec, model, origin, import.warnings)
+                imported(
+                    import.spec,
+                    format!("MJCF file {}", path.display()),
+                    import.warnings,
+                )?
             }
             ModelSource::Osim(path) => {
                 let import = anatomy::osim::import_file(path)?;
-                let origin = format!("OpenSim file {}", path.display());
-                let model =
-                    anatomy::compile(&import.spec).map_err(|source| Error::InvalidModel {
-                        origin: origin.clone(),
-                        source,
-                    })?;
-                (import.spec, model, origin, import.warnings)
+                imported(
+                    import.spec,
+                    format!("OpenSim file {}", path.display()),
+                    import.warnings,
+                )?
             }
         };
         Ok(LoadedModel {
@@ -130,6 +126,19 @@ impl ModelSource {
             warnings,
         })
     }
+}
+
+/// An imported spec compiled, with where it came from and the import's notes.
+fn imported(
+    spec: AnatomySpec,
+    origin: String,
+    warnings: Vec<String>,
+) -> Result<(AnatomySpec, Model, String, Vec<String>), Error> {
+    let model = anatomy::compile(&spec).map_err(|source| Error::InvalidModel {
+        origin: origin.clone(),
+        source,
+    })?;
+    Ok((spec, model, origin, warnings))
 }
 
 #[cfg(test)]
