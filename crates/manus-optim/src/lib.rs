@@ -166,6 +166,16 @@ impl StaticSolution {
             torque_residual: 0.0,
         }
     }
+
+    /// Copies `other` (of the same size) into `self` without allocating.
+    pub fn assign(&mut self, other: &StaticSolution) {
+        self.force.copy_from(&other.force);
+        self.multiplier.copy_from(&other.multiplier);
+        self.reserve.copy_from(&other.reserve);
+        self.status = other.status;
+        self.iterations = other.iterations;
+        self.torque_residual = other.torque_residual;
+    }
 }
 
 /// The status of a solved frame from its reserve torques.

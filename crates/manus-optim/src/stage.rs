@@ -114,7 +114,7 @@ impl StaticStage {
                             self.strict.solve(p, &mut self.scratch);
                             p.reserve_cost = Some(c);
                             if matches!(self.scratch.status, Status::Solved) {
-                                out.clone_from(&self.scratch);
+                                out.assign(&self.scratch);
                             }
                         }
                     }
@@ -149,7 +149,7 @@ impl StaticStage {
                     c.solve(p, exact);
                     p.reserve_cost = cost;
                     if matches!(exact.status, Status::Solved) {
-                        out.clone_from(exact);
+                        out.assign(exact);
                     }
                 }
             }
