@@ -19,9 +19,9 @@ pub struct BenchReport {
     pub frames: usize,
     /// (stage, median, p99) for each stage and the whole frame (last).
     pub stages: Vec<(&'static str, f64, f64)>,
-    /// Static-optimisation median with clarabel kept across frames [us].
-    pub clarabel_median: f64,
-    pub clarabel_p99: f64,
+    /// Static-optimisation (median, p99) with clarabel kept across frames [us]; `None` when
+    /// the reference was not run.
+    pub clarabel: Option<(f64, f64)>,
 }
 
 impl BenchReport {
@@ -30,19 +30,17 @@ impl BenchReport {
         self.stages.last().map(|s| s.1).unwrap_or(0.0)
     }
 
-    /// Fast static solve versus clarabel's, as a ratio of medians.
-    pub fn so_speedup(&self) -> f64 {
+    /// Fast static solve versus clarabel's, as a ratio of medians (`None` without the
+    /// reference).
+    pub fn so_speedup(&self) -> Option<f64> {
         let fast = self
             .stages
             .iter()
             .find(|s| s.0 == STATIC_STAGE)
             .map(|s| s.1)
             .unwrap_or(0.0);
-        if fast > 0.0 {
-            self.clarabel_median / fast
-        } else {
-            0.0
-        }
+        let (clarabel, _) = self.clarabel?;
+        Some(if fast > 0.0 { clarabel / fast } else { 0.0 })
     }
 
     pub fn to_text(&self, model: &Model, motion: &str, config: &SimConfig) -> String {
@@ -69,29 +67,34 @@ impl BenchReport {
         for (name, median, p99) in &self.stages {
             let _ = writeln!(s, "{name:<24} {median:>12.2} {p99:>12.2}");
         }
-        let _ = writeln!(
-            s,
-            "{:<24} {:>12.2} {:>12.2}",
-            "static opt. (clarabel)", self.clarabel_median, self.clarabel_p99
-        );
+        if let Some((median, p99)) = self.clarabel {
+            let _ = writeln!(
+                s,
+                "{:<24} {median:>12.2} {p99:>12.2}",
+                "static opt. (clarabel)"
+            );
+        }
         let m = self.frame_median();
         if m > 0.0 {
             let _ = writeln!(s, "frames per second: {:.0}", 1e6 / m);
             let _ = writeln!(s, "real-time factor at 100 Hz: {:.1}", 1e4 / m);
             let _ = writeln!(s, "real-time factor at 1 kHz: {:.2}", 1e3 / m);
         }
-        let _ = writeln!(s, "so_speedup_vs_clarabel: {:.1}", self.so_speedup());
+        if let Some(speedup) = self.so_speedup() {
+            let _ = writeln!(s, "so_speedup_vs_clarabel: {speedup:.1}");
+        }
         s
     }
 }
 
 /// Runs `t` through the simulator `passes` times with the fast solver (after one warm-up pass)
-/// and once with clarabel, and reports the latencies.
+/// and, if `with_clarabel`, once with clarabel, and reports the latencies.
 pub fn run(
     model: &Arc<Model>,
     t: &Trajectory,
     config: &SimConfig,
     passes: usize,
+    with_clarabel: bool,
 ) -> Result<BenchReport, SimError> {
     let fast_config = SimConfig {
         solver: SolverKind::Fast,
@@ -103,18 +106,23 @@ pub fn run(
     for _ in 0..passes.max(1) {
         frames.extend(sim.run(t)?.frames);
     }
-    let clarabel_config = SimConfig {
-        solver: SolverKind::Clarabel,
-        ..config.clone()
+    let clarabel = if with_clarabel {
+        let clarabel_config = SimConfig {
+            solver: SolverKind::Clarabel,
+            ..config.clone()
+        };
+        let mut reference = Simulator::new(Arc::clone(model), clarabel_config)?;
+        let trial = reference.run(t)?;
+        Some(median_p99(
+            trial.frames.iter().map(|f| f.times.static_optimisation),
+        ))
+    } else {
+        None
     };
-    let mut reference = Simulator::new(Arc::clone(model), clarabel_config)?;
-    let clarabel = reference.run(t)?;
     let stage = |name: &'static str, get: fn(&Frame) -> Duration| {
         let (median, p99) = median_p99(frames.iter().map(get));
         (name, median, p99)
     };
-    let (clarabel_median, clarabel_p99) =
-        median_p99(clarabel.frames.iter().map(|f| f.times.static_optimisation));
     Ok(BenchReport {
         frames: frames.len(),
         stages: vec![
@@ -124,7 +132,6 @@ pub fn run(
             stage("activation/strain", |f| f.times.activation),
             stage("whole frame", |f| f.times.total()),
         ],
-        clarabel_median,
-        clarabel_p99,
+        clarabel,
     })
 }

@@ -174,6 +174,10 @@ pub enum Command {
         /// Timed passes over the movement with the fast solver (after one warm-up pass).
         #[arg(long, default_value_t = 10)]
         passes: usize,
+        /// Skip the clarabel reference (for profiling the fast path alone, e.g. under
+        /// callgrind: docs/performance.md).
+        #[arg(long)]
+        no_clarabel: bool,
     },
     /// Joint torques of a movement by inverse dynamics, written as an OpenSim .sto file.
     InverseDynamics {

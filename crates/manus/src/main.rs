@@ -259,11 +259,12 @@ fn run(cli: Cli) -> Result<(), Error> {
             source,
             motion,
             passes,
+            no_clarabel,
         } => {
             let model = source.load()?.model;
             let t = motions::load(&motion, &model, TableOptions::default())?;
             let config = SimConfig::default();
-            let report = manus::bench::run(&model, &t, &config, passes)?;
+            let report = manus::bench::run(&model, &t, &config, passes, !no_clarabel)?;
             print!("{}", report.to_text(&model, &t.name, &config));
             Ok(())
         }
