@@ -154,7 +154,139 @@ impl DualSolver {
             self.finish(p, None, out, iterations);
             out.status = Status::Solved;
         }
+        // The next frame may start from these multipliers
+        // ([`DualSolver::solve_warm_without_reserves`]); there is no frame before them.
+        self.warm = converged;
+        self.have_prev = false;
         converged
+    }
+
+    /// Whether `y` proves that no forces within `p`'s bounds make its torques exactly (a Farkas
+    /// certificate): y . tau exceeds the largest y . R F over the bounds, sum over muscles of
+    /// max(g_i lower_i, g_i upper_i) with g = R^T y, by more than rounding. The multipliers of a
+    /// solve with dear reserves point that way on a frame that needs them, so a frame proven
+    /// here is not polished ([`DualSolver::solve_without_reserves`] could not converge on it).
+    /// Allocates nothing.
+    pub fn proves_infeasible(&mut self, p: &StaticProblem, y: &DVector<f64>) -> bool {
+        debug_assert_eq!((p.n_dof(), p.n_muscles()), (self.n_dof, self.n_muscles));
+        let demand = y.dot(&p.torque);
+        let (mut supply, mut scale) = (0.0, demand.abs());
+        for i in 0..self.n_muscles {
+            let g: f64 = (0..self.n_dof).map(|j| p.moment_arm[(j, i)] * y[j]).sum();
+            let best = (g * p.lower[i]).max(g * p.upper[i]);
+            supply += best;
+            scale += best.abs();
+        }
+        // Each term is a sum of n_dof products: 1e-12 of the terms' size is far above their
+        // rounding and far below what a frame that needs reserves is short by.
+        demand > supply + 1e-12 * scale
+    }
+
+    /// Whether the last solve converged, so that the next one starts from its multipliers.
+    pub fn is_warm(&self) -> bool {
+        self.warm
+    }
+
+    /// Solves `p` without reserve torques whatever `p.reserve_cost` says, warm-started as
+    /// [`DualSolver::solve`] is (from this solver's previous frames, with the linear
+    /// prediction), within `max_iter` Newton iterations: `true` with the exact optimum in `out`
+    /// (status `Solved`); `false`, leaving `out` alone and this solver cold, if it does not
+    /// converge (a frame that needs reserves, or an active set far from the last frame's).
+    /// For a movement's frames that the muscles alone can balance, one solve instead of a solve
+    /// with reserves and a polish. Allocates nothing.
+    pub fn solve_warm_without_reserves(
+        &mut self,
+        p: &StaticProblem,
+        out: &mut StaticSolution,
+        max_iter: usize,
+    ) -> bool {
+        debug_assert_eq!((p.n_dof(), p.n_muscles()), (self.n_dof, self.n_muscles));
+        if !self.warm {
+            return false;
+        }
+        self.load_columns(p);
+        let warm_at_entry = self.predict_start();
+        let (iterations, converged) = self.newton(p, None, max_iter);
+        if converged {
+            self.finish(p, None, out, iterations);
+            out.status = Status::Solved;
+            self.have_prev = warm_at_entry;
+        } else {
+            self.warm = false;
+            self.have_prev = false;
+        }
+        converged
+    }
+
+    /// Takes `multiplier` (another solver's answer to this frame) as this solver's last frame,
+    /// so that its next solve is warm-started from it, as if it had solved the frame itself.
+    pub fn seed(&mut self, multiplier: &DVector<f64>) {
+        self.lambda_prev.copy_from(&self.lambda);
+        self.lambda.copy_from(multiplier);
+        self.have_prev = self.warm;
+        self.warm = true;
+    }
+
+    /// Solves `p` (with reserves) from `start`, the multipliers of the same frame solved with
+    /// reserves `factor` times cheaper, raising the cost tenfold per stage, each stage
+    /// warm-started from the last: `true` with the answer in `out` (status from its
+    /// reserves); `false`, leaving `out` alone, if a stage does not converge or `p` has no
+    /// reserves. Allocates nothing.
+    pub fn solve_dearer(
+        &mut self,
+        p: &StaticProblem,
+        start: &DVector<f64>,
+        factor: f64,
+        out: &mut StaticSolution,
+    ) -> bool {
+        let Some(target) = p.reserve_cost else {
+            return false;
+        };
+        self.load_columns(p);
+        // r = lambda / 2c: at a cost ten times higher the same reserve needs a tenfold lambda,
+        // which the frames that need little reserve approach from below.
+        self.lambda.copy_from(start);
+        let mut c = target / factor;
+        let mut total = 0;
+        loop {
+            c = (c * 10.0).min(target);
+            let (it, ok) = self.newton(p, Some(c), MAX_NEWTON);
+            total += it;
+            if !ok {
+                self.warm = false;
+                return false;
+            }
+            if c >= target {
+                break;
+            }
+        }
+        self.finish(p, Some(target), out, total);
+        out.status = reserve_status(&out.reserve);
+        self.warm = true;
+        self.have_prev = false;
+        true
+    }
+
+    /// Moves the multipliers to the start of a warm solve: the previous frame's, or the linear
+    /// prediction lambda_k + (lambda_k - lambda_k-1) when the two frames before were solved
+    /// warm (smooth movements make the multipliers nearly linear over a frame), keeping the
+    /// last frame's for the next prediction. Returns whether the solve starts warm.
+    fn predict_start(&mut self) -> bool {
+        if !self.warm {
+            self.lambda.fill(0.0);
+            self.have_prev = false;
+            return false;
+        }
+        if self.have_prev {
+            for j in 0..self.n_dof {
+                let l = self.lambda[j];
+                self.lambda[j] = 2.0 * l - self.lambda_prev[j];
+                self.lambda_prev[j] = l;
+            }
+        } else {
+            self.lambda_prev.copy_from(&self.lambda);
+        }
+        true
     }
 
     /// Solves `p` (quadratic criterion), warm-started from the previous calls (the linear
@@ -163,23 +295,7 @@ impl DualSolver {
     pub fn solve(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
         debug_assert_eq!((p.n_dof(), p.n_muscles()), (self.n_dof, self.n_muscles));
         self.load_columns(p);
-        if !self.warm {
-            self.lambda.fill(0.0);
-            self.have_prev = false;
-        }
-        // The last frame's multipliers, kept for the next prediction; then the prediction
-        // lambda_k + (lambda_k - lambda_k-1) when the two frames before were solved warm
-        // (smooth movements make the multipliers nearly linear over a frame).
-        let warm_at_entry = self.warm;
-        if self.have_prev {
-            for j in 0..self.n_dof {
-                let l = self.lambda[j];
-                self.lambda[j] = 2.0 * l - self.lambda_prev[j];
-                self.lambda_prev[j] = l;
-            }
-        } else if self.warm {
-            self.lambda_prev.copy_from(&self.lambda);
-        }
+        let warm_at_entry = self.predict_start();
         let cost = p.reserve_cost;
         // A warm start gets a few iterations; if the previous frame's multipliers are far from
         // this frame's, a cold start is cheaper than persisting.
@@ -731,6 +847,90 @@ mod tests {
         assert!(matches!(out.status, Status::SolvedWithReserves { .. }));
         assert!(!exact.solve_without_reserves(&p, &mut out));
         assert_eq!(out, before);
+    }
+
+    /// The three problems of the test above, as one movement: (torque of the one DoF) ->
+    /// problem with cheap reserves (c = 10).
+    fn one_joint(tau: f64) -> StaticProblem {
+        let r = DMatrix::from_row_slice(1, 3, &[0.01, 0.005, -0.008]);
+        let f_max = DVector::from_column_slice(&[100.0, 100.0, 80.0]);
+        StaticProblem::paper(r, DVector::from_element(1, tau), f_max)
+            .unwrap()
+            .with_reserves(10.0)
+    }
+
+    /// The multipliers of a solve with reserves prove a torque beyond the muscles' capacity
+    /// out of reach; no multipliers can do so for a torque within it (weak duality: y . tau =
+    /// y . R F for the F that makes it, at most the bound).
+    #[test]
+    fn multipliers_prove_infeasible_frames_and_never_feasible_ones() {
+        let mut solver = DualSolver::new(1, 3);
+        let mut out = StaticSolution::zeros(1, 3);
+        let p = one_joint(3.0);
+        solver.solve(&p, &mut out);
+        assert!(solver.proves_infeasible(&p, &out.multiplier));
+        // Extension beyond the extensor's 0.64 N m: the other sign.
+        let p = one_joint(-0.7);
+        solver.reset();
+        solver.solve(&p, &mut out);
+        assert!(out.multiplier[0] < 0.0);
+        assert!(solver.proves_infeasible(&p, &out.multiplier));
+        for tau in [-0.6, 0.0, 0.3, 1.49] {
+            let p = one_joint(tau);
+            for y in [-1e6, -1.0, 0.0, 1e-3, 1.0, 1e6] {
+                let y = DVector::from_element(1, y);
+                assert!(!solver.proves_infeasible(&p, &y), "tau {tau} y {y}");
+            }
+        }
+    }
+
+    /// Over a movement that leaves the muscles' capacity and comes back, the warm solve
+    /// without reserves gives the cold no-reserve optimum on every frame within reach and
+    /// declines the ones beyond it (leaving the answer alone), and solve_dearer gives what a
+    /// cold solve at the dearer cost gives.
+    #[test]
+    fn warm_solves_without_reserves_and_dearer_reserves_match_cold_solves() {
+        let mut warm = DualSolver::new(1, 3);
+        let mut cold = DualSolver::new(1, 3);
+        let mut with_reserves = DualSolver::new(1, 3);
+        let mut dearer = DualSolver::new(1, 3);
+        let (mut a, mut b) = (StaticSolution::zeros(1, 3), StaticSolution::zeros(1, 3));
+        let mut declined = 0;
+        for k in 0..60 {
+            // 0 -> 2 N m and back (capacity 1.5 N m), in steps of 1/15 N m.
+            let tau = 2.0 * (1.0 - ((k as f64) / 30.0 - 1.0).abs());
+            let mut p = one_joint(tau);
+            with_reserves.solve(&p, &mut a);
+            if !warm.solve_warm_without_reserves(&p, &mut a, POLISH_ITERATIONS) {
+                // Cold, or beyond reach: the polish from the solve with reserves decides.
+                let before = a.clone();
+                if !warm.solve_without_reserves(&p, &mut a) {
+                    assert!(tau > 1.5 - 1e-9, "frame {k}: tau {tau}");
+                    assert_eq!(a, before);
+                    declined += 1;
+                    // Dearer reserves from this solve's multipliers, against a cold solve.
+                    p.reserve_cost = Some(1e4);
+                    assert!(dearer.solve_dearer(&p, &before.multiplier, 1e3, &mut b));
+                    cold.reset();
+                    let mut c = StaticSolution::zeros(1, 3);
+                    cold.solve(&p, &mut c);
+                    assert!((&b.force - &c.force).amax() < 1e-9, "frame {k}");
+                    assert!((&b.reserve - &c.reserve).amax() < 1e-12, "frame {k}");
+                    continue;
+                }
+            }
+            assert!(tau <= 1.5 + 1e-9, "frame {k}: tau {tau}");
+            let q = StaticProblem {
+                reserve_cost: None,
+                ..p.clone()
+            };
+            cold.reset();
+            cold.solve(&q, &mut b);
+            assert_eq!(a.status, Status::Solved);
+            assert!((&a.force - &b.force).amax() < 1e-9, "frame {k}");
+        }
+        // Frames 23-37 are beyond 1.5 N m.
+        assert_eq!(declined, 15);
     }
 
     /// A = B B^T + n I for a seeded B: the upper-triangle factor solves A x = b to rounding,

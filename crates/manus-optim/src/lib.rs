@@ -140,6 +140,13 @@ pub enum Status {
     NumericalError,
 }
 
+impl Status {
+    /// Solved, with or without reserves (a converged answer to the problem posed).
+    pub fn is_solved(&self) -> bool {
+        matches!(self, Status::Solved | Status::SolvedWithReserves { .. })
+    }
+}
+
 /// The answer of a static solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StaticSolution {

@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::fast::POLISH_ITERATIONS;
 use crate::{
     clarabel_solve_criterion, ClarabelSolver, Criterion, DualSolver, InteriorSolver, StaticProblem,
     StaticSolution, Status,
@@ -36,11 +37,13 @@ pub struct StaticStage {
     kind: SolverKind,
     criterion: Criterion,
     fast: DualSolver,
-    /// The same solver without reserves, for frames the reserves' cost left reserve on
-    /// ([`DualSolver::solve_without_reserves`]).
+    /// The same solver without reserves: first for every frame after one the muscles balanced
+    /// alone ([`DualSolver::solve_warm_without_reserves`]), then for frames the reserves' cost
+    /// left reserve on ([`DualSolver::solve_without_reserves`]).
     exact: DualSolver,
     /// The same solver with dearer reserves, and its answer, for frames that need less
-    /// reserve than counts ([`EXACT_RESOLVE_BELOW`]); cold each time (no warm state to keep).
+    /// reserve than counts ([`EXACT_RESOLVE_BELOW`]), started from the frame's solve with
+    /// reserves ([`DualSolver::solve_dearer`]).
     strict: DualSolver,
     scratch: StaticSolution,
     /// The cubic and min/max criteria's solver (made by `new` when the criterion needs it).
@@ -77,7 +80,8 @@ impl StaticStage {
 
     /// Solves `p` into `out`. Where reserves are allowed and the cost trade-off left some
     /// although the muscles can make the torques, the answer without reserves replaces it, so
-    /// `SolvedWithReserves` means the muscles could not. Allocates nothing with the fast solver
+    /// `SolvedWithReserves` means the muscles could not, and a frame the muscles can balance
+    /// gets the exact optimum without reserves where the solvers find it. Allocates nothing with the fast solver
     /// (the first fallback builds clarabel).
     pub fn solve(&mut self, p: &mut StaticProblem, out: &mut StaticSolution) {
         match (self.kind, self.interior.as_mut()) {
@@ -95,13 +99,28 @@ impl StaticStage {
                 clarabel_solve_criterion(p, self.criterion, out);
             }
             (SolverKind::Fast, None) => {
+                // After a frame the muscles balanced alone, this one most likely is too: solve
+                // it so directly, warm from that frame (one solve instead of a solve with
+                // reserves and a polish). Where that does not converge, the path below.
+                if self
+                    .exact
+                    .solve_warm_without_reserves(p, out, POLISH_ITERATIONS)
+                {
+                    // The solve with reserves starts from here when a frame needs it.
+                    self.fast.seed(&out.multiplier);
+                    return self.check_finite(out);
+                }
                 self.fast.solve(p, out);
-                if let Status::SolvedWithReserves { torque, .. } = out.status {
+                let torque = out.reserve.amax();
+                if torque > 0.0 && out.status.is_solved() {
                     // Reserve where the muscles may make the torques: the cost trade-off's
-                    // (r = lambda / 2c), or a frame that really needs them. Without reserves
-                    // the first gets its exact optimum; the second does not converge and
-                    // keeps the reserves.
-                    let polished = self.exact.solve_without_reserves(p, out);
+                    // (r = lambda / 2c, below the threshold or not), or a frame that really
+                    // needs them. Without reserves the first gets its exact optimum (whatever
+                    // the frame before was: the answer does not depend on it); the second does
+                    // not converge and keeps the reserves, which its multipliers prove (a
+                    // Farkas certificate) far more cheaply than the polish's iterations failing.
+                    let polished = !self.exact.proves_infeasible(p, &out.multiplier)
+                        && self.exact.solve_without_reserves(p, out);
                     // A frame that needs less reserve than counts as needing one (under
                     // RESERVE_THRESHOLD: the "reachable" frames of diagnose_reserves) keeps
                     // the cost trade-off's larger leftover r = lambda / 2c; with a cost
@@ -109,11 +128,16 @@ impl StaticStage {
                     // frame needs. Kept when that is below the threshold.
                     if !polished && torque.abs() < EXACT_RESOLVE_BELOW {
                         if let Some(c) = p.reserve_cost {
+                            // From this solve's multipliers, the cost raised in stages.
                             p.reserve_cost = Some(c * RESOLVE_COST_FACTOR);
-                            self.strict.reset();
-                            self.strict.solve(p, &mut self.scratch);
+                            let solved = self.strict.solve_dearer(
+                                p,
+                                &out.multiplier,
+                                RESOLVE_COST_FACTOR,
+                                &mut self.scratch,
+                            );
                             p.reserve_cost = Some(c);
-                            if matches!(self.scratch.status, Status::Solved) {
+                            if solved && matches!(self.scratch.status, Status::Solved) {
                                 out.assign(&self.scratch);
                             }
                         }
@@ -136,7 +160,7 @@ impl StaticStage {
                     ClarabelSolver::new(p.n_dof(), p.n_muscles(), p.reserve_cost.is_some())
                 });
                 c.solve(p, out);
-                if matches!(out.status, Status::SolvedWithReserves { .. }) {
+                if out.reserve.amax() > 0.0 && out.status.is_solved() {
                     // As for the fast solver: where the muscles can make the torques, the
                     // answer without reserves replaces the trade-off's.
                     let (c, exact) = self.clarabel_exact.get_or_insert_with(|| {
@@ -154,13 +178,17 @@ impl StaticStage {
                 }
             }
         }
+        self.check_finite(out);
+    }
+
+    /// Never lets a failed solve put NaN into results: zero forces, and a status that says so.
+    fn check_finite(&self, out: &mut StaticSolution) {
         if out
             .force
             .iter()
             .chain(out.reserve.iter())
             .any(|x| !x.is_finite())
         {
-            // Never let a failed solve put NaN into results: zero forces, say so.
             out.force.fill(0.0);
             out.reserve.fill(0.0);
             out.status = Status::NumericalError;

@@ -320,19 +320,48 @@ fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
         },
     );
     let f_max = model.muscle_f_max();
-    // Worst difference on frames solved without reserves, and on frames with reserves.
-    let (mut worst, mut worst_reserves) = (0.0f64, 0.0f64);
+    let objective = |f: &[f64]| {
+        f.iter()
+            .zip(f_max)
+            .map(|(x, m)| (x / m).powi(2))
+            .sum::<f64>()
+    };
+    let largest = |f: &manus::simulate::Frame| f.reserve.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+    // Worst difference on frames solved without reserves, and on frames with reserves; frames
+    // beyond the tolerance where the fast answer is provably the better one (below).
+    let (mut worst, mut worst_reserves, mut beyond) = (0.0f64, 0.0f64, Vec::new());
     for k in 0..fast.frames.len() {
-        assert_eq!(fast.frames[k].force, again.frames[k].force, "frame {k}");
-        assert_eq!(fast.frames[k].activation, again.frames[k].activation);
-        let with_reserves = fast.frames[k].fell_short() || clarabel.frames[k].fell_short();
-        for (i, &fm) in f_max.iter().enumerate() {
-            let d = (fast.frames[k].force[i] - clarabel.frames[k].force[i]).abs() / fm;
-            if with_reserves {
-                worst_reserves = worst_reserves.max(d);
+        let (a, b) = (&fast.frames[k], &clarabel.frames[k]);
+        assert_eq!(a.force, again.frames[k].force, "frame {k}");
+        assert_eq!(a.activation, again.frames[k].activation);
+        let d = (0..f_max.len())
+            .map(|i| (a.force[i] - b.force[i]).abs() / f_max[i])
+            .fold(0.0f64, f64::max);
+        if a.fell_short() || b.fell_short() {
+            worst_reserves = worst_reserves.max(d);
+        } else if d <= 2e-6 {
+            worst = worst.max(d);
+        } else {
+            // At the edge of what the muscles can make (multipliers ~1e5) the optimum moves
+            // fast with the torques: there the fast answer must be exact (no reserve, torque
+            // residual at rounding) and clarabel's either less optimal (its interior point
+            // stops at its gap tolerance) or the cost trade-off's, with a leftover reserve below
+            // the threshold, where its re-solve without reserves did not converge (a reserve of
+            // 0.1 mN m moves the forces by 1 % of Fmax there). 2026-12-21: frame 32 (clarabel
+            // kept 0.096 mN m, 1.2e-2 of Fmax) and frame 120 (both exact; fast's objective lower
+            // by 4.8e-11, 2.6e-6 of Fmax).
+            let scale = a.torque.iter().fold(1.0f64, |m, t| m.max(t.abs()));
+            assert!(
+                largest(a) == 0.0 && a.torque_residual <= 1e-9 * scale,
+                "frame {k}"
+            );
+            if largest(b) == 0.0 {
+                let (fa, fb) = (objective(&a.force), objective(&b.force));
+                assert!(fa <= fb * (1.0 + 1e-13), "frame {k}: {fa:e} against {fb:e}");
             } else {
-                worst = worst.max(d);
+                assert!(largest(b) < manus::optim::RESERVE_THRESHOLD, "frame {k}");
             }
+            beyond.push((k, d));
         }
     }
     // About the issue's tolerance, 1e-6 of Fmax, on the frames the muscles can make. On frames that
@@ -348,7 +377,12 @@ fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
         worst_reserves <= 1e-5,
         "worst force difference on reserve frames {worst_reserves:e} of Fmax"
     );
-    eprintln!("fast vs clarabel: {worst:e} of Fmax (no reserves), {worst_reserves:e} (reserves)");
+    // The edge frames are the exception (two in open-close).
+    assert!(beyond.len() <= 3, "{beyond:?}");
+    eprintln!(
+        "fast vs clarabel: {worst:e} of Fmax (no reserves), {worst_reserves:e} (reserves); \
+         frames beyond 2e-6 where the fast answer is the better one: {beyond:?}"
+    );
 }
 
 #[test]
