@@ -39,51 +39,49 @@ def main():
     args = ap.parse_args()
     if not os.path.exists(args.bin):
         sys.exit(f"{args.bin} not found: build it with `cargo build --release -p manus`")
-    with tempfile.TemporaryDirectory() as tmp:
-        out = os.path.join(tmp, "callgrind.out")
-        cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
-               f"--toggle-collect={STEP}", args.bin, "bench", "--passes", "1", "--no-clarabel",
-               *args.rest]
-        try:
-            run = subprocess.run(cmd, capture_output=True, text=True, check=True)
-        except FileNotFoundError:
-            sys.exit("valgrind is not installed (Debian: apt-get install valgrind)")
-        except subprocess.CalledProcessError as e:
-            sys.exit(f"{' '.join(cmd)} failed:\n{e.stdout}{e.stderr}")
-        header = run.stdout.splitlines()[0]
-        m = re.search(r"(\d+) frames", header)
-        if not m:
-            sys.exit(f"unexpected bench output: {header}")
-        # One timed pass plus the warm-up pass.
-        frames = 2 * int(m.group(1))
-        ann = subprocess.run(["callgrind_annotate", "--inclusive=yes", out],
-                             capture_output=True, text=True, check=True).stdout
+    header, frames = None, None
     counts = {}
-    for line in ann.splitlines():
-        m = re.match(r"\s*([\d,]+) \([\s\d.]+%\)\s+(\S+?):(\S+)( \[.*\])?$", line)
-        if not m:
-            continue
-        n, fn = int(m.group(1).replace(",", "")), m.group(3)
-        # A function inlined into another is listed again under the caller's file; the entry
-        # with the object file in brackets is the function itself.
-        if m.group(4) and fn not in counts:
-            counts[fn] = n
-    total = counts.get(STEP)
-    if total is None:
-        sys.exit("Simulator::step not found in the profile (was the binary built with symbols?)")
+    with tempfile.TemporaryDirectory() as tmp:
+        # One run per stage, each counting only inside that function (--toggle-collect): exact
+        # inclusive counts, where callgrind_annotate's per-file entries of inlined code would
+        # be counted twice. A function inlined everywhere has no entry and counts 0.
+        for fn in [STEP] + [f for _, f in STAGES]:
+            out = os.path.join(tmp, "callgrind.out")
+            cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+                   f"--toggle-collect={fn}", args.bin, "bench", "--passes", "1",
+                   "--no-clarabel", *args.rest]
+            try:
+                run = subprocess.run(cmd, capture_output=True, text=True, check=True)
+            except FileNotFoundError:
+                sys.exit("valgrind is not installed (Debian: apt-get install valgrind)")
+            except subprocess.CalledProcessError as e:
+                sys.exit(f"{' '.join(cmd)} failed:\n{e.stdout}{e.stderr}")
+            m = re.search(r"Collected : (\d+)", run.stderr)
+            if not m:
+                sys.exit(f"no instruction count in valgrind's output:\n{run.stderr}")
+            counts[fn] = int(m.group(1))
+            if header is None:
+                header = run.stdout.splitlines()[0]
+                m = re.search(r"(\d+) frames", header)
+                if not m:
+                    sys.exit(f"unexpected bench output: {header}")
+                # One timed pass plus the warm-up pass.
+                frames = 2 * int(m.group(1))
+    total = counts[STEP]
+    if total == 0:
+        sys.exit("nothing counted in Simulator::step (was the binary built with symbols?)")
     print(header)
     print(f"instructions per frame over {frames} frames (callgrind, Simulator::step only)")
     rest = total
     for label, fn in STAGES:
-        n = counts.get(fn)
-        if n is None:
+        n = counts[fn]
+        if n == 0:
             print(f"{label:<22} {'(inlined)':>12}")
             continue
         rest -= n
         print(f"{label:<22} {n / frames:>12,.0f}")
     print(f"{'other':<22} {rest / frames:>12,.0f}")
     print(f"{'whole frame':<22} {total / frames:>12,.0f}")
-
 
 if __name__ == "__main__":
     main()

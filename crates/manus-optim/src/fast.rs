@@ -98,6 +98,10 @@ pub struct DualSolver {
     col_rows: Vec<usize>,
     col_vals: Vec<f64>,
     col_len: Vec<usize>,
+    /// Per muscle, from the problem (by `load_columns`): k_i = Fmax_i^2 / (2 w_i), the force
+    /// per unit of R^T lambda, and w_i / Fmax_i^2, the criterion's weight of F_i^2.
+    gain: Vec<f64>,
+    cost_of_force: Vec<f64>,
     warm: bool,
     /// The multipliers of the frame before the last, for a linear prediction of this frame's.
     lambda_prev: DVector<f64>,
@@ -122,6 +126,8 @@ impl DualSolver {
             col_rows: vec![0; n_dof * n_muscles],
             col_vals: vec![0.0; n_dof * n_muscles],
             col_len: vec![0; n_muscles],
+            gain: vec![0.0; n_muscles],
+            cost_of_force: vec![0.0; n_muscles],
             warm: false,
             lambda_prev: DVector::zeros(n_dof),
             have_prev: false,
@@ -387,18 +393,26 @@ impl DualSolver {
         }
     }
 
+    /// The problem's sparse columns of R and per-muscle constants, for the iterations.
     fn load_columns(&mut self, p: &StaticProblem) {
-        for i in 0..self.n_muscles {
+        let n = self.n_dof;
+        for (i, column) in p.moment_arm.as_slice().chunks_exact(n).enumerate() {
+            let (rows, vals) = (
+                &mut self.col_rows[i * n..(i + 1) * n],
+                &mut self.col_vals[i * n..(i + 1) * n],
+            );
             let mut len = 0;
-            for j in 0..self.n_dof {
-                let v = p.moment_arm[(j, i)];
+            for (j, &v) in column.iter().enumerate() {
                 if v != 0.0 {
-                    self.col_rows[i * self.n_dof + len] = j;
-                    self.col_vals[i * self.n_dof + len] = v;
+                    rows[len] = j;
+                    vals[len] = v;
                     len += 1;
                 }
             }
             self.col_len[i] = len;
+            let (f_max, w) = (p.f_max[i], p.weight[i]);
+            self.gain[i] = f_max * f_max / (2.0 * w);
+            self.cost_of_force[i] = w / (f_max * f_max);
         }
     }
 
@@ -410,36 +424,43 @@ impl DualSolver {
             &self.lambda
         };
         let mut dual = lambda.dot(&p.torque);
+        let squared = lambda.norm_squared();
+        let lambda = lambda.as_slice();
+        let (lower, upper) = (p.lower.as_slice(), p.upper.as_slice());
+        let n = self.n_dof;
         for i in 0..self.n_muscles {
-            let (rows, vals) = {
-                let a = i * self.n_dof;
-                let n = self.col_len[i];
-                (&self.col_rows[a..a + n], &self.col_vals[a..a + n])
-            };
+            let len = self.col_len[i];
+            let (rows, vals) = (
+                &self.col_rows[i * n..i * n + len],
+                &self.col_vals[i * n..i * n + len],
+            );
             let g: f64 = rows.iter().zip(vals).map(|(&j, &v)| v * lambda[j]).sum();
             self.rt_lambda[i] = g;
-            let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
-            let f = (k * g).clamp(p.lower[i], p.upper[i]);
+            let f = (self.gain[i] * g).clamp(lower[i], upper[i]);
             self.force[i] = f;
             // L = w (F/Fmax)^2 - (R^T lambda) F, summed, plus lambda . tau.
-            dual += p.weight[i] * (f / p.f_max[i]).powi(2) - g * f;
+            dual += (self.cost_of_force[i] * f - g) * f;
         }
         if let Some(c) = cost {
             // min over r of c r^2 - lambda r = -lambda^2 / (4c).
-            dual -= lambda.norm_squared() / (4.0 * c);
+            dual -= squared / (4.0 * c);
         }
         dual
     }
 
     /// R F(lambda) + r(lambda) - tau into `self.residual`, using `self.force`.
     fn torque_residual(&mut self, p: &StaticProblem, cost: Option<f64>) {
-        self.residual.copy_from(&p.torque);
-        self.residual.neg_mut();
+        let n = self.n_dof;
+        let residual = self.residual.as_mut_slice();
+        for (r, t) in residual.iter_mut().zip(p.torque.iter()) {
+            *r = -t;
+        }
         for i in 0..self.n_muscles {
-            let f = self.force[i];
-            let a = i * self.n_dof;
-            for k in 0..self.col_len[i] {
-                self.residual[self.col_rows[a + k]] += self.col_vals[a + k] * f;
+            let (f, len) = (self.force[i], self.col_len[i]);
+            let rows = &self.col_rows[i * n..i * n + len];
+            let vals = &self.col_vals[i * n..i * n + len];
+            for (&j, &v) in rows.iter().zip(vals) {
+                residual[j] += v * f;
             }
         }
         if let Some(c) = cost {
@@ -455,7 +476,7 @@ impl DualSolver {
         // Scales from the sparse columns (load_columns): the largest k_i R_ji^2 and k_i |R_i|^2.
         let (mut scale, mut stiffest) = (0.0f64, 0.0f64);
         for i in 0..self.n_muscles {
-            let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
+            let k = self.gain[i];
             let a = i * self.n_dof;
             let vals = &self.col_vals[a..a + self.col_len[i]];
             let (sq, big) = vals
@@ -482,7 +503,7 @@ impl DualSolver {
             // (On the slices: nalgebra's element iterators are several times slower here.)
             self.jac.as_mut_slice().fill(0.0);
             for i in 0..self.n_muscles {
-                let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
+                let k = self.gain[i];
                 let u = k * self.rt_lambda[i];
                 // On the lower kink (as at lambda = 0) the muscle counts as free: that choice
                 // of generalised derivative makes the first step the unconstrained solution.
@@ -625,7 +646,7 @@ impl DualSolver {
             if s == 0.0 {
                 continue;
             }
-            let k = p.f_max[i] * p.f_max[i] / (2.0 * p.weight[i]);
+            let k = self.gain[i];
             let (lo, hi) = (p.lower[i], p.upper[i]);
             let u = k * self.rt_lambda[i];
             // Free just after t = 0: strictly inside, or on a bound and moving inwards.
