@@ -135,3 +135,115 @@ pub fn run(
         clarabel,
     })
 }
+
+/// Frame rates of [`crate::simulate::run_many`] on one core and on `threads` cores, from one
+/// measurement of each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchScaling {
+    pub trials: usize,
+    pub frames_per_trial: usize,
+    pub threads: usize,
+    /// Frames per second, all trials, wall clock.
+    pub one_core_fps: f64,
+    pub many_core_fps: f64,
+}
+
+impl BatchScaling {
+    /// many-core rate / (threads x one-core rate): 1 is perfect scaling.
+    pub fn efficiency(&self) -> f64 {
+        self.many_core_fps / (self.threads as f64 * self.one_core_fps)
+    }
+
+    pub fn to_text(&self) -> String {
+        format!(
+            "run_many: {} trials of {} frames\n  1 thread:  {:.0} frames/s\n  {} threads: {:.0} \
+             frames/s ({:.2}x, efficiency {:.2})\n",
+            self.trials,
+            self.frames_per_trial,
+            self.one_core_fps,
+            self.threads,
+            self.many_core_fps,
+            self.many_core_fps / self.one_core_fps,
+            self.efficiency()
+        )
+    }
+}
+
+/// `t` played `repeats` times in a row (time continuing), for trials of a chosen length.
+pub fn repeated(t: &Trajectory, repeats: usize) -> Trajectory {
+    let n = t.n_frames();
+    let dt = if n > 1 { t.time[1] - t.time[0] } else { 0.01 };
+    let span = t.time.last().copied().unwrap_or(0.0) - t.time.first().copied().unwrap_or(0.0) + dt;
+    let mut out = Trajectory {
+        name: format!("{} x{repeats}", t.name),
+        time: Vec::with_capacity(n * repeats),
+        q: Vec::with_capacity(n * repeats),
+        qd: Vec::with_capacity(n * repeats),
+        qdd: Vec::with_capacity(n * repeats),
+        loads: Vec::with_capacity(n * repeats),
+        warnings: t.warnings.clone(),
+    };
+    for r in 0..repeats {
+        out.time.extend(t.time.iter().map(|x| x + r as f64 * span));
+        out.q.extend(t.q.iter().cloned());
+        out.qd.extend(t.qd.iter().cloned());
+        out.qdd.extend(t.qdd.iter().cloned());
+        out.loads.extend(t.loads.iter().cloned());
+    }
+    out
+}
+
+/// Runs `trials` copies of `t` through [`crate::simulate::run_many`] in a rayon pool of one
+/// thread and in one of `threads`, after a warm-up, and reports both frame rates.
+pub fn batch_scaling(
+    model: &Arc<Model>,
+    t: &Trajectory,
+    config: &SimConfig,
+    trials: usize,
+    threads: usize,
+) -> Result<BatchScaling, crate::Error> {
+    let jobs = vec![t.clone(); trials.max(1)];
+    let rate = |n: usize| -> Result<f64, crate::Error> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| crate::Error::invalid_value("--batch", e.to_string()))?;
+        let run = || pool.install(|| crate::simulate::run_many(model, config, &jobs));
+        // Warm-up (page faults, caches), then the timed run.
+        for r in run() {
+            r?;
+        }
+        let start = std::time::Instant::now();
+        for r in run() {
+            r?;
+        }
+        Ok((jobs.len() * t.n_frames()) as f64 / start.elapsed().as_secs_f64())
+    };
+    Ok(BatchScaling {
+        trials: jobs.len(),
+        frames_per_trial: t.n_frames(),
+        threads,
+        one_core_fps: rate(1)?,
+        many_core_fps: rate(threads)?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_repeated_movement_continues_in_time_and_repeats_its_postures() {
+        let model = crate::anatomy::default_model();
+        let t = crate::motions::load("pinch", &model, Default::default()).unwrap();
+        let r = repeated(&t, 3);
+        let n = t.n_frames();
+        assert_eq!(r.n_frames(), 3 * n);
+        let dt = t.time[1] - t.time[0];
+        for k in 1..r.n_frames() {
+            assert!((r.time[k] - r.time[k - 1] - dt).abs() < 1e-9, "frame {k}");
+        }
+        assert_eq!(r.q[2 * n + 7], t.q[7]);
+        assert_eq!(r.qdd[n + 3], t.qdd[3]);
+    }
+}

@@ -178,6 +178,13 @@ pub enum Command {
         /// callgrind: docs/performance.md).
         #[arg(long)]
         no_clarabel: bool,
+        /// Instead: batch scaling of run_many, TRIALS trials of the movement repeated to at
+        /// least 1000 frames, on one thread and on --threads (default: all cores).
+        #[arg(long, value_name = "TRIALS")]
+        batch: Option<usize>,
+        /// Threads for --batch.
+        #[arg(long, value_name = "N", requires = "batch")]
+        threads: Option<usize>,
     },
     /// Joint torques of a movement by inverse dynamics, written as an OpenSim .sto file.
     InverseDynamics {

@@ -260,10 +260,26 @@ fn run(cli: Cli) -> Result<(), Error> {
             motion,
             passes,
             no_clarabel,
+            batch,
+            threads,
         } => {
             let model = source.load()?.model;
             let t = motions::load(&motion, &model, TableOptions::default())?;
             let config = SimConfig::default();
+            if let Some(trials) = batch {
+                let threads = threads
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+                if threads == 0 || trials == 0 {
+                    return Err(Error::invalid_value(
+                        "--batch/--threads",
+                        "both take a positive number",
+                    ));
+                }
+                let t = manus::bench::repeated(&t, 1000usize.div_ceil(t.n_frames().max(1)));
+                let report = manus::bench::batch_scaling(&model, &t, &config, trials, threads)?;
+                print!("{}", report.to_text());
+                return Ok(());
+            }
             let report = manus::bench::run(&model, &t, &config, passes, !no_clarabel)?;
             print!("{}", report.to_text(&model, &t.name, &config));
             Ok(())

@@ -602,6 +602,47 @@ fn bench_reports_every_stage_and_the_speedup() {
         .parse()
         .unwrap();
     assert!(speedup.is_finite() && speedup > 0.0, "{speedup}");
+    // Without the reference there is no clarabel line and no speedup.
+    let out = manus(&["bench", "--passes", "1", "--no-clarabel"]);
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("whole frame") && !stdout.contains("clarabel"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn bench_batch_times_run_many_on_trials_of_a_thousand_frames() {
+    let out = manus(&[
+        "bench",
+        "--batch",
+        "2",
+        "--threads",
+        "2",
+        "--motion",
+        "pinch",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    // pinch's 201 frames played 5 times: 1005 frames per trial.
+    assert!(stdout.contains("2 trials of 1005 frames"), "{stdout}");
+    assert!(
+        stdout.contains("2 threads:") && stdout.contains("efficiency"),
+        "{stdout}"
+    );
+    let out = manus(&["bench", "--batch", "0"]);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--batch"));
 }
 
 #[test]
