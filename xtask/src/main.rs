@@ -7,6 +7,7 @@
 //!   `fixtures/models/README.md` from the vendored MyoArm MJCF and `../shared/data`.
 //! - `osim-reference DIR`: hand38 as OpenSim and manus's numbers for OpenSim to be checked
 //!   against (`tools/opensim/check_export.py`).
+//! - `scaling`: time per frame and stage against the number of muscles (docs/performance.md).
 //! - `validate`: the paper's figures and expectations and the EMG comparison, in
 //!   `target/validate/`, checked against `fixtures/validation/thresholds.ron`.
 
@@ -16,6 +17,7 @@ mod fuzz;
 mod hood;
 mod osim_reference;
 mod passive;
+mod scaling;
 mod validate;
 mod validate_fingers;
 
@@ -46,6 +48,13 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("scaling") => match scaling::run(&args[1..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Some("validate") => match validate::run() {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -55,7 +64,7 @@ fn main() -> ExitCode {
         },
         Some("help") | Some("--help") | None => {
             println!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)\n  osim-reference DIR  hand38 as .osim and manus's numbers for tools/opensim/check_export.py"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)\n  osim-reference DIR  hand38 as .osim and manus's numbers for tools/opensim/check_export.py\n  scaling      [--passes N] [--out FILE.svg]: time per frame against model size (docs/performance.md)"
             );
             ExitCode::SUCCESS
         }
