@@ -13,6 +13,16 @@
 //! right, in one step. Warm starts reuse the previous frame's multipliers. (The exact search
 //! cut the warm-started iterations on hand38's open-close from 16 to 6 per frame.)
 //!
+//! A warm solve's first step is not taken from the predicted multipliers' active set but from
+//! the one the last solve converged on: the step to the answer of the problem with those
+//! muscles free and the others at their bounds (the primal-dual active-set step), which is the
+//! frame's answer when no muscle has changed sides. Where a frame needs reserves the
+//! multipliers are large (lambda = 2 c r, ~1e4 at c = 1e6) and each free muscle's R_i^T lambda
+//! is a small difference of large terms, so from one frame to the next a prediction of lambda
+//! puts many free muscles at a bound and Newton spends its iterations bringing them back; the
+//! active set itself barely moves. (Static-optimisation instructions per frame, 2026-12-21:
+//! imported MyoArm, every frame with reserves, 694k -> 218k; hand38 open-close 284k -> 170k.)
+//!
 //! Everything per frame lives in buffers made by [`DualSolver::new`]: no allocation.
 
 use nalgebra::{DMatrix, DVector};
@@ -103,6 +113,10 @@ pub struct DualSolver {
     gain: Vec<f64>,
     cost_of_force: Vec<f64>,
     warm: bool,
+    /// Each muscle's place at the last converged solve (-1 at its lower bound, 0 free, 1 at
+    /// its upper bound), for the first step of the next warm solve; `have_states` if set.
+    state: Vec<i8>,
+    have_states: bool,
     /// The multipliers of the frame before the last, for a linear prediction of this frame's.
     lambda_prev: DVector<f64>,
     have_prev: bool,
@@ -129,6 +143,8 @@ impl DualSolver {
             gain: vec![0.0; n_muscles],
             cost_of_force: vec![0.0; n_muscles],
             warm: false,
+            state: vec![0; n_muscles],
+            have_states: false,
             lambda_prev: DVector::zeros(n_dof),
             have_prev: false,
         }
@@ -138,6 +154,7 @@ impl DualSolver {
     pub fn reset(&mut self) {
         self.warm = false;
         self.have_prev = false;
+        self.have_states = false;
     }
 
     /// Solves `p` without reserve torques whatever `p.reserve_cost` says, if the muscles can
@@ -212,7 +229,7 @@ impl DualSolver {
         }
         self.load_columns(p);
         let warm_at_entry = self.predict_start();
-        let (iterations, converged) = self.newton(p, None, max_iter);
+        let (iterations, converged) = self.newton_from(p, None, max_iter, true);
         if converged {
             self.finish(p, None, out, iterations);
             out.status = Status::Solved;
@@ -310,7 +327,7 @@ impl DualSolver {
         } else {
             MAX_NEWTON
         };
-        let (mut iterations, mut converged) = self.newton(p, cost, first_cap);
+        let (mut iterations, mut converged) = self.newton_from(p, cost, first_cap, self.warm);
         if !converged && self.warm {
             self.lambda.fill(0.0);
             let (more, ok) = self.newton(p, cost, MAX_NEWTON);
@@ -472,6 +489,20 @@ impl DualSolver {
 
     /// Newton iterations from `self.lambda`; (iterations, converged).
     fn newton(&mut self, p: &StaticProblem, cost: Option<f64>, max_iter: usize) -> (usize, bool) {
+        self.newton_from(p, cost, max_iter, false)
+    }
+
+    /// Newton iterations from `self.lambda`; (iterations, converged). With `active_first` (and
+    /// a converged solve before), the first step is the one the last solve's active set gives
+    /// (see `solve`).
+    fn newton_from(
+        &mut self,
+        p: &StaticProblem,
+        cost: Option<f64>,
+        max_iter: usize,
+        active_first: bool,
+    ) -> (usize, bool) {
+        let active_first = active_first && self.have_states;
         let tol = TORQUE_TOLERANCE * p.torque.amax().max(1.0);
         // Scales from the sparse columns (load_columns): the largest k_i R_ji^2 and k_i |R_i|^2.
         let (mut scale, mut stiffest) = (0.0f64, 0.0f64);
@@ -496,7 +527,12 @@ impl DualSolver {
             self.torque_residual(p, cost);
             let floor = 64.0 * f64::EPSILON * self.lambda.amax() * stiffest;
             if self.residual.amax() <= tol.max(floor) {
+                self.record_states(p);
                 return (it, true);
+            }
+            let from_states = active_first && it == 0;
+            if from_states {
+                self.active_set_residual(p, cost);
             }
             // J = sum over free muscles k_i R_i R_i^T (+ I / 2c), with a tiny ridge so that a
             // DoF no free muscle crosses cannot make it singular.
@@ -507,7 +543,12 @@ impl DualSolver {
                 let u = k * self.rt_lambda[i];
                 // On the lower kink (as at lambda = 0) the muscle counts as free: that choice
                 // of generalised derivative makes the first step the unconstrained solution.
-                if u < p.lower[i] || u >= p.upper[i] {
+                let free = if from_states {
+                    self.state[i] == 0
+                } else {
+                    u >= p.lower[i] && u < p.upper[i]
+                };
+                if !free {
                     continue;
                 }
                 let base = i * self.n_dof;
@@ -556,6 +597,15 @@ impl DualSolver {
             }
             if !factored {
                 return (it, false);
+            }
+            if from_states {
+                // The full step to the answer of the last solve's active set.
+                self.lambda += &self.step;
+                if !self.lambda.iter().all(|v| v.is_finite()) {
+                    return (it + 1, false);
+                }
+                dual = self.evaluate(p, false, cost);
+                continue;
             }
             // Where no free muscle crosses a DoF the dual is locally linear in its multiplier
             // and the Newton step is as long as the ridge is small: cap it at ten times the
@@ -610,7 +660,41 @@ impl DualSolver {
         self.evaluate(p, false, cost);
         self.torque_residual(p, cost);
         let floor = 64.0 * f64::EPSILON * self.lambda.amax() * stiffest;
-        (max_iter, self.residual.amax() <= tol.max(floor))
+        let converged = self.residual.amax() <= tol.max(floor);
+        if converged {
+            self.record_states(p);
+        }
+        (max_iter, converged)
+    }
+
+    /// Each muscle's place at `self.lambda` (with `self.rt_lambda` current), as the Jacobian
+    /// counts it.
+    fn record_states(&mut self, p: &StaticProblem) {
+        for i in 0..self.n_muscles {
+            let u = self.gain[i] * self.rt_lambda[i];
+            self.state[i] = if u < p.lower[i] {
+                -1
+            } else if u >= p.upper[i] {
+                1
+            } else {
+                0
+            };
+        }
+        self.have_states = true;
+    }
+
+    /// R F + r - tau into `self.residual` with the forces the recorded states give at
+    /// `self.lambda`: k_i R_i^T lambda for the free muscles, the bound for the others. The
+    /// Newton step from it with those muscles free solves the problem on that active set.
+    fn active_set_residual(&mut self, p: &StaticProblem, cost: Option<f64>) {
+        for i in 0..self.n_muscles {
+            self.force[i] = match self.state[i] {
+                -1 => p.lower[i],
+                1 => p.upper[i],
+                _ => self.gain[i] * self.rt_lambda[i],
+            };
+        }
+        self.torque_residual(p, cost);
     }
 
     /// The step length t > 0 that maximises the dual along `self.step` from `self.lambda`
@@ -878,6 +962,41 @@ mod tests {
         StaticProblem::paper(r, DVector::from_element(1, tau), f_max)
             .unwrap()
             .with_reserves(10.0)
+    }
+
+    /// A warm solve whose active set has not changed since the last one is answered by its
+    /// first step (the answer on that active set), wherever the linear prediction of the
+    /// multipliers puts the muscles. Two DoF, three muscles (one crossing both), every muscle
+    /// free at every frame: from frames at 0.3 and 0.9 N m the prediction is the multipliers of
+    /// 1.5 N m, which put muscles at Fmax, while the frame asks for 0.4 N m (all free).
+    #[test]
+    fn an_unchanged_active_set_is_solved_in_one_step() {
+        let r = DMatrix::from_row_slice(2, 3, &[0.01, 0.005, 0.0, 0.0, 0.006, 0.01]);
+        let f_max = DVector::from_element(3, 100.0);
+        let frame = |tau: f64| {
+            StaticProblem::paper(r.clone(), DVector::from_element(2, tau), f_max.clone()).unwrap()
+        };
+        let mut solver = DualSolver::new(2, 3);
+        let mut out = StaticSolution::zeros(2, 3);
+        let mut cold = DualSolver::new(2, 3);
+        let mut exact = StaticSolution::zeros(2, 3);
+        for (k, tau) in [0.3, 0.9, 0.4].into_iter().enumerate() {
+            solver.solve(&frame(tau), &mut out);
+            assert_eq!(out.status, Status::Solved);
+            assert!(out.force.iter().all(|f| *f > 0.0 && *f < 100.0), "{out:?}");
+            cold.reset();
+            cold.solve(&frame(tau), &mut exact);
+            assert!((&out.force - &exact.force).amax() < 1e-9);
+            if k == 2 {
+                // The prediction (1.5 N m) would put the first muscle beyond Fmax.
+                let predicted = 2.0 * 0.9 - 0.3;
+                let mut beyond = StaticSolution::zeros(2, 3);
+                cold.reset();
+                cold.solve(&frame(predicted), &mut beyond);
+                assert!(beyond.force.iter().any(|f| *f >= 100.0), "{beyond:?}");
+                assert_eq!(out.iterations, 1);
+            }
+        }
     }
 
     /// The multipliers of a solve with reserves prove a torque beyond the muscles' capacity
