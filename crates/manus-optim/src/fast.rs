@@ -184,13 +184,15 @@ impl DualSolver {
         converged
     }
 
-    /// Whether `y` proves that no forces within `p`'s bounds make its torques exactly (a Farkas
-    /// certificate): y . tau exceeds the largest y . R F over the bounds, sum over muscles of
-    /// max(g_i lower_i, g_i upper_i) with g = R^T y, by more than rounding. The multipliers of a
-    /// solve with dear reserves point that way on a frame that needs them, so a frame proven
-    /// here is not polished ([`DualSolver::solve_without_reserves`] could not converge on it).
-    /// Allocates nothing.
-    pub fn proves_infeasible(&mut self, p: &StaticProblem, y: &DVector<f64>) -> bool {
+    /// A lower bound on the largest reserve torque |r|_inf any answer to `p` needs, proven by
+    /// `y` (a Farkas certificate; 0 when `y` proves nothing): for any forces within the bounds,
+    /// y . r = y . (tau - R F) >= y . tau - max over the bounds of y . R F (the sum over
+    /// muscles of max(g_i lower_i, g_i upper_i), g = R^T y), and y . r <= |y|_1 |r|_inf. The
+    /// multipliers of a solve with dear reserves point that way on a frame that needs them, so
+    /// a frame proven here is not polished ([`DualSolver::solve_without_reserves`] could not
+    /// converge on it), nor solved again with dearer reserves where the bound is above what
+    /// counts as needing one. Allocates nothing.
+    pub fn reserve_lower_bound(&self, p: &StaticProblem, y: &DVector<f64>) -> f64 {
         debug_assert_eq!((p.n_dof(), p.n_muscles()), (self.n_dof, self.n_muscles));
         let demand = y.dot(&p.torque);
         let (mut supply, mut scale) = (0.0, demand.abs());
@@ -202,7 +204,13 @@ impl DualSolver {
         }
         // Each term is a sum of n_dof products: 1e-12 of the terms' size is far above their
         // rounding and far below what a frame that needs reserves is short by.
-        demand > supply + 1e-12 * scale
+        let gap = demand - supply - 1e-12 * scale;
+        let norm: f64 = y.iter().map(|v| v.abs()).sum();
+        if gap > 0.0 && norm > 0.0 {
+            gap / norm
+        } else {
+            0.0
+        }
     }
 
     /// Whether the last solve converged, so that the next one starts from its multipliers.
@@ -1000,26 +1008,30 @@ mod tests {
     }
 
     /// The multipliers of a solve with reserves prove a torque beyond the muscles' capacity
-    /// out of reach; no multipliers can do so for a torque within it (weak duality: y . tau =
-    /// y . R F for the F that makes it, at most the bound).
+    /// out of reach, by as much as it is (one DoF: the bound is exact); no multipliers can do
+    /// so for a torque within it (weak duality: y . tau = y . R F for the F that makes it, at
+    /// most the bound).
     #[test]
     fn multipliers_prove_infeasible_frames_and_never_feasible_ones() {
         let mut solver = DualSolver::new(1, 3);
         let mut out = StaticSolution::zeros(1, 3);
         let p = one_joint(3.0);
         solver.solve(&p, &mut out);
-        assert!(solver.proves_infeasible(&p, &out.multiplier));
+        // 1.5 N m short by 1.5: the bound is what is missing.
+        let bound = solver.reserve_lower_bound(&p, &out.multiplier);
+        assert!((bound - 1.5).abs() < 1e-9, "{bound}");
         // Extension beyond the extensor's 0.64 N m: the other sign.
         let p = one_joint(-0.7);
         solver.reset();
         solver.solve(&p, &mut out);
         assert!(out.multiplier[0] < 0.0);
-        assert!(solver.proves_infeasible(&p, &out.multiplier));
+        let bound = solver.reserve_lower_bound(&p, &out.multiplier);
+        assert!((bound - 0.06).abs() < 1e-9, "{bound}");
         for tau in [-0.6, 0.0, 0.3, 1.49] {
             let p = one_joint(tau);
             for y in [-1e6, -1.0, 0.0, 1e-3, 1.0, 1e6] {
                 let y = DVector::from_element(1, y);
-                assert!(!solver.proves_infeasible(&p, &y), "tau {tau} y {y}");
+                assert_eq!(solver.reserve_lower_bound(&p, &y), 0.0, "tau {tau} y {y}");
             }
         }
     }

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::fast::POLISH_ITERATIONS;
 use crate::{
     clarabel_solve_criterion, ClarabelSolver, Criterion, DualSolver, InteriorSolver, StaticProblem,
-    StaticSolution, Status,
+    StaticSolution, Status, RESERVE_THRESHOLD,
 };
 
 /// Which static-optimisation solver answers each frame.
@@ -119,14 +119,18 @@ impl StaticStage {
                     // the frame before was: the answer does not depend on it); the second does
                     // not converge and keeps the reserves, which its multipliers prove (a
                     // Farkas certificate) far more cheaply than the polish's iterations failing.
-                    let polished = !self.exact.proves_infeasible(p, &out.multiplier)
-                        && self.exact.solve_without_reserves(p, out);
+                    let needed = self.exact.reserve_lower_bound(p, &out.multiplier);
+                    let polished = needed == 0.0 && self.exact.solve_without_reserves(p, out);
                     // A frame that needs less reserve than counts as needing one (under
                     // RESERVE_THRESHOLD: the "reachable" frames of diagnose_reserves) keeps
                     // the cost trade-off's larger leftover r = lambda / 2c; with a cost
                     // RESOLVE_COST_FACTOR times higher the leftover shrinks towards what the
                     // frame needs. Kept when that is below the threshold.
-                    if !polished && torque.abs() < EXACT_RESOLVE_BELOW {
+                    // (Not where the frame is proven to need more than counts.)
+                    if !polished
+                        && torque.abs() < EXACT_RESOLVE_BELOW
+                        && needed <= RESERVE_THRESHOLD
+                    {
                         if let Some(c) = p.reserve_cost {
                             // From this solve's multipliers, the cost raised in stages.
                             p.reserve_cost = Some(c * RESOLVE_COST_FACTOR);
