@@ -27,6 +27,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::dense::{cholesky_upper, cholesky_upper_substitute};
 use crate::{reserve_status, StaticProblem, StaticSolution, Status};
 
 /// Newton iterations allowed per solve.
@@ -814,112 +815,6 @@ impl DualSolver {
     }
 }
 
-/// Overwrites the upper triangle of symmetric positive definite A (given by its upper triangle)
-/// with U, A = U^T U; false if A is not positive definite. The strict lower triangle is not
-/// read or written. Column-major storage makes every inner product one of two contiguous column
-/// slices (the lower-triangle [`cholesky_factor`] strides across columns instead): about a third
-/// faster at n = 24. No allocation.
-pub fn cholesky_upper(a: &mut DMatrix<f64>) -> bool {
-    let n = a.nrows();
-    let s = a.as_mut_slice();
-    for j in 0..n {
-        let (left, right) = s.split_at_mut((j + 1) * n);
-        let col_j = &mut left[j * n..];
-        let d = col_j[j] - dot(&col_j[..j], &col_j[..j]);
-        if d <= 0.0 || !d.is_finite() {
-            return false;
-        }
-        let d = d.sqrt();
-        col_j[j] = d;
-        let u_j = &col_j[..j];
-        for col_i in right.chunks_exact_mut(n) {
-            col_i[j] = (col_i[j] - dot(u_j, &col_i[..j])) / d;
-        }
-    }
-    true
-}
-
-/// Solves U^T U x = b in place, with U from [`cholesky_upper`].
-pub fn cholesky_upper_substitute(a: &DMatrix<f64>, b: &mut DVector<f64>) {
-    let n = a.nrows();
-    let s = a.as_slice();
-    let b = b.as_mut_slice();
-    // U^T y = b: row i of U^T is column i of U.
-    for i in 0..n {
-        let col = &s[i * n..i * n + i];
-        b[i] = (b[i] - dot(col, &b[..i])) / s[i * n + i];
-    }
-    // U x = y, by columns: x_i, then remove its part from the rows above.
-    for i in (0..n).rev() {
-        b[i] /= s[i * n + i];
-        let x = b[i];
-        for (bk, u) in b[..i].iter_mut().zip(&s[i * n..i * n + i]) {
-            *bk -= u * x;
-        }
-    }
-}
-
-/// a . b with four partial sums (so the compiler can keep several multiply-adds in flight).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    let mut tail = 0.0;
-    for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
-    }
-    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
-}
-
-/// Overwrites the lower triangle of symmetric positive definite A with its Cholesky factor L
-/// (A = L L^T); false if A is not positive definite. No allocation.
-pub(crate) fn cholesky_factor(a: &mut DMatrix<f64>) -> bool {
-    let n = a.nrows();
-    for j in 0..n {
-        let mut d = a[(j, j)];
-        for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
-        }
-        if d <= 0.0 || !d.is_finite() {
-            return false;
-        }
-        let d = d.sqrt();
-        a[(j, j)] = d;
-        for i in j + 1..n {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= a[(i, k)] * a[(j, k)];
-            }
-            a[(i, j)] = s / d;
-        }
-    }
-    true
-}
-
-/// Solves L L^T x = b in place, with L from [`cholesky_factor`].
-pub(crate) fn cholesky_substitute(a: &DMatrix<f64>, b: &mut DVector<f64>) {
-    let n = b.len();
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= a[(i, k)] * b[k];
-        }
-        b[i] = s / a[(i, i)];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= a[(k, i)] * b[k];
-        }
-        b[i] = s / a[(i, i)];
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1083,42 +978,6 @@ mod tests {
         }
         // Frames 23-37 are beyond 1.5 N m.
         assert_eq!(declined, 15);
-    }
-
-    /// A = B B^T + n I for a seeded B: the upper-triangle factor solves A x = b to rounding,
-    /// and agrees with the lower-triangle one; an indefinite matrix is refused.
-    #[test]
-    fn the_upper_cholesky_solves_spd_systems_and_refuses_indefinite_ones() {
-        let n = 24;
-        let mut seed = 0x5eed_u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
-        let b_mat = DMatrix::from_fn(n, n, |_, _| next());
-        let a = &b_mat * b_mat.transpose() + DMatrix::identity(n, n) * n as f64;
-        let rhs = DVector::from_fn(n, |_, _| next());
-        let (mut upper, mut lower) = (a.clone(), a.clone());
-        // Poison the triangle each factor must not read.
-        for j in 0..n {
-            for i in j + 1..n {
-                upper[(i, j)] = f64::NAN;
-                lower[(j, i)] = f64::NAN;
-            }
-        }
-        assert!(cholesky_upper(&mut upper));
-        assert!(cholesky_factor(&mut lower));
-        let (mut x_up, mut x_low) = (rhs.clone(), rhs.clone());
-        cholesky_upper_substitute(&upper, &mut x_up);
-        cholesky_substitute(&lower, &mut x_low);
-        let residual = (&a * &x_up - &rhs).amax();
-        assert!(residual < 1e-12, "{residual}");
-        assert!((&x_up - &x_low).amax() < 1e-13);
-        let mut indefinite = a.clone();
-        indefinite[(5, 5)] = -1.0;
-        assert!(!cholesky_upper(&mut indefinite));
     }
 
     #[test]

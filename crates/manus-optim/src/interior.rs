@@ -385,13 +385,10 @@ impl InteriorSolver {
                 if let Some(sc) = sqrt_c {
                     self.schur[(j, j)] += 1.0 / (2.0 * sc * sc);
                 }
-                for k in 0..j {
-                    self.schur[(j, k)] = self.schur[(k, j)];
-                }
                 // A tiny ridge keeps a rank-deficient R (a DoF no free muscle crosses) factorable.
                 self.schur[(j, j)] += 1e-14 * (1.0 + self.schur[(j, j)]);
             }
-            if !crate::fast::cholesky_factor(&mut self.schur) {
+            if !crate::dense::cholesky_upper(&mut self.schur) {
                 break;
             }
             // Mehrotra: the predictor (no centring), then the corrector.
@@ -533,7 +530,7 @@ impl InteriorSolver {
                 self.rhs[self.col_row[v]] += self.col_val[v] * u;
             }
         }
-        crate::fast::cholesky_substitute(&self.schur, &mut self.rhs);
+        crate::dense::cholesky_upper_substitute(&self.schur, &mut self.rhs);
         st.dy.copy_from_slice(self.rhs.as_slice());
         // dv = D^-1 (q - A^T dy), t by the same elimination.
         for k in 0..nf {

@@ -229,15 +229,12 @@ impl LagrangeNewton {
                 if let Some(cost) = reserve_cost {
                     self.schur[(j, j)] += 1.0 / (2.0 * cost);
                 }
-                for k in 0..j {
-                    self.schur[(j, k)] = self.schur[(k, j)];
-                }
                 self.schur[(j, j)] += 1e-14 * (1.0 + self.schur[(j, j)]);
             }
-            if !crate::fast::cholesky_factor(&mut self.schur) {
+            if !crate::dense::cholesky_upper(&mut self.schur) {
                 break;
             }
-            crate::fast::cholesky_substitute(&self.schur, &mut self.rhs);
+            crate::dense::cholesky_upper_substitute(&self.schur, &mut self.rhs);
             // dl = rhs; dv_i = H^-1 (J_i^T dl - gL_i).
             let jt = moment_arm.transpose() * &self.rhs;
             let (a0, e0, l0) = (

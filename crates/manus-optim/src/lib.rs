@@ -36,6 +36,7 @@
 pub use nalgebra;
 
 pub mod activation;
+pub mod dense;
 mod fast;
 pub mod force_set;
 mod interior;
@@ -51,13 +52,6 @@ pub use lagrange::{ActivationProblem, LagrangeNewton, LagrangeReport, StrainMode
 pub use reach::{certificate_bound, reach, scaled_certificate_bound, Reach, ReachCause, STRONGER};
 pub use reference::{solve_criterion as clarabel_solve_criterion, ClarabelSolver};
 pub use stage::{SolverKind, StaticStage};
-
-/// The dense factorisation the solvers share (the n_dof x n_dof Schur complements), public for
-/// the `cholesky` benchmark that measures it against faer's.
-#[doc(hidden)]
-pub mod dense {
-    pub use crate::fast::{cholesky_upper, cholesky_upper_substitute};
-}
 
 use nalgebra::{DMatrix, DVector};
 
