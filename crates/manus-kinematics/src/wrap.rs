@@ -188,31 +188,53 @@ fn circle_wrap(
             d1.x * r2 - sign * radius * d1.y * h1,
             d1.y * r2 + sign * radius * d1.x * h1,
         ) / q1;
-        let arc = arc_length(&t0, &t1, choice, radius);
         let crossed = segments_intersect(d0, &t0, d1, &t1);
-        (t0, t1, arc, crossed)
+        (t0, t1, crossed)
     };
-    let goodness = |(t0, t1, arc, crossed): (Vector2<f64>, Vector2<f64>, f64, bool)| {
-        if crossed {
-            // The two straight parts cross each other: not a path round the circle.
-            return -1e4;
+    // The two straight parts crossing each other is not a path round the circle.
+    const CROSSED: f64 = -1e4;
+    let (plus, minus) = (candidate(0), candidate(1));
+    // Ties go to the second candidate. Without a side site the pair of closer contact points
+    // wins (no arc needed to choose); with one, round the back if it is behind, else the short
+    // way (the whole length of each).
+    let ((t0, t1, crossed), arc) = match side {
+        None => {
+            let goodness = |(t0, t1, crossed): (Vector2<f64>, Vector2<f64>, bool)| {
+                if crossed {
+                    CROSSED
+                } else {
+                    -(t0 - t1).norm_squared()
+                }
+            };
+            let (choice, c) = if goodness(plus) > goodness(minus) {
+                (0, plus)
+            } else {
+                (1, minus)
+            };
+            (c, arc_length(&c.0, &c.1, choice, radius))
         }
-        let total = (d0 - t0).norm() + arc + (d1 - t1).norm();
-        match side {
-            // Without a side site: the pair of closer contact points.
-            None => -(t0 - t1).norm_squared(),
-            // With one: round the back if it is behind, else the short way.
-            Some(_) if behind => total,
-            Some(_) => -total,
+        Some(_) => {
+            let arcs = [
+                arc_length(&plus.0, &plus.1, 0, radius),
+                arc_length(&minus.0, &minus.1, 1, radius),
+            ];
+            let goodness = |(t0, t1, crossed): (Vector2<f64>, Vector2<f64>, bool), arc: f64| {
+                if crossed {
+                    return CROSSED;
+                }
+                let total = (d0 - t0).norm() + arc + (d1 - t1).norm();
+                if behind {
+                    total
+                } else {
+                    -total
+                }
+            };
+            if goodness(plus, arcs[0]) > goodness(minus, arcs[1]) {
+                (plus, arcs[0])
+            } else {
+                (minus, arcs[1])
+            }
         }
-    };
-    let plus = candidate(0);
-    let minus = candidate(1);
-    // Ties go to the second candidate.
-    let (t0, t1, arc, crossed) = if goodness(plus) > goodness(minus) {
-        plus
-    } else {
-        minus
     };
     if crossed {
         return None;
