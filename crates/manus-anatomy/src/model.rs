@@ -276,6 +276,7 @@ impl Model {
     }
 
     /// Joints of body `b`, in DoF order.
+    #[inline]
     pub fn body_joints(&self, b: BodyId) -> &[JointId] {
         let adr = self.body_joint_adr[b.index()];
         &self.body_joint_list[adr..adr + self.body_joint_num[b.index()]]
@@ -289,6 +290,7 @@ impl Model {
 
     /// The full path of branch `k`, origin first. Starts and ends with a site, has at least two
     /// sites, and every wrap has a site on each side.
+    #[inline]
     pub fn branch_path(&self, k: BranchId) -> &[PathNode] {
         let adr = self.branch_node_adr[k.index()];
         &self.path_node[adr..adr + self.branch_node_num[k.index()]]
