@@ -6,8 +6,7 @@ Both run imported MyoArm's 24 DoF from the elbow down (fixtures/mjcf/myoarm/myoa
   inverse dynamics, static optimisation, activations and strains; median of a whole frame over
   the passes, one core);
 - MuJoCo: mj_inverse (positions, tendons, inertia, velocities, RNE: torques only) on the mesh-free
-  copy tools/reference/myoarm_reference.py makes, springs and constraints off as in
-  myoarm_inverse.py, at the same postures (manus's kinematics.sto of the same movement), with qd
+  copy myoarm_inverse.py's load_model makes (springs and constraints off), at the same postures (manus's kinematics.sto of the same movement), with qd
   and qdd by central differences. Per frame: the median over repetitions of the whole movement
   of (loop with mj_inverse - the same loop without it) / frames, so the Python loop and the
   array writes are not counted against MuJoCo.
@@ -23,13 +22,13 @@ import subprocess
 import sys
 import tempfile
 import time
-import xml.etree.ElementTree as ET
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from myoarm_reference import DOFS, MODEL, REPO, expand, strip_visual  # noqa: E402
+from myoarm_inverse import load_model  # noqa: E402
+from myoarm_reference import DOFS, MODEL, REPO  # noqa: E402
 
 MOTION = "open-close"
 
@@ -61,11 +60,7 @@ def manus_frame_us(binary, passes):
 def mujoco_inverse_us(time_s, names, q, repetitions):
     import mujoco
 
-    root = expand(MODEL, os.path.dirname(MODEL))
-    strip_visual(root)
-    m = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SPRING)
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    m = load_model()
     d = mujoco.MjData(m)
     missing = [n for n in names if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) < 0]
     if missing:

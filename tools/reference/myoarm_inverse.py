@@ -35,6 +35,19 @@ SEED = 20261215
 FRAMES = 40
 
 
+def load_model():
+    """MyoArm as the reference sees it: meshes removed, springs and constraints switched off
+    (what manus's inverse dynamics does not model)."""
+    import mujoco
+
+    root = expand(MODEL, os.path.dirname(MODEL))
+    strip_visual(root)
+    m = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SPRING)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    return m
+
+
 def main():
     import mujoco
 
@@ -42,11 +55,7 @@ def main():
     ap.add_argument("--out", default=os.path.join(REPO, "fixtures", "reference"))
     args = ap.parse_args()
 
-    root = expand(MODEL, os.path.dirname(MODEL))
-    strip_visual(root)
-    m = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SPRING)
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    m = load_model()
     d = mujoco.MjData(m)
 
     ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in DOFS]
