@@ -214,11 +214,6 @@ impl DualSolver {
         }
     }
 
-    /// Whether the last solve converged, so that the next one starts from its multipliers.
-    pub fn is_warm(&self) -> bool {
-        self.warm
-    }
-
     /// Solves `p` without reserve torques whatever `p.reserve_cost` says, warm-started as
     /// [`DualSolver::solve`] is (from this solver's previous frames, with the linear
     /// prediction), within `max_iter` Newton iterations: `true` with the exact optimum in `out`
@@ -250,13 +245,16 @@ impl DualSolver {
         converged
     }
 
-    /// Takes `multiplier` (another solver's answer to this frame) as this solver's last frame,
-    /// so that its next solve is warm-started from it, as if it had solved the frame itself.
-    pub fn seed(&mut self, multiplier: &DVector<f64>) {
+    /// Takes `multiplier` and the active set of `from` (another solver's answer to this frame)
+    /// as this solver's last frame, so that its next solve is warm-started from them, as if it
+    /// had solved the frame itself.
+    pub fn seed(&mut self, multiplier: &DVector<f64>, from: &DualSolver) {
         self.lambda_prev.copy_from(&self.lambda);
         self.lambda.copy_from(multiplier);
         self.have_prev = self.warm;
         self.warm = true;
+        self.state.copy_from_slice(&from.state);
+        self.have_states = from.have_states;
     }
 
     /// Solves `p` (with reserves) from `start`, the multipliers of the same frame solved with

@@ -81,8 +81,8 @@ impl StaticStage {
     /// Solves `p` into `out`. Where reserves are allowed and the cost trade-off left some
     /// although the muscles can make the torques, the answer without reserves replaces it, so
     /// `SolvedWithReserves` means the muscles could not, and a frame the muscles can balance
-    /// gets the exact optimum without reserves where the solvers find it. Allocates nothing with the fast solver
-    /// (the first fallback builds clarabel).
+    /// gets the exact optimum without reserves where the solvers find it. Allocates nothing
+    /// with the fast solver (the first fallback builds clarabel).
     pub fn solve(&mut self, p: &mut StaticProblem, out: &mut StaticSolution) {
         match (self.kind, self.interior.as_mut()) {
             (SolverKind::Fast, Some(interior)) => {
@@ -107,7 +107,7 @@ impl StaticStage {
                     .solve_warm_without_reserves(p, out, POLISH_ITERATIONS)
                 {
                     // The solve with reserves starts from here when a frame needs it.
-                    self.fast.seed(&out.multiplier);
+                    self.fast.seed(&out.multiplier, &self.exact);
                     return self.check_finite(out);
                 }
                 self.fast.solve(p, out);
