@@ -169,6 +169,10 @@ impl BatchScaling {
     }
 }
 
+/// The most frames [`batch_scaling`] is asked to hold from the command line (all trials;
+/// run_many keeps every frame, ~9 kB each for hand38: about 2 GB).
+pub const MAX_BATCH_FRAMES: usize = 250_000;
+
 /// `t` played `repeats` times in a row (time continuing), for trials of a chosen length.
 pub fn repeated(t: &Trajectory, repeats: usize) -> Trajectory {
     let n = t.n_frames();

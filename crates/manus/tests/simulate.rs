@@ -635,14 +635,13 @@ fn bench_batch_times_run_many_on_trials_of_a_thousand_frames() {
         stdout.contains("2 threads:") && stdout.contains("efficiency"),
         "{stdout}"
     );
-    let out = manus(&["bench", "--batch", "0"]);
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--batch"));
+    // No trials, or more frames than a batch benchmark holds in memory (1000 x 1005).
+    for bad in ["0", "1000"] {
+        let out = manus(&["bench", "--batch", bad]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains("--batch"), "{stderr}");
+    }
 }
 
 #[test]
