@@ -118,7 +118,12 @@ impl MuscleParams {
     /// Whether F(a) is non-decreasing in a at length `l_mt`: true for ia >= [`MONOTONE_IA`]
     /// while the strain at a = 1 is inside the operating range.
     fn monotone_in_activation(&self, l_mt: f64, c: &MuscleConstants) -> bool {
-        self.ia >= MONOTONE_IA && self.state(1.0, l_mt, c).strain <= c.strain_max
+        self.ia >= MONOTONE_IA && self.monotone_at_full(&self.state(1.0, l_mt, c), c)
+    }
+
+    /// [`MuscleParams::monotone_in_activation`] from the state at a = 1.
+    fn monotone_at_full(&self, full: &MuscleState, c: &MuscleConstants) -> bool {
+        self.ia >= MONOTONE_IA && full.strain <= c.strain_max
     }
 
     /// Force range at length `l_mt`: (passive floor at a = 0, the largest force any activation
@@ -127,8 +132,9 @@ impl MuscleParams {
     /// golden-section refinement.
     pub fn capacity(&self, l_mt: f64, c: &MuscleConstants) -> (f64, f64) {
         let floor = self.state(0.0, l_mt, c).force;
-        if self.monotone_in_activation(l_mt, c) {
-            return (floor, self.state(1.0, l_mt, c).force);
+        let full = self.state(1.0, l_mt, c);
+        if self.monotone_at_full(&full, c) {
+            return (floor, full.force);
         }
         (floor, self.peak(l_mt, c).1)
     }
