@@ -1,11 +1,13 @@
-//! `cargo xtask scaling [--passes N] [--out FILE.svg]`: how a frame's cost grows with the model.
+//! `cargo xtask scaling [--passes N] [--out FILE.svg] [--write-models DIR]`: how a frame's cost
+//! grows with the model (`--write-models` also writes the synthetic models as RON files).
 //!
 //! Times `manus bench`'s stages (fast solver, no clarabel reference) on open-close for hand38,
 //! hand42, imported MyoArm (24 DoF, 63 muscles) and synthetic models made of hand38 with each
 //! muscle present k times (k = 2 .. 8: 76 to 304 muscles on the same 24 DoF; the copies have
 //! the same paths, so the static problem keeps its structure and its optimum splits each
-//! muscle's force over its copies). Prints a Markdown table (medians over the passes, one core)
-//! and plots the synthetic series against the number of muscles (docs/performance.md).
+//! muscle's force over its copies). Prints a Markdown table (per stage, the median over the
+//! passes, the least of three rounds; one core) and plots the synthetic series against the
+//! number of muscles (docs/performance.md).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -20,6 +22,7 @@ const MOTION: &str = "open-close";
 pub fn run(args: &[String]) -> Result<(), String> {
     let mut passes = 5usize;
     let mut out = PathBuf::from("docs/img/scaling.svg");
+    let mut models_dir: Option<PathBuf> = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -31,9 +34,14 @@ pub fn run(args: &[String]) -> Result<(), String> {
                     .ok_or("--passes takes a positive number")?
             }
             "--out" => out = it.next().ok_or("--out takes a file")?.into(),
+            "--write-models" => {
+                models_dir = Some(PathBuf::from(
+                    it.next().ok_or("--write-models takes a folder")?,
+                ))
+            }
             other => {
                 return Err(format!(
-                    "unknown option `{other}` (--passes N, --out FILE.svg)"
+                    "unknown option `{other}` (--passes N, --out FILE.svg, --write-models DIR)"
                 ))
             }
         }
@@ -57,7 +65,15 @@ pub fn run(args: &[String]) -> Result<(), String> {
     ));
     let copies = [1usize, 2, 4, 6, 8];
     for &k in &copies[1..] {
-        models.push((format!("hand38 x{k}"), Arc::new(replicated(k)?)));
+        let spec = replicated(k);
+        if let Some(dir) = &models_dir {
+            // For other tools (e.g. tools/perf/stage_instructions.py -- --model FILE).
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let file = dir.join(format!("{}.ron", spec.name));
+            std::fs::write(&file, spec.to_ron()).map_err(|e| format!("{}: {e}", file.display()))?;
+        }
+        let model = compile(&spec).map_err(|e| e.to_string())?;
+        models.push((format!("hand38 x{k}"), Arc::new(model)));
     }
 
     println!(
@@ -65,12 +81,23 @@ pub fn run(args: &[String]) -> Result<(), String> {
          activation/strain | whole frame | whole frame per muscle |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
+    // Each model's medians, the least over REPEATS rounds that visit every model in turn: on a
+    // shared machine a round can be slowed for all of its passes, and the least of the rounds
+    // is the one the other load disturbed least.
+    const REPEATS: usize = 3;
+    let mut best: Vec<Vec<f64>> = vec![vec![f64::INFINITY; 5]; models.len()];
+    for _ in 0..REPEATS {
+        for ((_, model), best) in models.iter().zip(best.iter_mut()) {
+            let t = motions::load(MOTION, model, Default::default()).map_err(|e| e.to_string())?;
+            let report = manus::bench::run(model, &t, &SimConfig::default(), passes, false)
+                .map_err(|e| e.to_string())?;
+            for (b, s) in best.iter_mut().zip(&report.stages) {
+                *b = b.min(s.1);
+            }
+        }
+    }
     let mut rows = Vec::new();
-    for (name, model) in &models {
-        let t = motions::load(MOTION, model, Default::default()).map_err(|e| e.to_string())?;
-        let report = manus::bench::run(model, &t, &SimConfig::default(), passes, false)
-            .map_err(|e| e.to_string())?;
-        let medians: Vec<f64> = report.stages.iter().map(|s| s.1).collect();
+    for ((name, model), medians) in models.iter().zip(best) {
         let nodes: usize = model.branch_ids().map(|k| model.branch_path(k).len()).sum();
         println!(
             "| {name} | {} | {} | {nodes} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} |",
@@ -124,8 +151,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
     Ok(())
 }
 
-/// hand38 with every muscle present `k` times (copies named `<muscle>_c<i>`).
-fn replicated(k: usize) -> Result<Model, String> {
+/// hand38's spec with every muscle present `k` times (copies named `<muscle>_c<i>`).
+fn replicated(k: usize) -> anatomy::AnatomySpec {
     let mut spec = anatomy::default_spec();
     let originals = spec.muscles.clone();
     for c in 1..k {
@@ -136,5 +163,5 @@ fn replicated(k: usize) -> Result<Model, String> {
         }
     }
     spec.name = format!("hand38x{k}");
-    compile(&spec).map_err(|e| e.to_string())
+    spec
 }
