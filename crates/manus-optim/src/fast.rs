@@ -118,6 +118,9 @@ pub struct DualSolver {
     /// its upper bound), for the first step of the next warm solve; `have_states` if set.
     state: Vec<i8>,
     have_states: bool,
+    /// `Some(cost)` when `force`, `rt_lambda` and `residual` are those of `lambda` at that
+    /// reserve cost (as `newton` leaves them), so that `finish` need not compute them again.
+    fresh: Option<Option<f64>>,
     /// The multipliers of the frame before the last, for a linear prediction of this frame's.
     lambda_prev: DVector<f64>,
     have_prev: bool,
@@ -146,6 +149,7 @@ impl DualSolver {
             warm: false,
             state: vec![0; n_muscles],
             have_states: false,
+            fresh: None,
             lambda_prev: DVector::zeros(n_dof),
             have_prev: false,
         }
@@ -153,6 +157,7 @@ impl DualSolver {
 
     /// Forget the previous frame (the next solve starts from lambda = 0).
     pub fn reset(&mut self) {
+        self.fresh = None;
         self.warm = false;
         self.have_prev = false;
         self.have_states = false;
@@ -249,6 +254,7 @@ impl DualSolver {
     /// as this solver's last frame, so that its next solve is warm-started from them, as if it
     /// had solved the frame itself.
     pub fn seed(&mut self, multiplier: &DVector<f64>, from: &DualSolver) {
+        self.fresh = None;
         self.lambda_prev.copy_from(&self.lambda);
         self.lambda.copy_from(multiplier);
         self.have_prev = self.warm;
@@ -419,6 +425,7 @@ impl DualSolver {
 
     /// The problem's sparse columns of R and per-muscle constants, for the iterations.
     fn load_columns(&mut self, p: &StaticProblem) {
+        self.fresh = None;
         let n = self.n_dof;
         for (i, column) in p.moment_arm.as_slice().chunks_exact(n).enumerate() {
             let (rows, vals) = (
@@ -510,6 +517,8 @@ impl DualSolver {
         active_first: bool,
     ) -> (usize, bool) {
         let active_first = active_first && self.have_states;
+        // Set again on the way out where it holds.
+        self.fresh = None;
         let tol = TORQUE_TOLERANCE * p.torque.amax().max(1.0);
         // Scales from the sparse columns (load_columns): the largest k_i R_ji^2 and k_i |R_i|^2.
         let (mut scale, mut stiffest) = (0.0f64, 0.0f64);
@@ -535,6 +544,7 @@ impl DualSolver {
             let floor = 64.0 * f64::EPSILON * self.lambda.amax() * stiffest;
             if self.residual.amax() <= tol.max(floor) {
                 self.record_states(p);
+                self.fresh = Some(cost);
                 return (it, true);
             }
             let from_states = active_first && it == 0;
@@ -671,6 +681,7 @@ impl DualSolver {
         if converged {
             self.record_states(p);
         }
+        self.fresh = Some(cost);
         (max_iter, converged)
     }
 
@@ -796,8 +807,10 @@ impl DualSolver {
         out: &mut StaticSolution,
         iterations: usize,
     ) {
-        self.evaluate(p, false, cost);
-        self.torque_residual(p, cost);
+        if self.fresh != Some(cost) {
+            self.evaluate(p, false, cost);
+            self.torque_residual(p, cost);
+        }
         out.force.copy_from(&self.force);
         out.multiplier.copy_from(&self.lambda);
         match cost {
