@@ -347,9 +347,9 @@ fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
             // residual at rounding) and clarabel's either less optimal (its interior point
             // stops at its gap tolerance) or the cost trade-off's, with a leftover reserve below
             // the threshold, where its re-solve without reserves did not converge (a reserve of
-            // 0.1 mN m moves the forces by 1 % of Fmax there). 2026-12-21: frame 32 (clarabel
-            // kept 0.096 mN m, 1.2e-2 of Fmax) and frame 120 (both exact; fast's objective lower
-            // by 4.8e-11, 2.6e-6 of Fmax).
+            // 0.1 mN m moves the forces by 1 % of Fmax there; seen on frame 32, 1.2e-2 of Fmax,
+            // before clarabel's path polished leftovers below the threshold too). 2026-12-21:
+            // frame 120 only (both exact; fast's objective lower by 4.8e-11, 2.6e-6 of Fmax).
             let scale = a.torque.iter().fold(1.0f64, |m, t| m.max(t.abs()));
             assert!(
                 largest(a) == 0.0 && a.torque_residual <= 1e-9 * scale,
@@ -377,7 +377,7 @@ fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
         worst_reserves <= 1e-5,
         "worst force difference on reserve frames {worst_reserves:e} of Fmax"
     );
-    // The edge frames are the exception (two in open-close).
+    // The edge frames are the exception (one in open-close).
     assert!(beyond.len() <= 3, "{beyond:?}");
     eprintln!(
         "fast vs clarabel: {worst:e} of Fmax (no reserves), {worst_reserves:e} (reserves); \
