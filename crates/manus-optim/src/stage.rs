@@ -108,7 +108,7 @@ impl StaticStage {
                 {
                     // The solve with reserves starts from here when a frame needs it.
                     self.fast.seed(&out.multiplier, &self.exact);
-                    return self.check_finite(out);
+                    return zero_if_not_finite(out);
                 }
                 self.fast.solve(p, out);
                 let torque = out.reserve.amax();
@@ -182,21 +182,21 @@ impl StaticStage {
                 }
             }
         }
-        self.check_finite(out);
+        zero_if_not_finite(out);
     }
+}
 
-    /// Never lets a failed solve put NaN into results: zero forces, and a status that says so.
-    fn check_finite(&self, out: &mut StaticSolution) {
-        if out
-            .force
-            .iter()
-            .chain(out.reserve.iter())
-            .any(|x| !x.is_finite())
-        {
-            out.force.fill(0.0);
-            out.reserve.fill(0.0);
-            out.status = Status::NumericalError;
-        }
+/// Never lets a failed solve put NaN into results: zero forces, and a status that says so.
+fn zero_if_not_finite(out: &mut StaticSolution) {
+    if out
+        .force
+        .iter()
+        .chain(out.reserve.iter())
+        .any(|x| !x.is_finite())
+    {
+        out.force.fill(0.0);
+        out.reserve.fill(0.0);
+        out.status = Status::NumericalError;
     }
 }
 

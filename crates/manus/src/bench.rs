@@ -169,8 +169,8 @@ impl BatchScaling {
     }
 }
 
-/// The most frames [`batch_scaling`] is asked to hold from the command line (all trials;
-/// run_many keeps every frame, ~9 kB each for hand38: about 2 GB).
+/// The most frames [`batch_scaling`] holds, all trials together (run_many keeps every frame,
+/// ~9 kB each for hand38: about 2 GB).
 pub const MAX_BATCH_FRAMES: usize = 250_000;
 
 /// `t` played `repeats` times in a row (time continuing), for trials of a chosen length.
@@ -197,8 +197,13 @@ pub fn repeated(t: &Trajectory, repeats: usize) -> Trajectory {
     out
 }
 
-/// Runs `trials` copies of `t` through [`crate::simulate::run_many`] in a rayon pool of one
-/// thread and in one of `threads`, after a warm-up, and reports both frame rates.
+/// Frames a trial of [`batch_scaling`] has at least (the movement is repeated to reach them).
+pub const BATCH_TRIAL_FRAMES: usize = 1000;
+
+/// Runs `trials` copies of `t`, repeated to at least [`BATCH_TRIAL_FRAMES`] frames, through
+/// [`crate::simulate::run_many`] in a rayon pool of one thread and in one of `threads`, after a
+/// warm-up, and reports both frame rates. No trials or threads, or more than
+/// [`MAX_BATCH_FRAMES`] frames in all, is an error naming `--batch` / `--threads`.
 pub fn batch_scaling(
     model: &Arc<Model>,
     t: &Trajectory,
@@ -206,7 +211,25 @@ pub fn batch_scaling(
     trials: usize,
     threads: usize,
 ) -> Result<BatchScaling, crate::Error> {
-    let jobs = vec![t.clone(); trials.max(1)];
+    if threads == 0 || trials == 0 {
+        return Err(crate::Error::invalid_value(
+            "--batch/--threads",
+            "both take a positive number",
+        ));
+    }
+    let t = &repeated(t, BATCH_TRIAL_FRAMES.div_ceil(t.n_frames().max(1)));
+    // run_many keeps every frame of every trial.
+    if trials.saturating_mul(t.n_frames()) > MAX_BATCH_FRAMES {
+        return Err(crate::Error::invalid_value(
+            "--batch",
+            format!(
+                "{trials} trials of {} frames is more than the {MAX_BATCH_FRAMES} frames a batch \
+                 benchmark holds in memory; use fewer trials",
+                t.n_frames()
+            ),
+        ));
+    }
+    let jobs = vec![t.clone(); trials];
     let rate = |n: usize| -> Result<f64, crate::Error> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)

@@ -269,25 +269,6 @@ fn run(cli: Cli) -> Result<(), Error> {
             if let Some(trials) = batch {
                 let threads = threads
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-                if threads == 0 || trials == 0 {
-                    return Err(Error::invalid_value(
-                        "--batch/--threads",
-                        "both take a positive number",
-                    ));
-                }
-                let t = manus::bench::repeated(&t, 1000usize.div_ceil(t.n_frames().max(1)));
-                // run_many keeps every frame of every trial (~9 kB a frame for hand38).
-                if trials.saturating_mul(t.n_frames()) > manus::bench::MAX_BATCH_FRAMES {
-                    return Err(Error::invalid_value(
-                        "--batch",
-                        format!(
-                            "{trials} trials of {} frames is more than the {} frames a batch \
-                             benchmark holds in memory; use fewer trials",
-                            t.n_frames(),
-                            manus::bench::MAX_BATCH_FRAMES
-                        ),
-                    ));
-                }
                 let report = manus::bench::batch_scaling(&model, &t, &config, trials, threads)?;
                 print!("{}", report.to_text());
                 return Ok(());
