@@ -221,6 +221,7 @@ fn assemble(repo: &Path, lumbricals: bool) -> Result<Assembled> {
     let mut notes = Vec::new();
     let mut spec = AnatomySpec {
         operations: Vec::new(),
+        coupled_joints: Vec::new(),
         name: if lumbricals { "hand42" } else { "hand38" }.into(),
         description: format!(
             "{}: the mission's 24-DoF hand and forearm (humerus fixed) with {} muscles{}. \
@@ -331,6 +332,11 @@ fn assemble(repo: &Path, lumbricals: bool) -> Result<Assembled> {
                 path.push(match e {
                     PathElement::Site(s) => {
                         PathElement::Site(map_site(&ms, &myo, s, &myo_site_names, &mut ms_sites)?)
+                    }
+                    PathElement::Conditional { .. } => {
+                        return Err(format!(
+                            "{actuator}: MS-Human-700 paths have no conditional sites"
+                        ))
                     }
                     PathElement::Wrap { surface, side } => {
                         let sf = ms
@@ -817,7 +823,7 @@ fn used_names(spec: &AnatomySpec) -> (HashSet<String>, HashSet<String>) {
             .chain(m.slips.iter().flat_map(|s| s.path.iter()))
         {
             match e {
-                PathElement::Site(s) => {
+                PathElement::Site(s) | PathElement::Conditional { site: s, .. } => {
                     sites.insert(s.clone());
                 }
                 PathElement::Wrap { surface, side } => {

@@ -9,8 +9,13 @@ use std::collections::HashMap;
 use nalgebra::{Matrix3, Quaternion, SymmetricEigen, Unit, UnitQuaternion, Vector3};
 
 use crate::error::{Fault, ItemKind, ModelError};
-use crate::model::{BodyId, JointId, Model, MuscleId, Passive, PathNode, SiteId, SurfaceId};
-use crate::spec::{AnatomySpec, Inertial, PassiveElastic, PassiveSpec, PathElement, Shape};
+use crate::function::{CouplingFn, Spline};
+use crate::model::{
+    BodyId, CoupledId, JointId, Model, MuscleId, Passive, PathNode, SiteId, SurfaceId,
+};
+use crate::spec::{
+    AnatomySpec, CouplingFunction, Inertial, PassiveElastic, PassiveSpec, PathElement, Shape,
+};
 
 /// How far a written quaternion's norm may be from 1 before it is an error. Four-decimal
 /// quaternions typed by hand are off by ~1e-4; anything beyond 1e-3 is a mistake, not rounding.
@@ -29,7 +34,13 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
     let mut c = Checker::default();
 
     let body_index = c.names(ItemKind::Body, spec.bodies.iter().map(|b| b.name.as_str()));
-    c.names(ItemKind::Joint, spec.joints.iter().map(|j| j.name.as_str()));
+    let joint_index = c.names(
+        ItemKind::Joint,
+        spec.joints
+            .iter()
+            .map(|j| j.name.as_str())
+            .chain(spec.coupled_joints.iter().map(|j| j.name.as_str())),
+    );
     let site_index = c.names(ItemKind::Site, spec.sites.iter().map(|s| s.name.as_str()));
     let surface_index = c.names(
         ItemKind::Surface,
@@ -208,6 +219,114 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         body_joint_num[b] = body_joint_list.len() - body_joint_adr[b];
     }
 
+    // --- Coupled joints ------------------------------------------------------------------
+    let n_joints = spec.joints.len();
+    let mut coupled_body = Vec::with_capacity(spec.coupled_joints.len());
+    let mut coupled_axis = Vec::with_capacity(spec.coupled_joints.len());
+    let mut coupled_pos = Vec::with_capacity(spec.coupled_joints.len());
+    let mut coupled_reference = Vec::with_capacity(spec.coupled_joints.len());
+    let mut coupled_driver = Vec::with_capacity(spec.coupled_joints.len());
+    let mut coupled_function = Vec::with_capacity(spec.coupled_joints.len());
+    for cj in &spec.coupled_joints {
+        let item = &cj.name;
+        let bad = |c: &mut Checker, what: String| {
+            c.push(Fault::InvalidCoupling {
+                joint: item.clone(),
+                what,
+            })
+        };
+        let body = c.body_ref(ItemKind::Joint, item, &cj.body, &body_lookup);
+        if let Some(b) = body {
+            if joint_body.contains(&b) {
+                bad(
+                    &mut c,
+                    format!(
+                        "body `{}` also has a DoF joint; a body's hinges are either DoF or coupled",
+                        cj.body
+                    ),
+                );
+            }
+        }
+        let axis = c.vec3(ItemKind::Joint, item, "axis", cj.axis);
+        let axis = Unit::try_new(axis, 1e-12).unwrap_or_else(|| {
+            if axis.iter().all(|v| v.is_finite()) {
+                c.push(Fault::ZeroAxis {
+                    joint: item.clone(),
+                });
+            }
+            Vector3::z_axis()
+        });
+        let pos = c.vec3(ItemKind::Joint, item, "pos", cj.pos);
+        let reference = c.finite(
+            ItemKind::Joint,
+            item,
+            "reference",
+            cj.reference.unwrap_or(0.0),
+        );
+        let driver = match joint_index.get(cj.driver.as_str()) {
+            Some(&j) if j < n_joints => JointId::from_usize(j),
+            Some(_) => {
+                bad(
+                    &mut c,
+                    format!(
+                        "its driver `{}` is itself a coupled joint; drive it by a DoF",
+                        cj.driver
+                    ),
+                );
+                JointId(0)
+            }
+            None => {
+                bad(
+                    &mut c,
+                    format!("its driver `{}` is not a joint of the model", cj.driver),
+                );
+                JointId(0)
+            }
+        };
+        let function = match &cj.function {
+            CouplingFunction::Linear { slope, offset } => {
+                if !(slope.is_finite() && offset.is_finite()) {
+                    bad(
+                        &mut c,
+                        format!("linear function {slope} q + {offset} is not finite"),
+                    );
+                }
+                CouplingFn::Linear {
+                    slope: *slope,
+                    offset: *offset,
+                }
+            }
+            CouplingFunction::Spline { x, y } => match Spline::new(x, y) {
+                Ok(s) => CouplingFn::Spline(s),
+                Err(e) => {
+                    bad(&mut c, format!("spline: {e}"));
+                    CouplingFn::Linear {
+                        slope: 0.0,
+                        offset: 0.0,
+                    }
+                }
+            },
+        };
+        coupled_body.push(body.unwrap_or(BodyId(0)));
+        coupled_axis.push(axis);
+        coupled_pos.push(pos);
+        coupled_reference.push(reference);
+        coupled_driver.push(driver);
+        coupled_function.push(function);
+    }
+    let mut body_coupled_adr = vec![0; order.len()];
+    let mut body_coupled_num = vec![0; order.len()];
+    let mut body_coupled_list = Vec::with_capacity(coupled_body.len());
+    for b in 0..order.len() {
+        body_coupled_adr[b] = body_coupled_list.len();
+        for (j, jb) in coupled_body.iter().enumerate() {
+            if jb.index() == b {
+                body_coupled_list.push(CoupledId::from_usize(j));
+            }
+        }
+        body_coupled_num[b] = body_coupled_list.len() - body_coupled_adr[b];
+    }
+
     // --- Sites and surfaces ---------------------------------------------------------------
     let mut site_body = Vec::with_capacity(spec.sites.len());
     let mut site_pos = Vec::with_capacity(spec.sites.len());
@@ -283,6 +402,38 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
                 .iter()
                 .map(|e| match e {
                     PathElement::Site(s) => c.site_ref(item, s, &site_index).map(PathNode::Site),
+                    PathElement::Conditional { site, joint, range } => {
+                        let s = c.site_ref(item, site, &site_index);
+                        let j = match joint_index.get(joint.as_str()) {
+                            Some(&j) if j < n_joints => Some(JointId::from_usize(j)),
+                            _ => {
+                                c.push(Fault::InvalidConditional {
+                                    muscle: item.clone(),
+                                    slip: None,
+                                    site: site.clone(),
+                                    what: format!("depends on `{joint}`, which is not a DoF joint of the model"),
+                                });
+                                None
+                            }
+                        };
+                        let [lo, hi] = *range;
+                        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                            c.push(Fault::InvalidConditional {
+                                muscle: item.clone(),
+                                slip: None,
+                                site: site.clone(),
+                                what: format!("has range [{lo}, {hi}] rad; it needs two finite angles, min <= max"),
+                            });
+                        }
+                        match (s, j) {
+                            (Some(site), Some(joint)) => Some(PathNode::Conditional {
+                                site,
+                                joint,
+                                range: *range,
+                            }),
+                            _ => None,
+                        }
+                    }
                     PathElement::Wrap { surface, side } => {
                         let sf = match surface_index.get(surface.as_str()) {
                             Some(&i) => Some(SurfaceId::from_usize(i)),
@@ -383,6 +534,16 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         joint_armature,
         joint_reference,
         joint_passive,
+        coupled_name: spec.coupled_joints.iter().map(|j| j.name.clone()).collect(),
+        coupled_body,
+        coupled_axis,
+        coupled_pos,
+        coupled_reference,
+        coupled_driver,
+        coupled_function,
+        body_coupled_adr,
+        body_coupled_num,
+        body_coupled_list,
         site_name: spec.sites.iter().map(|s| s.name.clone()).collect(),
         site_body,
         site_pos,
@@ -611,6 +772,26 @@ impl Checker {
             });
         }
         for (i, e) in path.iter().enumerate() {
+            if let PathElement::Conditional { site, .. } = e {
+                let ends = i == 0 || i + 1 == path.len();
+                let by_wrap = [i.checked_sub(1), Some(i + 1)]
+                    .into_iter()
+                    .flatten()
+                    .any(|k| matches!(path.get(k), Some(PathElement::Wrap { .. })));
+                if ends || by_wrap {
+                    self.push(Fault::InvalidConditional {
+                        muscle: muscle.to_string(),
+                        slip: slip.map(str::to_string),
+                        site: site.clone(),
+                        what: (if ends {
+                            "is the first or last element of the path; origin and insertion must be plain sites"
+                        } else {
+                            "is next to a wrap; a wrap needs plain sites on both sides"
+                        })
+                        .to_string(),
+                    });
+                }
+            }
             if let PathElement::Wrap { surface, .. } = e {
                 let is_site = |k: Option<usize>| {
                     k.and_then(|k| path.get(k))

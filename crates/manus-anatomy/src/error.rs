@@ -149,6 +149,18 @@ pub enum Fault {
     IaOutOfRange { muscle: String, ia: f64 },
     #[error("muscle `{muscle}`: pennation is {pennation} rad; it must be in [0, pi/2)")]
     PennationOutOfRange { muscle: String, pennation: f64 },
+    #[error("coupled joint `{joint}`: {what}")]
+    InvalidCoupling { joint: String, what: String },
+    #[error(
+        "muscle `{muscle}`{}: the conditional site `{site}` {what}",
+        slip_suffix(slip)
+    )]
+    InvalidConditional {
+        muscle: String,
+        slip: Option<String>,
+        site: String,
+        what: String,
+    },
 }
 
 fn slip_suffix(slip: &Option<String>) -> String {

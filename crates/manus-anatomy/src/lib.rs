@@ -15,6 +15,7 @@ pub use nalgebra;
 
 mod compile;
 mod error;
+pub mod function;
 pub mod mjcf;
 mod model;
 pub mod osim;
@@ -26,12 +27,12 @@ use std::path::Path;
 pub use compile::compile;
 pub use error::{Fault, ItemKind, LoadError, ModelError, ParseError};
 pub use model::{
-    BodyId, BranchId, JointId, Model, MuscleId, Passive, PathNode, Shape, SiteId, SurfaceId,
-    RANGE_SLACK,
+    BodyId, BranchId, CoupledId, CouplingFn, JointId, Model, MuscleId, Passive, PathNode, Shape,
+    SiteId, SurfaceId, RANGE_SLACK,
 };
 pub use spec::{
-    AnatomySpec, BodySpec, Inertial, JointSpec, MuscleSpec, PassiveElastic, PassiveSpec,
-    PathElement, SiteSpec, SlipSpec, SurfaceSpec,
+    AnatomySpec, BodySpec, CoupledJointSpec, CouplingFunction, Inertial, JointSpec, MuscleSpec,
+    PassiveElastic, PassiveSpec, PathElement, SiteSpec, SlipSpec, SurfaceSpec,
 };
 
 /// The mission's 24 degrees of freedom, in MyoArm's names and in the DoF order of the default

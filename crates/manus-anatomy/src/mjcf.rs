@@ -560,6 +560,7 @@ impl<'o> Importer<'o> {
                 description,
                 bodies: self.bodies,
                 joints: self.joints,
+                coupled_joints: Vec::new(),
                 sites: self.sites,
                 surfaces,
                 muscles,

@@ -7,6 +7,7 @@
 
 use nalgebra::{Matrix3, Unit, UnitQuaternion, Vector3};
 
+pub use crate::function::CouplingFn;
 pub use crate::spec::{PassiveElastic, Shape};
 
 macro_rules! id_type {
@@ -39,6 +40,10 @@ id_type!(
     JointId
 );
 id_type!(
+    /// A coupled joint: a hinge driven by a DoF through a function (not a DoF itself).
+    CoupledId
+);
+id_type!(
     /// A site.
     SiteId
 );
@@ -60,6 +65,12 @@ id_type!(
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PathNode {
     Site(SiteId),
+    /// A site on the path only while `joint`'s angle is in `range` (ends included).
+    Conditional {
+        site: SiteId,
+        joint: JointId,
+        range: [f64; 2],
+    },
     Wrap {
         surface: SurfaceId,
         side: Option<SiteId>,
@@ -112,6 +123,18 @@ pub struct Model {
     pub(crate) joint_armature: Vec<f64>,
     pub(crate) joint_reference: Vec<f64>,
     pub(crate) joint_passive: Vec<Option<Passive>>,
+
+    // Coupled joints (hinges driven by a DoF), spec order; a body has them or joints, not both.
+    pub(crate) coupled_name: Vec<String>,
+    pub(crate) coupled_body: Vec<BodyId>,
+    pub(crate) coupled_axis: Vec<Unit<Vector3<f64>>>,
+    pub(crate) coupled_pos: Vec<Vector3<f64>>,
+    pub(crate) coupled_reference: Vec<f64>,
+    pub(crate) coupled_driver: Vec<JointId>,
+    pub(crate) coupled_function: Vec<CouplingFn>,
+    pub(crate) body_coupled_adr: Vec<usize>,
+    pub(crate) body_coupled_num: Vec<usize>,
+    pub(crate) body_coupled_list: Vec<CoupledId>,
 
     // Sites.
     pub(crate) site_name: Vec<String>,
@@ -182,6 +205,11 @@ impl Model {
         self.joint_name.len()
     }
 
+    /// Number of coupled joints (hinges driven by a DoF; not DoF).
+    pub fn n_coupled(&self) -> usize {
+        self.coupled_name.len()
+    }
+
     pub fn n_sites(&self) -> usize {
         self.site_name.len()
     }
@@ -237,6 +265,20 @@ impl Model {
         joint_reference: f64;
         /// Passive moment of each joint, if the model has one, `n_dof`.
         joint_passive: Option<Passive>;
+        /// Coupled joint names, `n_coupled`.
+        coupled_name: String;
+        /// Body each coupled joint moves, `n_coupled`.
+        coupled_body: BodyId;
+        /// Unit rotation axis in the body frame, `n_coupled`.
+        coupled_axis: Unit<Vector3<f64>>;
+        /// Point on the axis in the body frame [m], `n_coupled`.
+        coupled_pos: Vector3<f64>;
+        /// Angle at which the body is at its spec pose [rad], `n_coupled`.
+        coupled_reference: f64;
+        /// The DoF driving each coupled joint, `n_coupled`.
+        coupled_driver: JointId;
+        /// Each coupled joint's angle as a function of its driver's, `n_coupled`.
+        coupled_function: CouplingFn;
         /// Site names, `n_sites`.
         site_name: String;
         /// Body of each site, `n_sites`.
@@ -282,6 +324,14 @@ impl Model {
         &self.body_joint_list[adr..adr + self.body_joint_num[b.index()]]
     }
 
+    /// Coupled joints of body `b`, in spec order (empty for most bodies; a body with coupled
+    /// joints has no [`Model::body_joints`]).
+    #[inline]
+    pub fn body_coupled(&self, b: BodyId) -> &[CoupledId] {
+        let adr = self.body_coupled_adr[b.index()];
+        &self.body_coupled_list[adr..adr + self.body_coupled_num[b.index()]]
+    }
+
     /// The branches of muscle `m` (one for a muscle without slips).
     pub fn muscle_branches(&self, m: MuscleId) -> impl ExactSizeIterator<Item = BranchId> {
         let adr = self.muscle_branch_adr[m.index()];
@@ -289,7 +339,7 @@ impl Model {
     }
 
     /// The full path of branch `k`, origin first. Starts and ends with a site, has at least two
-    /// sites, and every wrap has a site on each side.
+    /// sites, and every wrap has a site (not a conditional one) on each side.
     #[inline]
     pub fn branch_path(&self, k: BranchId) -> &[PathNode] {
         let adr = self.branch_node_adr[k.index()];
@@ -302,6 +352,10 @@ impl Model {
 
     pub fn joint_ids(&self) -> impl ExactSizeIterator<Item = JointId> + DoubleEndedIterator {
         (0..self.n_dof()).map(JointId::from_usize)
+    }
+
+    pub fn coupled_ids(&self) -> impl ExactSizeIterator<Item = CoupledId> + DoubleEndedIterator {
+        (0..self.n_coupled()).map(CoupledId::from_usize)
     }
 
     pub fn site_ids(&self) -> impl ExactSizeIterator<Item = SiteId> + DoubleEndedIterator {

@@ -27,9 +27,59 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 
 use crate::spec::{
-    AnatomySpec, BodySpec, Inertial, JointSpec, MuscleSpec, PathElement, Shape, SiteSpec,
-    SurfaceSpec,
+    AnatomySpec, BodySpec, CoupledJointSpec, CouplingFunction, Inertial, JointSpec, MuscleSpec,
+    PathElement, Shape, SiteSpec, SurfaceSpec,
 };
+
+/// How far beyond its written range OpenSim keeps a `ConditionalPathPoint` on the path [rad]
+/// (`ConditionalPathPoint::isActive`: value >= range[0] - 1e-5 and <= range[1] + 1e-5). The
+/// import widens the range by it, the export narrows it back.
+pub const CONDITIONAL_SLACK: f64 = 1e-5;
+
+/// A coupler's function times `scale`: `LinearFunction` (slope, intercept) or `SimmSpline`.
+fn function_of(
+    r: &Reader<'_>,
+    f: Node<'_>,
+    scale: f64,
+) -> Result<CouplingFunction, OsimImportError> {
+    let list = |tag: &str| -> Result<Vec<f64>, OsimImportError> {
+        let t = text(f, tag).ok_or_else(|| r.err(f, format!("needs <{tag}>")))?;
+        let v: Vec<f64> = t
+            .split_whitespace()
+            .map(str::parse)
+            .collect::<Result<_, _>>()
+            .map_err(|_| r.err(f, format!("<{tag}> `{t}` is not a list of numbers")))?;
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(r.err(f, format!("<{tag}> `{t}` has a number that is not finite")));
+        }
+        Ok(v)
+    };
+    match f.tag_name().name() {
+        "LinearFunction" => match list("coefficients")?.as_slice() {
+            [a, b] => Ok(CouplingFunction::Linear {
+                slope: scale * a,
+                offset: scale * b,
+            }),
+            other => Err(r.err(
+                f,
+                format!("has {} coefficients; a line has two", other.len()),
+            )),
+        },
+        "SimmSpline" => {
+            let (x, y) = (list("x")?, list("y")?);
+            // The knots are checked here so that the error names the element.
+            crate::function::Spline::new(&x, &y).map_err(|e| r.err(f, e.to_string()))?;
+            Ok(CouplingFunction::Spline {
+                x,
+                y: y.iter().map(|v| scale * v).collect(),
+            })
+        }
+        other => Err(r.err(
+            f,
+            format!("a {other} coupling is not supported (LinearFunction and SimmSpline are)"),
+        )),
+    }
+}
 
 /// An imported OpenSim model and what the import left out or adjusted.
 #[derive(Debug, Clone)]
@@ -288,15 +338,54 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
             }
         }
     }
-    if let Some(c) = child(model, "ConstraintSet").and_then(|cs| objects(cs).next()) {
-        return Err(r.err(
-            c,
-            "constraints between coordinates (coupled coordinates) are not supported: manus's DoF are independent hinges",
-        ));
+    // Coordinate couplers: dependent coordinate -> (independent coordinate, function).
+    let mut coupled_by: HashMap<String, (String, CouplingFunction)> = HashMap::new();
+    if let Some(cs) = child(model, "ConstraintSet") {
+        for c in objects(cs) {
+            if !c.has_tag_name("CoordinateCouplerConstraint") {
+                return Err(r.err(
+                    c,
+                    format!(
+                        "{} is not supported (CoordinateCouplerConstraint is)",
+                        c.tag_name().name()
+                    ),
+                ));
+            }
+            let cname = c.attribute("name").unwrap_or("");
+            let enforced = text(c, "isEnforced").is_none_or(|v| v != "false");
+            if !enforced {
+                warnings.push(format!(
+                    "coordinate coupler `{cname}` is not enforced in the file: left out, its coordinate is a free DoF"
+                ));
+                continue;
+            }
+            let independent: Vec<&str> = text(c, "independent_coordinate_names")
+                .unwrap_or("")
+                .split_whitespace()
+                .collect();
+            let [independent] = independent.as_slice() else {
+                return Err(r.err(
+                    c,
+                    format!(
+                        "couples {} independent coordinates; manus couples a hinge to one DoF",
+                        independent.len()
+                    ),
+                ));
+            };
+            let dependent = text(c, "dependent_coordinate_name")
+                .ok_or_else(|| r.err(c, "needs <dependent_coordinate_name>"))?;
+            let scale = r.number(c, "scale_factor")?.unwrap_or(1.0);
+            let f = child(c, "coupled_coordinates_function")
+                .and_then(|f| f.children().find(|x| x.is_element()))
+                .ok_or_else(|| r.err(c, "needs <coupled_coordinates_function>"))?;
+            let function = function_of(&r, f, scale)?;
+            coupled_by.insert(dependent.to_string(), (independent.to_string(), function));
+        }
     }
 
     // Joints: each places its child body in its parent and gives it its hinges.
     let mut joints: Vec<JointSpec> = Vec::new();
+    let mut coupled_joints: Vec<CoupledJointSpec> = Vec::new();
     let mut placed: HashSet<String> = HashSet::from([ground.clone()]);
     let mut coordinate_seen: HashSet<String> = HashSet::new();
     let mut body_specs: Vec<BodySpec> = Vec::new();
@@ -458,13 +547,49 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                 inertial: inertials.get(&c.body).cloned().flatten(),
             });
             placed.insert(c.body.clone());
+            let n_coupled = hinges
+                .iter()
+                .filter(|h| coupled_by.contains_key(h.1.attribute("name").unwrap_or("")))
+                .count();
+            if n_coupled > 0 && n_coupled < hinges.len() {
+                return Err(r.err(
+                    j,
+                    "turns about coupled and independent coordinates at once; manus's bodies have one kind of hinge (split the joint)",
+                ));
+            }
             for (axis, coord, slope, offset) in hinges {
                 let cname = coord.attribute("name").unwrap_or("").to_string();
                 if !coordinate_seen.insert(cname.clone()) {
                     return Err(r.err(
                         coord,
-                        "the coordinate drives two hinges (coupled coordinates are not supported)",
+                        "the coordinate drives two hinges (one coordinate, one hinge)",
                     ));
+                }
+                if let Some((driver, function)) = coupled_by.get(&cname) {
+                    // theta = slope c + offset with c = function(driver): one function.
+                    let function = match function {
+                        CouplingFunction::Linear {
+                            slope: a,
+                            offset: b,
+                        } => CouplingFunction::Linear {
+                            slope: slope * a,
+                            offset: slope * b + offset,
+                        },
+                        CouplingFunction::Spline { x, y } => CouplingFunction::Spline {
+                            x: x.clone(),
+                            y: y.iter().map(|v| slope * v + offset).collect(),
+                        },
+                    };
+                    coupled_joints.push(CoupledJointSpec {
+                        name: cname,
+                        body: c.body.clone(),
+                        axis: (c.rot * axis).into(),
+                        pos: c.pos.into(),
+                        reference: None,
+                        driver: driver.clone(),
+                        function,
+                    });
+                    continue;
                 }
                 let range = r
                     .numbers::<2>(coord, "range")?
@@ -489,6 +614,22 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                     passive: None,
                 });
             }
+        }
+    }
+    for cj in &coupled_joints {
+        if !joints.iter().any(|j| j.name == cj.driver) {
+            let what = if coupled_by.contains_key(&cj.driver) {
+                "is itself coupled (chains of couplers are not supported)"
+            } else {
+                "is not a coordinate of any joint"
+            };
+            return Err(r.err(
+                model,
+                format!(
+                    "coordinate `{}` is coupled to `{}`, which {what}",
+                    cj.name, cj.driver
+                ),
+            ));
         }
     }
     // Parents before children (manus's body order).
@@ -572,11 +713,27 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                 .ok_or_else(|| r.err(f, "needs <tendon_slack_length>"))?;
             let pennation = r.number(f, "pennation_angle_at_optimal")?.unwrap_or(0.0);
             let mut points: Vec<String> = Vec::new();
+            let mut conditions: HashMap<String, (String, [f64; 2])> = HashMap::new();
             if let Some(pps) = child(gp, "PathPointSet") {
                 for p in objects(pps) {
-                    if !p.has_tag_name("PathPoint") {
-                        return Err(r.err(p, format!("{} is not supported (path points that move or switch with a coordinate)", p.tag_name().name())));
-                    }
+                    // A ConditionalPathPoint: on the path while its coordinate is in range.
+                    let condition = if p.has_tag_name("ConditionalPathPoint") {
+                        let coord = body_of(text(p, "socket_coordinate").unwrap_or(""));
+                        if !joints.iter().any(|j| j.name == coord) {
+                            return Err(r.err(p, format!("its coordinate `{coord}` is not an independent coordinate of the model (a conditional point must switch on a DoF)")));
+                        }
+                        let [lo, hi] = r
+                            .numbers::<2>(p, "range")?
+                            .ok_or_else(|| r.err(p, "needs <range>"))?;
+                        if lo > hi {
+                            return Err(r.err(p, format!("range {lo} {hi} has min > max")));
+                        }
+                        Some((coord, [lo - CONDITIONAL_SLACK, hi + CONDITIONAL_SLACK]))
+                    } else if p.has_tag_name("PathPoint") {
+                        None
+                    } else {
+                        return Err(r.err(p, format!("{} is not supported (PathPoint and ConditionalPathPoint are; a point that moves with a coordinate is not)", p.tag_name().name())));
+                    };
                     let body = body_of(text(p, "socket_parent_frame").unwrap_or(""));
                     if !placed.contains(&body) {
                         return Err(r.err(
@@ -596,7 +753,17 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                         body,
                         pos: r.numbers::<3>(p, "location")?.unwrap_or([0.0; 3]),
                     });
+                    if let Some(cond) = condition {
+                        conditions.insert(site.clone(), cond);
+                    }
                     points.push(site);
+                }
+            }
+            // OpenSim needs two points on the path at every posture; manus keeps the origin and
+            // insertion fixed.
+            for k in [0, points.len().saturating_sub(1)] {
+                if let Some(p) = points.get(k).filter(|p| conditions.contains_key(*p)) {
+                    return Err(r.err(f, format!("its path starts or ends on the conditional point `{p}`; manus needs a fixed origin and insertion")));
                 }
             }
             if points.len() < 2 {
@@ -658,7 +825,14 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
             }
             let mut path = Vec::new();
             for (k, p) in points.iter().enumerate() {
-                path.push(PathElement::Site(p.clone()));
+                path.push(match conditions.get(p) {
+                    Some((joint, range)) => PathElement::Conditional {
+                        site: p.clone(),
+                        joint: joint.clone(),
+                        range: *range,
+                    },
+                    None => PathElement::Site(p.clone()),
+                });
                 for (surface, side) in wrap_at[k].iter().take(1) {
                     path.push(PathElement::Wrap {
                         surface: surface.clone(),
@@ -703,6 +877,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
     Ok(OsimImport {
         spec: AnatomySpec {
             name,
+            coupled_joints,
             description: format!("imported from the OpenSim model {}", path.display()),
             bodies,
             joints,

@@ -24,6 +24,11 @@ pub struct AnatomySpec {
     /// Degrees of freedom. Their order in this list is the DoF order of the model.
     #[serde(default)]
     pub joints: Vec<JointSpec>,
+    /// Hinges whose angle is a function of a DoF's (OpenSim's coupled coordinates: the wrist
+    /// model's carpal rows turn with `flexion` and `deviation`). They are not DoF: a motion
+    /// does not give their angles, and their torques and moment arms count on their driver's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub coupled_joints: Vec<CoupledJointSpec>,
     /// Named points fixed on bodies: muscle origins, via points, pulleys, insertions.
     #[serde(default)]
     pub sites: Vec<SiteSpec>,
@@ -113,6 +118,43 @@ pub struct JointSpec {
     /// model has one (see [`PassiveSpec`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub passive: Option<PassiveSpec>,
+}
+
+/// A hinge of `body` whose angle is `function(q_driver)`, `driver` being a joint of the model
+/// (a DoF). Its body has no other joint. With theta = f(q), the hinge's velocity is f'(q) qd and
+/// its acceleration f'(q) qdd + f''(q) qd^2; what it transmits (a muscle's moment about it, the
+/// torque inverse dynamics needs at it) counts on the driver times f'(q), as a coordinate
+/// coupler constraint's force does in OpenSim (its `MomentArmSolver`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoupledJointSpec {
+    pub name: String,
+    /// The body this hinge moves (relative to that body's parent).
+    pub body: String,
+    /// Rotation axis in the body frame; normalised by `compile`.
+    pub axis: [f64; 3],
+    /// A point on the axis, in the body frame [m].
+    #[serde(default)]
+    pub pos: [f64; 3],
+    /// Angle at which the body sits at its spec pose [rad]; default 0.
+    #[serde(default)]
+    pub reference: Option<f64>,
+    /// The joint (DoF) whose angle drives this one.
+    pub driver: String,
+    /// The hinge's angle [rad] as a function of the driver's [rad].
+    pub function: CouplingFunction,
+}
+
+/// A coupled hinge's angle as a function of its driver's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum CouplingFunction {
+    /// theta = slope q + offset.
+    Linear { slope: f64, offset: f64 },
+    /// OpenSim's `SimmSpline` through the knots `(x[i], y[i])`, `x` strictly increasing: a cubic
+    /// spline with Forsythe-Malcolm-Moler end conditions, continued along the end tangents
+    /// (see `manus_anatomy::function`).
+    Spline { x: Vec<f64>, y: Vec<f64> },
 }
 
 /// A passive joint moment: tau_p(q, qd) = elastic(q) - damping * qd [N m], positive in the
@@ -248,6 +290,14 @@ pub struct SlipSpec {
 pub enum PathElement {
     /// The path passes through this site (origin, via point, pulley, insertion).
     Site(String),
+    /// The path passes through `site` only while joint `joint`'s angle lies in `range` [rad],
+    /// ends included (OpenSim's `ConditionalPathPoint`). Not the first or last element, and
+    /// not next to a wrap.
+    Conditional {
+        site: String,
+        joint: String,
+        range: [f64; 2],
+    },
     /// The path wraps over this surface when the straight segment between the neighbouring
     /// sites would cross it; the optional side site picks the side (MuJoCo `sidesite`).
     Wrap {

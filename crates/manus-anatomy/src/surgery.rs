@@ -179,7 +179,9 @@ impl<'a> Tree<'a> {
 
     fn body_of(&self, e: &PathElement) -> Option<&'a str> {
         match e {
-            PathElement::Site(s) => self.site_body.get(s.as_str()).copied(),
+            PathElement::Site(s) | PathElement::Conditional { site: s, .. } => {
+                self.site_body.get(s.as_str()).copied()
+            }
             PathElement::Wrap { surface, .. } => self.surface_body.get(surface.as_str()).copied(),
         }
     }
@@ -441,7 +443,7 @@ fn transfer(spec: &mut AnatomySpec, t: &Transfer) -> Result<(), SurgeryErrorKind
 
 fn element_name(e: &PathElement) -> &str {
     match e {
-        PathElement::Site(s) => s,
+        PathElement::Site(s) | PathElement::Conditional { site: s, .. } => s,
         PathElement::Wrap { surface, .. } => surface,
     }
 }

@@ -174,6 +174,7 @@ fn spec() -> impl Strategy<Value = AnatomySpec> {
         .prop_map(
             |(name, description, bodies, joints, sites, surfaces, muscles)| AnatomySpec {
                 operations: Vec::new(),
+                coupled_joints: Vec::new(),
                 name,
                 description,
                 bodies,

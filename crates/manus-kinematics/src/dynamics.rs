@@ -9,6 +9,9 @@
 //! acceleration -g of the fixed root, which adds m g to every body's force exactly as its
 //! weight would.
 //!
+//! A coupled joint (theta = f(q_driver)) moves its body with velocity f' qd and acceleration
+//! f' qdd + f'' qd^2 about its axis; its torque counts on the driver times f'.
+//!
 //! Uses the poses of the last [`crate::forward`] call; allocates nothing.
 
 use manus_anatomy::{BodyId, Model, SiteId};
@@ -134,6 +137,12 @@ fn subspace(kin: &KinematicsData, j: usize) -> Vector6<f64> {
     join(s, kin.joint_xanchor[j].cross(&s))
 }
 
+/// Motion subspace of coupled joint c (per unit of its own angle) in world coordinates.
+fn coupled_subspace(kin: &KinematicsData, c: usize) -> Vector6<f64> {
+    let s = kin.coupled_xaxis[c];
+    join(s, kin.coupled_xanchor[c].cross(&s))
+}
+
 /// I v for body b's spatial inertia about the world origin: with mass m, world centre of mass
 /// c and world inertia Ic about c, I [w; v] = [Ic w + m c x (v + w x c); m (v + w x c)].
 fn inertia_times(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>, x: &Vector6<f64>) -> Vector6<f64> {
@@ -245,6 +254,15 @@ pub fn inverse_dynamics(
             a += s * qdd[j.index()] + cross_motion(&v, &vj);
             v += vj;
         }
+        for &c in model.body_coupled(b) {
+            // theta = f(q): theta' = f' qd, theta'' = f' qdd + f'' qd^2.
+            let (ci, d) = (c.index(), model.coupled_driver()[c.index()].index());
+            let s = coupled_subspace(kin, ci);
+            let (slope, curvature) = (kin.coupled_slope[ci], kin.coupled_curvature[ci]);
+            let vj = s * (slope * qd[d]);
+            a += s * (slope * qdd[d] + curvature * qd[d] * qd[d]) + cross_motion(&v, &vj);
+            v += vj;
+        }
         dyn_data.body_velocity[i] = v;
         dyn_data.body_acceleration[i] = a;
         let m = model.body_mass()[i];
@@ -259,15 +277,22 @@ pub fn inverse_dynamics(
         dyn_data.body_force[i] = f - dyn_data.body_external[i];
     }
 
-    // Backward pass: torques from subtree forces; children before parents.
+    // Backward pass: torques from subtree forces; children before parents. A coupled hinge's
+    // torque counts on its driver times f' (virtual work: its rate is f' qd).
+    dyn_data.torque.fill(0.0);
     for b in model.body_ids().rev() {
         let i = b.index();
         let f = dyn_data.body_force[i];
         for &j in model.body_joints(b) {
             let jj = j.index();
-            dyn_data.torque[jj] = subspace(kin, jj).dot(&f)
+            dyn_data.torque[jj] += subspace(kin, jj).dot(&f)
                 + model.joint_damping()[jj] * qd[jj]
                 + model.joint_armature()[jj] * qdd[jj];
+        }
+        for &c in model.body_coupled(b) {
+            let ci = c.index();
+            dyn_data.torque[model.coupled_driver()[ci].index()] +=
+                kin.coupled_slope[ci] * coupled_subspace(kin, ci).dot(&f);
         }
         if let Some(p) = model.body_parent()[i] {
             dyn_data.body_force[p.index()] += f;

@@ -48,6 +48,11 @@ pub struct KinematicsData {
     pub(crate) body_xrot: Vec<Matrix3<f64>>,
     pub(crate) joint_xaxis: Vec<Vector3<f64>>,
     pub(crate) joint_xanchor: Vec<Vector3<f64>>,
+    pub(crate) coupled_xaxis: Vec<Vector3<f64>>,
+    pub(crate) coupled_xanchor: Vec<Vector3<f64>>,
+    /// d theta / d q_driver and d2 theta / d q_driver^2 of each coupled joint.
+    pub(crate) coupled_slope: Vec<f64>,
+    pub(crate) coupled_curvature: Vec<f64>,
     pub(crate) site_xpos: Vec<Vector3<f64>>,
     pub(crate) surface_xpos: Vec<Vector3<f64>>,
     pub(crate) surface_xrot: Vec<Matrix3<f64>>,
@@ -75,7 +80,8 @@ impl KinematicsData {
                 .branch_path(k)
                 .iter()
                 .map(|n| match n {
-                    manus_anatomy::PathNode::Site(_) => 1,
+                    manus_anatomy::PathNode::Site(_)
+                    | manus_anatomy::PathNode::Conditional { .. } => 1,
                     manus_anatomy::PathNode::Wrap { .. } => 2,
                 })
                 .sum::<usize>();
@@ -109,6 +115,10 @@ impl KinematicsData {
             body_xrot: vec![Matrix3::identity(); model.n_bodies()],
             joint_xaxis: vec![Vector3::zeros(); model.n_dof()],
             joint_xanchor: vec![Vector3::zeros(); model.n_dof()],
+            coupled_xaxis: vec![Vector3::zeros(); model.n_coupled()],
+            coupled_xanchor: vec![Vector3::zeros(); model.n_coupled()],
+            coupled_slope: vec![0.0; model.n_coupled()],
+            coupled_curvature: vec![0.0; model.n_coupled()],
             site_xpos: vec![Vector3::zeros(); model.n_sites()],
             surface_xpos: vec![Vector3::zeros(); model.n_surfaces()],
             surface_xrot: vec![Matrix3::identity(); model.n_surfaces()],
@@ -146,6 +156,21 @@ impl KinematicsData {
     /// World position of each joint's anchor [m], `n_dof`.
     pub fn joint_xanchor(&self) -> &[Vector3<f64>] {
         &self.joint_xanchor
+    }
+
+    /// World direction of each coupled joint's axis (unit), `n_coupled`.
+    pub fn coupled_xaxis(&self) -> &[Vector3<f64>] {
+        &self.coupled_xaxis
+    }
+
+    /// World position of each coupled joint's anchor [m], `n_coupled`.
+    pub fn coupled_xanchor(&self) -> &[Vector3<f64>] {
+        &self.coupled_xanchor
+    }
+
+    /// d theta / d q of each coupled joint at the last posture (its driver's q), `n_coupled`.
+    pub fn coupled_slope(&self) -> &[f64] {
+        &self.coupled_slope
     }
 
     /// World position of each site [m], `n_sites`.
@@ -189,7 +214,8 @@ impl KinematicsData {
 
 /// Forward kinematics: world poses of bodies, joint axes and anchors, sites and surfaces at
 /// posture `q` [rad] (`n_dof`, DoF order). Hinge semantics as MuJoCo's (docs/conventions.md):
-/// each joint turns its body about its axis through its anchor by `q - reference`.
+/// each joint turns its body about its axis through its anchor by `q - reference`; a coupled
+/// joint by `f(q_driver) - reference`.
 pub fn forward(model: &Model, data: &mut KinematicsData, q: &[f64]) -> Result<(), PostureError> {
     if q.len() != model.n_dof() {
         return Err(PostureError::WrongLength {
@@ -226,6 +252,22 @@ pub fn forward(model: &Model, data: &mut KinematicsData, q: &[f64]) -> Result<()
             rot *= turn;
             // The anchor stays where it is.
             pos = anchor - rot * model.joint_pos()[jj];
+        }
+        for &c in model.body_coupled(b) {
+            let ci = c.index();
+            let anchor = pos + rot * model.coupled_pos()[ci];
+            let axis_local = model.coupled_axis()[ci];
+            data.coupled_xanchor[ci] = anchor;
+            data.coupled_xaxis[ci] = rot * axis_local.into_inner();
+            let [theta, slope, curvature] =
+                model.coupled_function()[ci].eval(q[model.coupled_driver()[ci].index()]);
+            data.coupled_slope[ci] = slope;
+            data.coupled_curvature[ci] = curvature;
+            let turn =
+                Rotation3::from_axis_angle(&axis_local, theta - model.coupled_reference()[ci])
+                    .into_inner();
+            rot *= turn;
+            pos = anchor - rot * model.coupled_pos()[ci];
         }
         data.body_xpos[i] = pos;
         data.body_xrot[i] = rot;

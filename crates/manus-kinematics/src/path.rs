@@ -48,7 +48,11 @@ pub fn muscle_paths(model: &Model, data: &mut KinematicsData) {
     let joints = JointFrames {
         axis: &data.joint_xaxis,
         anchor: &data.joint_xanchor,
+        coupled_axis: &data.coupled_xaxis,
+        coupled_anchor: &data.coupled_xanchor,
+        coupled_slope: &data.coupled_slope,
     };
+    let q = &data.q;
     let site = |s: manus_anatomy::SiteId| (site_xpos[s.index()], model.site_body()[s.index()]);
     // The kept prefix: its node count (0: none), end point, length and point count.
     let mut kept: (usize, Option<(Vector3<f64>, BodyId)>, f64, usize) = (0, None, 0.0, 0);
@@ -121,7 +125,15 @@ pub fn muscle_paths(model: &Model, data: &mut KinematicsData) {
             };
             let points = &mut path_point[branch_point_adr[ki]..];
             match nodes[i] {
-                PathNode::Site(s) => {
+                PathNode::Conditional {
+                    joint,
+                    range: [lo, hi],
+                    ..
+                } if !(q[joint.index()] >= lo && q[joint.index()] <= hi) => {
+                    // Off the path at this posture.
+                    i += 1;
+                }
+                PathNode::Site(s) | PathNode::Conditional { site: s, .. } => {
                     let next = site(s);
                     seg.straight(prev, next);
                     points[n_points] = next.0;
@@ -185,6 +197,9 @@ pub fn muscle_paths(model: &Model, data: &mut KinematicsData) {
 struct JointFrames<'a> {
     axis: &'a [Vector3<f64>],
     anchor: &'a [Vector3<f64>],
+    coupled_axis: &'a [Vector3<f64>],
+    coupled_anchor: &'a [Vector3<f64>],
+    coupled_slope: &'a [f64],
 }
 
 /// Accumulates one stretch of a branch: its length, and its dL/dq into `target` (a muscle's
@@ -213,6 +228,14 @@ impl Segments<'_> {
                 let v = joint_motion_at(self.joints, ji, point);
                 // R = -share * dL/dq (the kept prefix: dL/dq itself, scale 1, sign below).
                 self.target[ji] -= self.scale * sign * u.dot(&v);
+            }
+            // A coupled hinge moves the point at f'(q) times its own rate: its share of
+            // dL/dq_driver.
+            for &c in self.model.body_coupled(body) {
+                let (ci, j) = (c.index(), self.model.coupled_driver()[c.index()].index());
+                let v =
+                    self.joints.coupled_axis[ci].cross(&(point - self.joints.coupled_anchor[ci]));
+                self.target[j] -= self.scale * sign * self.joints.coupled_slope[ci] * u.dot(&v);
             }
             let parent = self.model.body_parent()[body.index()]
                 .expect("two bodies of one tree meet at the root at the latest");

@@ -9,7 +9,7 @@ use manus_kinematics::{
 };
 use nalgebra::{DMatrix, Vector3};
 use proptest::prelude::*;
-use support::{random_model, random_posture, Rng};
+use support::{point_velocity, random_model, random_posture, Rng};
 
 /// Torques of `model` at (q, qd, qdd) under `gravity` with `loads`.
 fn torques(
@@ -61,6 +61,7 @@ fn two_link_spec() -> AnatomySpec {
 fn spec(bodies: Vec<BodySpec>, joints: Vec<JointSpec>) -> AnatomySpec {
     AnatomySpec {
         operations: Vec::new(),
+        coupled_joints: Vec::new(),
         name: "dynamics_test".into(),
         description: String::new(),
         bodies,
@@ -167,7 +168,8 @@ proptest! {
     #![proptest_config(config())]
 
     /// At rest the torques are the gravity torques from centre-of-mass Jacobians:
-    /// tau_j = -sum_b m_b g . (s_j x (c_b - p_j)) over the bodies b that joint j moves.
+    /// tau_j = -sum_b m_b g . dc_b/dq_j (s_j x (c_b - p_j) for the bodies joint j moves, plus
+    /// f' s_c x (c_b - p_c) for those a coupled joint it drives moves).
     #[test]
     fn static_torques_equal_gravity_through_com_jacobians(seed in any::<u64>()) {
         let model = random_model(seed);
@@ -179,14 +181,10 @@ proptest! {
         let mut kin = KinematicsData::new(&model);
         forward(&model, &mut kin, &q).unwrap();
         for j in model.joint_ids() {
-            let (s, p) = (kin.joint_xaxis()[j.index()], kin.joint_xanchor()[j.index()]);
-            let jb = model.joint_body()[j.index()];
             let mut expected = 0.0;
             for b in model.body_ids() {
-                if model.is_ancestor(jb, b) {
-                    let c = kin.body_xpos()[b.index()] + kin.body_xrot()[b.index()] * model.body_com()[b.index()];
-                    expected -= model.body_mass()[b.index()] * gravity.dot(&s.cross(&(c - p)));
-                }
+                let c = kin.body_xpos()[b.index()] + kin.body_xrot()[b.index()] * model.body_com()[b.index()];
+                expected -= model.body_mass()[b.index()] * gravity.dot(&point_velocity(&model, &kin, j, b, &c));
             }
             prop_assert!((tau[j.index()] - expected).abs() < 1e-12, "{} vs {expected}", tau[j.index()]);
         }
@@ -266,12 +264,7 @@ proptest! {
         let p = kin.site_xpos()[site.index()];
         let sb = model.site_body()[site.index()];
         for j in model.joint_ids() {
-            let moves = model.is_ancestor(model.joint_body()[j.index()], sb);
-            let col = if moves {
-                kin.joint_xaxis()[j.index()].cross(&(p - kin.joint_xanchor()[j.index()]))
-            } else {
-                Vector3::zeros()
-            };
+            let col = point_velocity(&model, &kin, j, sb, &p);
             prop_assert!((tau[j.index()] + col.dot(&f)).abs() < 1e-12);
         }
         // The same force in the body's frame.

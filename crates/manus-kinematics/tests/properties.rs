@@ -5,7 +5,9 @@ mod support;
 use manus_anatomy::{compile, PathNode};
 use manus_kinematics::{forward, muscle_paths, KinematicsData};
 use proptest::prelude::*;
-use support::{lengths, one_sided_slopes, random_model, random_posture, random_spec, Rng};
+use support::{
+    dof_moves, lengths, one_sided_slopes, random_model, random_posture, random_spec, Rng,
+};
 
 fn config() -> ProptestConfig {
     ProptestConfig {
@@ -69,16 +71,22 @@ proptest! {
             for k in model.muscle_branches(m) {
                 for node in model.branch_path(k) {
                     match *node {
-                        PathNode::Site(s) => bodies.push(model.site_body()[s.index()]),
+                        // A conditional site counts whether it is on the path or not (a joint
+                        // that moves only it is then not asserted: the check stays sound).
+                        PathNode::Site(s) | PathNode::Conditional { site: s, .. } => {
+                            bodies.push(model.site_body()[s.index()])
+                        }
                         PathNode::Wrap { surface, .. } => bodies.push(model.surface_body()[surface.index()]),
                     }
                 }
             }
             // A joint can matter only if it moves some touched body but not all of them.
             for j in model.joint_ids() {
-                let jb = model.joint_body()[j.index()];
-                let moved = bodies.iter().filter(|&&b| model.is_ancestor(jb, b)).count();
-                if moved == 0 || moved == bodies.len() {
+                let moved = bodies.iter().filter(|&&b| dof_moves(&model, j, b)).count();
+                // Moving every touched body is a rigid motion of the path only when the DoF
+                // turns one hinge (it drives no coupled joint).
+                let one_hinge = !model.coupled_driver().contains(&j);
+                if moved == 0 || (moved == bodies.len() && one_hinge) {
                     prop_assert_eq!(data.moment_arm()[(j.index(), m.index())], 0.0);
                 }
             }
@@ -157,11 +165,22 @@ fn random_models_do_wrap() {
         );
         for k in model.branch_ids() {
             let path = model.branch_path(k);
+            // Points on the path: its sites and the conditional sites in range.
+            let q = data.q();
             let sites = path
                 .iter()
-                .filter(|n| matches!(n, PathNode::Site(_)))
+                .filter(|n| match n {
+                    PathNode::Site(_) => true,
+                    PathNode::Conditional { joint, range, .. } => {
+                        (range[0]..=range[1]).contains(&q[joint.index()])
+                    }
+                    PathNode::Wrap { .. } => false,
+                })
                 .count();
-            wraps += path.len() - sites;
+            wraps += path
+                .iter()
+                .filter(|n| matches!(n, PathNode::Wrap { .. }))
+                .count();
             active += (data.branch_points(k).len() - sites) / 2;
         }
     }
@@ -229,6 +248,7 @@ fn degenerate_paths_are_finite() {
     };
     let spec = AnatomySpec {
         operations: Vec::new(),
+        coupled_joints: Vec::new(),
         name: "degenerate".into(),
         description: String::new(),
         bodies: vec![
@@ -315,4 +335,34 @@ fn degenerate_paths_are_finite() {
     let direct: f64 = (0.1f64 * 0.1 + 0.05 * 0.05).sqrt();
     assert!((data.muscle_length()[3] - direct).abs() < 1e-15);
     assert_eq!(data.muscle_length()[4], 0.0);
+}
+
+/// The random models exercise coupled joints and conditional via points, so that the
+/// identities above (moment arms = -dL/dq by differences, torque power = energy rate, the
+/// Jacobian tests in dynamics.rs) cover them: over many seeds, many coupled joints that carry
+/// muscles, and conditional sites both on and off the path at the random postures.
+#[test]
+fn random_models_have_coupled_joints_and_conditional_sites() {
+    let (mut coupled, mut on, mut off) = (0, 0, 0);
+    for seed in 0..300u64 {
+        let model = random_model(seed);
+        coupled += model.n_coupled();
+        let q = random_posture(&model, &mut Rng::new(seed));
+        for k in model.branch_ids() {
+            for node in model.branch_path(k) {
+                if let PathNode::Conditional { joint, range, .. } = node {
+                    if (range[0]..=range[1]).contains(&q[joint.index()]) {
+                        on += 1;
+                    } else {
+                        off += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(coupled > 100, "only {coupled} coupled joints");
+    assert!(
+        on > 30 && off > 30,
+        "conditional sites: {on} on the path, {off} off"
+    );
 }

@@ -28,7 +28,17 @@ use std::fmt::Write as _;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use crate::anatomy::{Model, PassiveElastic, PathNode, Shape};
+use crate::anatomy::{CouplingFn, Model, PassiveElastic, PathNode, Shape};
+
+/// One hinge of a body as a CustomJoint writes it.
+struct Hinge {
+    name: String,
+    axis: Vector3<f64>,
+    pos: Vector3<f64>,
+    reference: f64,
+    range: [f64; 2],
+    default: f64,
+}
 
 /// An exported model: the `.osim` text, the muscle name map, and what did not map exactly.
 #[derive(Debug, Clone)]
@@ -298,29 +308,58 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             None => "/ground".to_string(),
             Some(p) => format!("/bodyset/{}", nm(&m.body_name()[p.index()])),
         };
-        let joints = m.body_joints(body);
-        if joints.len() > 3 {
+        // The body's hinges: its DoF joints, or its coupled joints (each a coordinate that a
+        // CoordinateCouplerConstraint ties to its driver).
+        let hinges: Vec<Hinge> = if m.body_coupled(body).is_empty() {
+            m.body_joints(body)
+                .iter()
+                .map(|j| {
+                    let j = j.index();
+                    Hinge {
+                        name: m.joint_name()[j].clone(),
+                        axis: m.joint_axis()[j].into_inner(),
+                        pos: m.joint_pos()[j],
+                        reference: m.joint_reference()[j],
+                        range: m.joint_range()[j],
+                        default: neutral[j],
+                    }
+                })
+                .collect()
+        } else {
+            m.body_coupled(body)
+                .iter()
+                .map(|c| {
+                    let c = c.index();
+                    let driver = m.coupled_driver()[c].index();
+                    Hinge {
+                        name: m.coupled_name()[c].clone(),
+                        axis: m.coupled_axis()[c].into_inner(),
+                        pos: m.coupled_pos()[c],
+                        reference: m.coupled_reference()[c],
+                        // Whatever the driver's range maps to is allowed.
+                        range: [-1e5, 1e5],
+                        default: m.coupled_function()[c].eval(neutral[driver])[0],
+                    }
+                })
+                .collect()
+        };
+        if hinges.len() > 3 {
             return Err(OsimError::TooManyDof {
                 body: m.body_name()[b].clone(),
-                count: joints.len(),
+                count: hinges.len(),
             });
         }
-        let anchor = joints
-            .first()
-            .map_or(Vector3::zeros(), |j| m.joint_pos()[j.index()]);
-        if let Some(j) = joints
-            .iter()
-            .find(|j| (m.joint_pos()[j.index()] - anchor).norm() > 1e-12)
-        {
+        let anchor = hinges.first().map_or(Vector3::zeros(), |h| h.pos);
+        if let Some(h) = hinges.iter().find(|h| (h.pos - anchor).norm() > 1e-12) {
             return Err(OsimError::SplitAnchor {
                 body: m.body_name()[b].clone(),
-                first: m.joint_name()[joints[0].index()].clone(),
-                other: m.joint_name()[j.index()].clone(),
+                first: hinges[0].name.clone(),
+                other: h.name.clone(),
             });
         }
         let q = m.body_quat()[b];
         let in_parent = m.body_pos()[b] + q * anchor;
-        let kind = if joints.is_empty() {
+        let kind = if hinges.is_empty() {
             "WeldJoint"
         } else {
             "CustomJoint"
@@ -330,15 +369,15 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             x,
             "<socket_parent_frame>{name}_parent_offset</socket_parent_frame><socket_child_frame>{name}_offset</socket_child_frame>"
         );
-        if !joints.is_empty() {
+        if !hinges.is_empty() {
             let _ = writeln!(x, "<coordinates>");
-            for j in joints {
-                let [lo, hi] = m.joint_range()[j.index()];
+            for h in &hinges {
+                let [lo, hi] = h.range;
                 let _ = writeln!(
                     x,
                     "<Coordinate name=\"{}\"><default_value>{}</default_value><range>{lo} {hi}</range><clamped>false</clamped><locked>false</locked></Coordinate>",
-                    nm(&m.joint_name()[j.index()]),
-                    neutral[j.index()]
+                    nm(&h.name),
+                    h.default
                 );
             }
             let _ = writeln!(x, "</coordinates>");
@@ -354,23 +393,20 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             "<PhysicalOffsetFrame name=\"{name}_offset\"><socket_parent>/bodyset/{name}</socket_parent><translation>{}</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames>",
             v3(&anchor)
         );
-        if !joints.is_empty() {
-            let used: Vec<Vector3<f64>> = joints
-                .iter()
-                .map(|j| m.joint_axis()[j.index()].into_inner())
-                .collect();
+        if !hinges.is_empty() {
+            let used: Vec<Vector3<f64>> = hinges.iter().map(|h| h.axis).collect();
             let axes = complete_axes(&used);
             let _ = writeln!(x, "<SpatialTransform>");
             for (k, axis) in axes.iter().enumerate() {
                 let _ = write!(x, "<TransformAxis name=\"rotation{}\">", k + 1);
-                match joints.get(k) {
-                    Some(j) => {
+                match hinges.get(k) {
+                    Some(h) => {
                         let _ = write!(
                             x,
                             "<coordinates>{}</coordinates><axis>{}</axis><LinearFunction name=\"function\"><coefficients>1 {}</coefficients></LinearFunction>",
-                            nm(&m.joint_name()[j.index()]),
+                            nm(&h.name),
                             v3(axis),
-                            -m.joint_reference()[j.index()]
+                            -h.reference
                         );
                     }
                     None => {
@@ -395,6 +431,40 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
         let _ = writeln!(x, "</{kind}>");
     }
     let _ = writeln!(x, "</objects></JointSet>");
+
+    // Coupled joints: each coordinate tied to its driver's by a function.
+    if m.n_coupled() > 0 {
+        let _ = writeln!(x, "<ConstraintSet name=\"constraintset\"><objects>");
+        for c in m.coupled_ids() {
+            let c = c.index();
+            let function = match &m.coupled_function()[c] {
+                CouplingFn::Linear { slope, offset } => format!(
+                    "<LinearFunction><coefficients>{slope} {offset}</coefficients></LinearFunction>"
+                ),
+                CouplingFn::Spline(sp) => {
+                    let list = |v: &[f64]| {
+                        v.iter()
+                            .map(|x| x.to_string())
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    };
+                    format!(
+                        "<SimmSpline><x>{}</x><y>{}</y></SimmSpline>",
+                        list(sp.knots()),
+                        list(sp.values())
+                    )
+                }
+            };
+            let _ = writeln!(
+                x,
+                "<CoordinateCouplerConstraint name=\"{}_coupler\"><isEnforced>true</isEnforced><coupled_coordinates_function>{function}</coupled_coordinates_function><independent_coordinate_names>{}</independent_coordinate_names><dependent_coordinate_name>{}</dependent_coordinate_name><scale_factor>1</scale_factor></CoordinateCouplerConstraint>",
+                nm(&m.coupled_name()[c]),
+                nm(&m.joint_name()[m.coupled_driver()[c].index()]),
+                nm(&m.coupled_name()[c])
+            );
+        }
+        let _ = writeln!(x, "</objects></ConstraintSet>");
+    }
 
     // Muscles: one per branch.
     let mut names = Vec::new();
@@ -431,6 +501,28 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                         nm(&name),
                         nm(&m.body_name()[m.site_body()[s].index()]),
                         v3(&m.site_pos()[s])
+                    );
+                }
+                PathNode::Conditional {
+                    site,
+                    joint,
+                    range: [lo, hi],
+                } => {
+                    let s = site.index();
+                    used_sites[s] = true;
+                    point += 1;
+                    let j = joint.index();
+                    // OpenSim takes the range 1e-5 wider than written.
+                    let slack = crate::anatomy::osim::CONDITIONAL_SLACK;
+                    let (lo, hi) = (lo + slack, hi - slack);
+                    let _ = writeln!(
+                        x,
+                        "<ConditionalPathPoint name=\"{}-P{point}\"><socket_parent_frame>/bodyset/{}</socket_parent_frame><location>{}</location><socket_coordinate>/jointset/{}_joint/{}</socket_coordinate><range>{lo} {hi}</range></ConditionalPathPoint>",
+                        nm(&name),
+                        nm(&m.body_name()[m.site_body()[s].index()]),
+                        v3(&m.site_pos()[s]),
+                        nm(&m.body_name()[m.joint_body()[j].index()]),
+                        nm(&m.joint_name()[j])
                     );
                 }
                 PathNode::Wrap { surface, .. } => {

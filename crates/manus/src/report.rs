@@ -264,17 +264,24 @@ pub fn muscle_paths(
             })?],
         None => spec.muscles.iter().collect(),
     };
+    let site_line = |name: &str| match spec.sites.iter().find(|s| s.name == name) {
+        Some(s) => format!(
+            "  site  {name:<28} {:<16} ({:.1}, {:.1}, {:.1})",
+            s.body,
+            s.pos[0] * 1e3,
+            s.pos[1] * 1e3,
+            s.pos[2] * 1e3
+        ),
+        None => format!("  site  {name:<28} (not defined)"),
+    };
     let line = |e: &PathElement| match e {
-        PathElement::Site(name) => match spec.sites.iter().find(|s| &s.name == name) {
-            Some(s) => format!(
-                "  site  {name:<28} {:<16} ({:.1}, {:.1}, {:.1})",
-                s.body,
-                s.pos[0] * 1e3,
-                s.pos[1] * 1e3,
-                s.pos[2] * 1e3
-            ),
-            None => format!("  site  {name:<28} (not defined)"),
-        },
+        PathElement::Site(name) => site_line(name),
+        PathElement::Conditional { site, joint, range } => format!(
+            "{} while {joint} in [{:.1}, {:.1}] deg",
+            site_line(site),
+            range[0].to_degrees(),
+            range[1].to_degrees()
+        ),
         PathElement::Wrap { surface, side } => {
             let body = spec
                 .surfaces

@@ -99,7 +99,11 @@ impl Geometry {
             let mut out = Vec::with_capacity(path.len());
             for (i, node) in path.iter().enumerate() {
                 match *node {
-                    PathNode::Site(s) => out.push(s.index() as i32),
+                    // A conditional site is drawn at every posture (the viewer's paths are
+                    // fixed lists of sites).
+                    PathNode::Site(s) | PathNode::Conditional { site: s, .. } => {
+                        out.push(s.index() as i32)
+                    }
                     PathNode::Wrap { surface, side } => {
                         // compile guarantees a site on both sides of a wrap.
                         let (Some(PathNode::Site(prev)), Some(PathNode::Site(next))) =
@@ -356,7 +360,9 @@ fn hand_frame(m: &Model, data: &KinematicsData) -> HandFrame {
         .flat_map(|i| m.muscle_branches(i))
         .flat_map(|k| m.branch_path(k).iter())
         .filter_map(|n| match n {
-            PathNode::Site(s) => Some((data.site_xpos()[s.index()] - centre).dot(&palmar)),
+            PathNode::Site(s) | PathNode::Conditional { site: s, .. } => {
+                Some((data.site_xpos()[s.index()] - centre).dot(&palmar))
+            }
             PathNode::Wrap { .. } => None,
         })
         .sum();

@@ -327,7 +327,8 @@ fn transfers_onto_a_site_and_through_a_new_pulley() {
         .path
         .iter()
         .map(|e| match e {
-            manus::anatomy::PathElement::Site(s) => s.clone(),
+            manus::anatomy::PathElement::Site(s)
+            | manus::anatomy::PathElement::Conditional { site: s, .. } => s.clone(),
             manus::anatomy::PathElement::Wrap { surface, .. } => surface.clone(),
         })
         .collect();

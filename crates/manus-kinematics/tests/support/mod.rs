@@ -5,10 +5,11 @@
 #![allow(dead_code)]
 
 use manus_anatomy::{
-    compile, AnatomySpec, BodySpec, Inertial, JointSpec, Model, MuscleSpec, PathElement, Shape,
-    SiteSpec, SlipSpec, SurfaceSpec,
+    compile, AnatomySpec, BodyId, BodySpec, CoupledJointSpec, CouplingFunction, Inertial, JointId,
+    JointSpec, Model, MuscleSpec, PathElement, Shape, SiteSpec, SlipSpec, SurfaceSpec,
 };
 use manus_kinematics::{forward, muscle_paths, KinematicsData};
+use nalgebra::Vector3;
 
 /// splitmix64: small, seedable, good enough for test geometry.
 pub struct Rng(u64);
@@ -57,9 +58,11 @@ impl Rng {
     }
 }
 
-/// A random tree of 2..=6 bodies with 1-2 hinges per moving body, 2-3 sites per body, 0-2 wrap
-/// surfaces, and 1-4 muscles whose paths run from one body to another through via points,
-/// sometimes over a wrap (with or without a side site), sometimes split into two slips.
+/// A random tree of 2..=6 bodies with 1-2 hinges per moving body (some of them coupled joints
+/// driven by an earlier DoF through a line or a spline), 2-3 sites per body, 0-2 wrap
+/// surfaces, and 1-4 muscles whose paths run from one body to another through via points
+/// (some conditional on a DoF's range), sometimes over a wrap (with or without a side site),
+/// sometimes split into two slips.
 pub fn random_spec(seed: u64) -> AnatomySpec {
     let mut rng = Rng::new(seed);
     let n_bodies = 2 + rng.below(5);
@@ -70,7 +73,8 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
         quat: rng.quat(),
         inertial: None,
     }];
-    let mut joints = Vec::new();
+    let mut joints: Vec<JointSpec> = Vec::new();
+    let mut coupled_joints = Vec::new();
     for i in 1..n_bodies {
         let parent = rng.below(i);
         bodies.push(BodySpec {
@@ -85,6 +89,33 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
                 orientation: rng.quat(),
             }),
         });
+        if !joints.is_empty() && rng.chance(0.3) {
+            let driver = joints[rng.below(joints.len())].name.clone();
+            let function = if rng.chance(0.5) {
+                CouplingFunction::Linear {
+                    slope: rng.uniform(-1.5, 1.5),
+                    offset: rng.uniform(-0.3, 0.3),
+                }
+            } else {
+                // Knots over part of the driver's range, so that the end tangents are used too.
+                let n = 3 + rng.below(3);
+                let x: Vec<f64> = (0..n)
+                    .map(|k| -1.0 + 2.0 * k as f64 / (n - 1) as f64)
+                    .collect();
+                let y = x.iter().map(|_| rng.uniform(-1.0, 1.0)).collect();
+                CouplingFunction::Spline { x, y }
+            };
+            coupled_joints.push(CoupledJointSpec {
+                name: format!("c{i}"),
+                body: format!("b{i}"),
+                axis: rng.unit3(),
+                pos: rng.vec3(0.01),
+                reference: rng.chance(0.3).then(|| rng.uniform(-0.3, 0.3)),
+                driver,
+                function,
+            });
+            continue;
+        }
         for k in 0..1 + rng.below(2) {
             joints.push(JointSpec {
                 name: format!("j{i}_{k}"),
@@ -158,6 +189,19 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
                 });
             }
             path.push(next);
+            // A via point on the path only over part of a DoF's range.
+            if !joints.is_empty() && rng.chance(0.25) {
+                let PathElement::Site(site) = any_site(&mut rng) else {
+                    unreachable!()
+                };
+                let (a, b) = (rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5));
+                path.push(PathElement::Conditional {
+                    site,
+                    joint: joints[rng.below(joints.len())].name.clone(),
+                    range: [a.min(b), a.max(b)],
+                });
+                path.push(any_site(&mut rng));
+            }
         }
         let slips = if rng.chance(0.3) {
             let share = rng.uniform(0.2, 0.8);
@@ -191,10 +235,44 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
         description: String::new(),
         bodies,
         joints,
+        coupled_joints,
         sites,
         surfaces,
         muscles,
     }
+}
+
+/// Whether DoF `j` moves body `b`: `b` lies below the joint's body, or below a coupled joint's
+/// body that `j` drives.
+pub fn dof_moves(model: &Model, j: JointId, b: BodyId) -> bool {
+    model.is_ancestor(model.joint_body()[j.index()], b)
+        || model.coupled_ids().any(|c| {
+            model.coupled_driver()[c.index()] == j
+                && model.is_ancestor(model.coupled_body()[c.index()], b)
+        })
+}
+
+/// d p / d q_j of a point `p` fixed on body `b` (world), at the posture `kin` holds: the sum
+/// over the hinges that move it, coupled ones times their slope.
+pub fn point_velocity(
+    model: &Model,
+    kin: &manus_kinematics::KinematicsData,
+    j: JointId,
+    b: BodyId,
+    p: &Vector3<f64>,
+) -> Vector3<f64> {
+    let mut v = Vector3::zeros();
+    if model.is_ancestor(model.joint_body()[j.index()], b) {
+        v += kin.joint_xaxis()[j.index()].cross(&(p - kin.joint_xanchor()[j.index()]));
+    }
+    for c in model.coupled_ids() {
+        let ci = c.index();
+        if model.coupled_driver()[ci] == j && model.is_ancestor(model.coupled_body()[ci], b) {
+            v += kin.coupled_slope()[ci]
+                * kin.coupled_xaxis()[ci].cross(&(p - kin.coupled_xanchor()[ci]));
+        }
+    }
+    v
 }
 
 pub fn random_model(seed: u64) -> Model {
