@@ -155,6 +155,7 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
     let mut joint_armature = Vec::with_capacity(spec.joints.len());
     let mut joint_reference = Vec::with_capacity(spec.joints.len());
     let mut joint_passive = Vec::with_capacity(spec.joints.len());
+    let mut joint_function = Vec::with_capacity(spec.joints.len());
     for joint in &spec.joints {
         let item = &joint.name;
         let body = c.body_ref(ItemKind::Joint, item, &joint.body, &body_lookup);
@@ -203,6 +204,12 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
                 .passive
                 .as_ref()
                 .map(|p| check_passive(&mut c, item, p)),
+        );
+        joint_function.push(
+            joint
+                .function
+                .as_ref()
+                .map(|f| check_function(&mut c, item, f)),
         );
     }
     // Joints grouped by body, DoF order within a body.
@@ -283,30 +290,7 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
                 JointId(0)
             }
         };
-        let function = match &cj.function {
-            CouplingFunction::Linear { slope, offset } => {
-                if !(slope.is_finite() && offset.is_finite()) {
-                    bad(
-                        &mut c,
-                        format!("linear function {slope} q + {offset} is not finite"),
-                    );
-                }
-                CouplingFn::Linear {
-                    slope: *slope,
-                    offset: *offset,
-                }
-            }
-            CouplingFunction::Spline { x, y } => match Spline::new(x, y) {
-                Ok(s) => CouplingFn::Spline(s),
-                Err(e) => {
-                    bad(&mut c, format!("spline: {e}"));
-                    CouplingFn::Linear {
-                        slope: 0.0,
-                        offset: 0.0,
-                    }
-                }
-            },
-        };
+        let function = check_function(&mut c, item, &cj.function);
         coupled_body.push(body.unwrap_or(BodyId(0)));
         coupled_axis.push(axis);
         coupled_pos.push(pos);
@@ -534,6 +518,7 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         joint_armature,
         joint_reference,
         joint_passive,
+        joint_function,
         coupled_name: spec.coupled_joints.iter().map(|j| j.name.clone()).collect(),
         coupled_body,
         coupled_axis,
@@ -572,6 +557,40 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         branch_node_num,
         path_node,
     })
+}
+
+/// A hinge's angle function, compiled; a fault naming the joint when its numbers are not
+/// finite or its knots do not make a spline.
+fn check_function(c: &mut Checker, joint: &str, f: &CouplingFunction) -> CouplingFn {
+    let mut bad = |what: String| {
+        c.push(Fault::InvalidCoupling {
+            joint: joint.to_string(),
+            what,
+        })
+    };
+    match f {
+        CouplingFunction::Linear { slope, offset } => {
+            if !(slope.is_finite() && offset.is_finite()) {
+                bad(format!(
+                    "the angle function {slope} q + {offset} is not finite"
+                ));
+            }
+            CouplingFn::Linear {
+                slope: *slope,
+                offset: *offset,
+            }
+        }
+        CouplingFunction::Spline { x, y } => match Spline::new(x, y) {
+            Ok(s) => CouplingFn::Spline(s),
+            Err(e) => {
+                bad(format!("the angle function's spline: {e}"));
+                CouplingFn::Linear {
+                    slope: 0.0,
+                    offset: 0.0,
+                }
+            }
+        },
+    }
 }
 
 /// Each (name, value, must not be negative) of a passive element: a fault naming the field when

@@ -149,7 +149,8 @@ pub enum Fault {
     IaOutOfRange { muscle: String, ia: f64 },
     #[error("muscle `{muscle}`: pennation is {pennation} rad; it must be in [0, pi/2)")]
     PennationOutOfRange { muscle: String, pennation: f64 },
-    #[error("coupled joint `{joint}`: {what}")]
+    /// A joint's angle function or a coupled joint's driver is wrong.
+    #[error("joint `{joint}`: {what}")]
     InvalidCoupling { joint: String, what: String },
     #[error(
         "muscle `{muscle}`{}: the conditional site `{site}` {what}",

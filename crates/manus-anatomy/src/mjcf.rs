@@ -804,6 +804,7 @@ impl<'o> Importer<'o> {
                     reference: (reference != 0.0).then_some(reference),
                     // MuJoCo joint springs (`stiffness`) are not imported; MyoSuite has none.
                     passive: None,
+                    function: None,
                 }),
             }
         }

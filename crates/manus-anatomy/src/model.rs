@@ -123,6 +123,7 @@ pub struct Model {
     pub(crate) joint_armature: Vec<f64>,
     pub(crate) joint_reference: Vec<f64>,
     pub(crate) joint_passive: Vec<Option<Passive>>,
+    pub(crate) joint_function: Vec<Option<CouplingFn>>,
 
     // Coupled joints (hinges driven by a DoF), spec order; a body has them or joints, not both.
     pub(crate) coupled_name: Vec<String>,
@@ -265,6 +266,9 @@ impl Model {
         joint_reference: f64;
         /// Passive moment of each joint, if the model has one, `n_dof`.
         joint_passive: Option<Passive>;
+        /// The hinge angle as a function of the DoF's value where it is not the value itself,
+        /// `n_dof`.
+        joint_function: Option<CouplingFn>;
         /// Coupled joint names, `n_coupled`.
         coupled_name: String;
         /// Body each coupled joint moves, `n_coupled`.

@@ -453,14 +453,18 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                     ),
                 ));
             }
-            // The hinges: (axis in the joint frame, coordinate, slope, offset).
-            let mut hinges: Vec<(Vector3<f64>, Node<'_>, f64, f64)> = Vec::new();
+            // The hinges: (axis in the joint frame, coordinate, angle as a function of it).
+            let mut hinges: Vec<(Vector3<f64>, Node<'_>, CouplingFunction)> = Vec::new();
             let mut shift = Vector3::zeros();
             let coordinates: HashMap<String, Node<'_>> = child(j, "coordinates")
                 .into_iter()
                 .flat_map(|cs| cs.children().filter(|c| c.has_tag_name("Coordinate")))
                 .map(|c| (c.attribute("name").unwrap_or("").to_string(), c))
                 .collect();
+            let identity = CouplingFunction::Linear {
+                slope: 1.0,
+                offset: 0.0,
+            };
             match kind {
                 "PinJoint" => {
                     let coord = coordinates
@@ -468,7 +472,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                         .next()
                         .copied()
                         .ok_or_else(|| r.err(j, "a PinJoint needs its coordinate"))?;
-                    hinges.push((Vector3::z(), coord, 1.0, 0.0));
+                    hinges.push((Vector3::z(), coord, identity));
                 }
                 "CustomJoint" => {
                     let st = child(j, "SpatialTransform")
@@ -492,44 +496,25 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                             }
                             other => other,
                         };
-                        let (kind_f, value) = match func {
-                            None => ("Constant", 0.0),
-                            Some(f) if f.has_tag_name("Constant") => {
-                                ("Constant", r.number(f, "value")?.unwrap_or(0.0))
-                            }
-                            Some(f) if f.has_tag_name("LinearFunction") => ("LinearFunction", 0.0),
-                            Some(f) => {
-                                return Err(r.err(j, format!("{aname}: a {} of the coordinates is not supported (only LinearFunction with slope +-1 and Constant)", f.tag_name().name())));
-                            }
-                        };
                         let translation = aname.starts_with("translation");
-                        match (kind_f, coords.as_slice()) {
-                            ("Constant", _) if translation => shift += axis * value,
-                            ("Constant", _) if value.abs() < 1e-15 => {}
-                            ("Constant", _) => {
-                                return Err(r.err(j, format!("{aname}: a constant rotation of {value} rad is not supported")));
-                            }
-                            ("LinearFunction", [coord]) if !translation => {
-                                let f = func.unwrap_or(ax);
-                                let coeffs: Vec<f64> = text(f, "coefficients")
-                                    .unwrap_or("1 0")
-                                    .split_whitespace()
-                                    .filter_map(|x| x.parse().ok())
-                                    .collect();
-                                let (slope, offset) = (
-                                    coeffs.first().copied().unwrap_or(1.0),
-                                    coeffs.get(1).copied().unwrap_or(0.0),
-                                );
-                                if (slope.abs() - 1.0).abs() > 1e-12 {
-                                    return Err(r.err(j, format!("{aname}: slope {slope} of `{coord}` is not supported (only +1 or -1: one coordinate, one hinge)")));
+                        match (func, coords.as_slice()) {
+                            (None, _) => {}
+                            (Some(f), _) if f.has_tag_name("Constant") => {
+                                let value = r.number(f, "value")?.unwrap_or(0.0);
+                                if translation {
+                                    shift += axis * value;
+                                } else if value.abs() >= 1e-15 {
+                                    return Err(r.err(j, format!("{aname}: a constant rotation of {value} rad is not supported")));
                                 }
-                                let c = coordinates.get(*coord).copied().ok_or_else(|| {
-                                    r.err(j, format!("{aname} uses coordinate `{coord}`, which is another joint's (coupled coordinates are not supported)"))
-                                })?;
-                                hinges.push((axis, c, slope, offset));
                             }
-                            _ => {
-                                return Err(r.err(j, format!("{aname}: {} of {:?} is not supported (translations must be constant; a rotation one coordinate)", kind_f, coords)));
+                            (Some(f), [coord]) if !translation => {
+                                let c = coordinates.get(*coord).copied().ok_or_else(|| {
+                                    r.err(j, format!("{aname} uses coordinate `{coord}`, which is another joint's (a coordinate turns the joint it belongs to)"))
+                                })?;
+                                hinges.push((axis, c, function_of(&r, f, 1.0)?));
+                            }
+                            (Some(f), _) => {
+                                return Err(r.err(j, format!("{aname}: a {} of {:?} is not supported (translations must be constant; a rotation a function of one coordinate)", f.tag_name().name(), coords)));
                             }
                         }
                     }
@@ -557,7 +542,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                     "turns about coupled and independent coordinates at once; manus's bodies have one kind of hinge (split the joint)",
                 ));
             }
-            for (axis, coord, slope, offset) in hinges {
+            for (axis, coord, own) in hinges {
                 let cname = coord.attribute("name").unwrap_or("").to_string();
                 if !coordinate_seen.insert(cname.clone()) {
                     return Err(r.err(
@@ -565,9 +550,12 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                         "the coordinate drives two hinges (one coordinate, one hinge)",
                     ));
                 }
-                if let Some((driver, function)) = coupled_by.get(&cname) {
-                    // theta = slope c + offset with c = function(driver): one function.
-                    let function = match function {
+                if let Some((driver, coupler)) = coupled_by.get(&cname) {
+                    // theta = own(c) with c = coupler(driver): one function, where own is a line.
+                    let CouplingFunction::Linear { slope, offset } = own else {
+                        return Err(r.err(j, format!("the hinge of the coupled coordinate `{cname}` is a spline of it; a spline of a coupled coordinate is not supported (a line is)")));
+                    };
+                    let function = match coupler {
                         CouplingFunction::Linear {
                             slope: a,
                             offset: b,
@@ -599,9 +587,15 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                         "coordinate `{cname}` is locked in OpenSim; imported as a free DoF"
                     ));
                 }
-                // angle = slope q + offset = slope (q - reference), about slope x axis.
-                let reference = -offset * slope;
-                let axis_b = c.rot * (axis * slope);
+                let (axis_b, reference, function) = match own {
+                    // angle = slope q + offset = slope (q - reference), about slope x axis.
+                    CouplingFunction::Linear { slope, offset }
+                        if (slope.abs() - 1.0).abs() <= 1e-12 =>
+                    {
+                        (c.rot * (axis * slope), -offset * slope, None)
+                    }
+                    other => (c.rot * axis, 0.0, Some(other)),
+                };
                 joints.push(JointSpec {
                     name: cname,
                     body: c.body.clone(),
@@ -612,6 +606,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
                     armature: None,
                     reference: (reference != 0.0).then_some(reference),
                     passive: None,
+                    function,
                 });
             }
         }

@@ -118,6 +118,12 @@ pub struct JointSpec {
     /// model has one (see [`PassiveSpec`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub passive: Option<PassiveSpec>,
+    /// The hinge's angle [rad] as a function of the DoF's value q, where it is not q itself
+    /// (OpenSim's `TransformAxis` functions: the wrist model turns its proximal carpal row by a
+    /// spline of `deviation`). The hinge turns by `function(q) - reference`; its moment arms
+    /// and torques are per unit of q (d theta / dq times the hinge's). Default: theta = q.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub function: Option<CouplingFunction>,
 }
 
 /// A hinge of `body` whose angle is `function(q_driver)`, `driver` being a joint of the model

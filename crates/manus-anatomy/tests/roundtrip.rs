@@ -122,6 +122,7 @@ fn spec() -> impl Strategy<Value = AnatomySpec> {
                 armature,
                 reference,
                 passive,
+                function: None,
             },
         );
     let site = (name(), name(), v3()).prop_map(|(name, body, pos)| SiteSpec { name, body, pos });

@@ -249,9 +249,12 @@ pub fn inverse_dynamics(
             None => (Vector6::zeros(), root_acc),
         };
         for &j in model.body_joints(b) {
-            let s = subspace(kin, j.index());
-            let vj = s * qd[j.index()];
-            a += s * qdd[j.index()] + cross_motion(&v, &vj);
+            // theta = q unless the joint has an angle function (slope 1, curvature 0: exact).
+            let jj = j.index();
+            let s = subspace(kin, jj);
+            let (slope, curvature) = (kin.joint_slope[jj], kin.joint_curvature[jj]);
+            let vj = s * (slope * qd[jj]);
+            a += s * (slope * qdd[jj] + curvature * qd[jj] * qd[jj]) + cross_motion(&v, &vj);
             v += vj;
         }
         for &c in model.body_coupled(b) {
@@ -285,7 +288,7 @@ pub fn inverse_dynamics(
         let f = dyn_data.body_force[i];
         for &j in model.body_joints(b) {
             let jj = j.index();
-            dyn_data.torque[jj] += subspace(kin, jj).dot(&f)
+            dyn_data.torque[jj] += kin.joint_slope[jj] * subspace(kin, jj).dot(&f)
                 + model.joint_damping()[jj] * qd[jj]
                 + model.joint_armature()[jj] * qdd[jj];
         }

@@ -48,6 +48,9 @@ pub struct KinematicsData {
     pub(crate) body_xrot: Vec<Matrix3<f64>>,
     pub(crate) joint_xaxis: Vec<Vector3<f64>>,
     pub(crate) joint_xanchor: Vec<Vector3<f64>>,
+    /// d theta / dq and d2 theta / dq^2 of each DoF's hinge (1 and 0 unless it has a function).
+    pub(crate) joint_slope: Vec<f64>,
+    pub(crate) joint_curvature: Vec<f64>,
     pub(crate) coupled_xaxis: Vec<Vector3<f64>>,
     pub(crate) coupled_xanchor: Vec<Vector3<f64>>,
     /// d theta / d q_driver and d2 theta / d q_driver^2 of each coupled joint.
@@ -115,6 +118,8 @@ impl KinematicsData {
             body_xrot: vec![Matrix3::identity(); model.n_bodies()],
             joint_xaxis: vec![Vector3::zeros(); model.n_dof()],
             joint_xanchor: vec![Vector3::zeros(); model.n_dof()],
+            joint_slope: vec![1.0; model.n_dof()],
+            joint_curvature: vec![0.0; model.n_dof()],
             coupled_xaxis: vec![Vector3::zeros(); model.n_coupled()],
             coupled_xanchor: vec![Vector3::zeros(); model.n_coupled()],
             coupled_slope: vec![0.0; model.n_coupled()],
@@ -156,6 +161,12 @@ impl KinematicsData {
     /// World position of each joint's anchor [m], `n_dof`.
     pub fn joint_xanchor(&self) -> &[Vector3<f64>] {
         &self.joint_xanchor
+    }
+
+    /// d theta / dq of each DoF's hinge at the last posture: 1 unless the joint has an angle
+    /// function, `n_dof`.
+    pub fn joint_slope(&self) -> &[f64] {
+        &self.joint_slope
     }
 
     /// World direction of each coupled joint's axis (unit), `n_coupled`.
@@ -214,8 +225,9 @@ impl KinematicsData {
 
 /// Forward kinematics: world poses of bodies, joint axes and anchors, sites and surfaces at
 /// posture `q` [rad] (`n_dof`, DoF order). Hinge semantics as MuJoCo's (docs/conventions.md):
-/// each joint turns its body about its axis through its anchor by `q - reference`; a coupled
-/// joint by `f(q_driver) - reference`.
+/// each joint turns its body about its axis through its anchor by `q - reference` (by
+/// `function(q) - reference` when it has an angle function); a coupled joint by
+/// `f(q_driver) - reference`.
 pub fn forward(model: &Model, data: &mut KinematicsData, q: &[f64]) -> Result<(), PostureError> {
     if q.len() != model.n_dof() {
         return Err(PostureError::WrongLength {
@@ -247,7 +259,16 @@ pub fn forward(model: &Model, data: &mut KinematicsData, q: &[f64]) -> Result<()
             let axis_local = model.joint_axis()[jj];
             data.joint_xanchor[jj] = anchor;
             data.joint_xaxis[jj] = rot * axis_local.into_inner();
-            let angle = q[jj] - model.joint_reference()[jj];
+            let theta = match &model.joint_function()[jj] {
+                None => q[jj],
+                Some(f) => {
+                    let [theta, slope, curvature] = f.eval(q[jj]);
+                    data.joint_slope[jj] = slope;
+                    data.joint_curvature[jj] = curvature;
+                    theta
+                }
+            };
+            let angle = theta - model.joint_reference()[jj];
             let turn = Rotation3::from_axis_angle(&axis_local, angle).into_inner();
             rot *= turn;
             // The anchor stays where it is.

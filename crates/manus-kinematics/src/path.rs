@@ -48,6 +48,7 @@ pub fn muscle_paths(model: &Model, data: &mut KinematicsData) {
     let joints = JointFrames {
         axis: &data.joint_xaxis,
         anchor: &data.joint_xanchor,
+        slope: &data.joint_slope,
         coupled_axis: &data.coupled_xaxis,
         coupled_anchor: &data.coupled_xanchor,
         coupled_slope: &data.coupled_slope,
@@ -197,6 +198,7 @@ pub fn muscle_paths(model: &Model, data: &mut KinematicsData) {
 struct JointFrames<'a> {
     axis: &'a [Vector3<f64>],
     anchor: &'a [Vector3<f64>],
+    slope: &'a [f64],
     coupled_axis: &'a [Vector3<f64>],
     coupled_anchor: &'a [Vector3<f64>],
     coupled_slope: &'a [f64],
@@ -226,8 +228,9 @@ impl Segments<'_> {
             for &j in self.model.body_joints(body) {
                 let ji = j.index();
                 let v = joint_motion_at(self.joints, ji, point);
-                // R = -share * dL/dq (the kept prefix: dL/dq itself, scale 1, sign below).
-                self.target[ji] -= self.scale * sign * u.dot(&v);
+                // R = -share * dL/dq (the kept prefix: dL/dq itself, scale 1, sign below); the
+                // hinge's slope d theta / dq is 1 unless the joint has an angle function.
+                self.target[ji] -= self.scale * sign * self.joints.slope[ji] * u.dot(&v);
             }
             // A coupled hinge moves the point at f'(q) times its own rate: its share of
             // dL/dq_driver.

@@ -48,6 +48,7 @@ fn hinge(name: &str, body: &str, axis: [f64; 3]) -> JointSpec {
         armature: None,
         reference: None,
         passive: None,
+        function: None,
     }
 }
 

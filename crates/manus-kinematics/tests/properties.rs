@@ -277,6 +277,7 @@ fn degenerate_paths_are_finite() {
             armature: None,
             reference: None,
             passive: None,
+            function: None,
         }],
         sites: vec![
             site("far_left", "ground", [-0.1, 0.0, 0.0]),

@@ -69,11 +69,12 @@ pub struct ForceSet {
 }
 
 /// The columns d p / d q_j of site `site`'s world position for hinge DoFs `dofs` at the posture
-/// `kin` holds: a_j x (p - anchor_j), for joints the site moves with (the caller's choice).
+/// `kin` holds: a_j x (p - anchor_j) (times d theta / dq for a joint with an angle function),
+/// for joints the site moves with (the caller's choice; coupled joints are not included).
 pub fn site_jacobian(kin: &KinematicsData, site: usize, dofs: &[usize]) -> Vec<Vector3<f64>> {
     let p = kin.site_xpos()[site];
     dofs.iter()
-        .map(|&j| kin.joint_xaxis()[j].cross(&(p - kin.joint_xanchor()[j])))
+        .map(|&j| kin.joint_slope()[j] * kin.joint_xaxis()[j].cross(&(p - kin.joint_xanchor()[j])))
         .collect()
 }
 

@@ -58,8 +58,26 @@ impl Rng {
     }
 }
 
-/// A random tree of 2..=6 bodies with 1-2 hinges per moving body (some of them coupled joints
-/// driven by an earlier DoF through a line or a spline), 2-3 sites per body, 0-2 wrap
+/// A line or a spline of 3-5 knots over part of [-1.5, 1.5] (so that its end tangents are
+/// used too), for an angle function.
+fn random_function(rng: &mut Rng) -> CouplingFunction {
+    if rng.chance(0.5) {
+        CouplingFunction::Linear {
+            slope: rng.uniform(-1.5, 1.5),
+            offset: rng.uniform(-0.3, 0.3),
+        }
+    } else {
+        let n = 3 + rng.below(3);
+        let x: Vec<f64> = (0..n)
+            .map(|k| -1.0 + 2.0 * k as f64 / (n - 1) as f64)
+            .collect();
+        let y = x.iter().map(|_| rng.uniform(-1.0, 1.0)).collect();
+        CouplingFunction::Spline { x, y }
+    }
+}
+
+/// A random tree of 2..=6 bodies with 1-2 hinges per moving body (some turning by a function
+/// of their DoF, some coupled joints driven by an earlier DoF through a line or a spline), 2-3 sites per body, 0-2 wrap
 /// surfaces, and 1-4 muscles whose paths run from one body to another through via points
 /// (some conditional on a DoF's range), sometimes over a wrap (with or without a side site),
 /// sometimes split into two slips.
@@ -91,20 +109,7 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
         });
         if !joints.is_empty() && rng.chance(0.3) {
             let driver = joints[rng.below(joints.len())].name.clone();
-            let function = if rng.chance(0.5) {
-                CouplingFunction::Linear {
-                    slope: rng.uniform(-1.5, 1.5),
-                    offset: rng.uniform(-0.3, 0.3),
-                }
-            } else {
-                // Knots over part of the driver's range, so that the end tangents are used too.
-                let n = 3 + rng.below(3);
-                let x: Vec<f64> = (0..n)
-                    .map(|k| -1.0 + 2.0 * k as f64 / (n - 1) as f64)
-                    .collect();
-                let y = x.iter().map(|_| rng.uniform(-1.0, 1.0)).collect();
-                CouplingFunction::Spline { x, y }
-            };
+            let function = random_function(&mut rng);
             coupled_joints.push(CoupledJointSpec {
                 name: format!("c{i}"),
                 body: format!("b{i}"),
@@ -131,6 +136,7 @@ pub fn random_spec(seed: u64) -> AnatomySpec {
                     None
                 },
                 passive: None,
+                function: rng.chance(0.2).then(|| random_function(&mut rng)),
             });
         }
     }
@@ -263,7 +269,8 @@ pub fn point_velocity(
 ) -> Vector3<f64> {
     let mut v = Vector3::zeros();
     if model.is_ancestor(model.joint_body()[j.index()], b) {
-        v += kin.joint_xaxis()[j.index()].cross(&(p - kin.joint_xanchor()[j.index()]));
+        v += kin.joint_slope()[j.index()]
+            * kin.joint_xaxis()[j.index()].cross(&(p - kin.joint_xanchor()[j.index()]));
     }
     for c in model.coupled_ids() {
         let ci = c.index();
