@@ -147,9 +147,12 @@ def main(directory):
     if worst_id > TOL_ID:
         failures.append(f"inverse dynamics differs by {worst_id:.2e} (relative)")
 
-    # 5. Import: OpenSim's arm26 read by manus (`--osim`), against OpenSim on the same file.
-    if (d / "arm26.json").exists():
-        check_import(osim, d, failures)
+    # 5. Import: OpenSim's arm26 and wrist models read by manus (`--osim`), against OpenSim on
+    # the same files.
+    # (wrist_with_mass: wrist.osim with assumed body masses, its own being all zero.)
+    for name in ["arm26", "wrist_with_mass"]:
+        if (d / f"{name}.json").exists():
+            check_import(osim, d, name, failures)
 
     if failures:
         print("FAILED:")
@@ -195,27 +198,60 @@ def inverse_dynamics_gap(osim, model, ref):
     return worst, idd
 
 
-def check_import(osim, d, failures):
-    """arm26 imported by manus: lengths and moment arms where neither wraps, and ID."""
-    ref = json.loads((d / "arm26.json").read_text())
-    model = osim.Model(str(d / "arm26.osim"))
+def coupler_functions(osim, model):
+    """Each enforced CoordinateCouplerConstraint as dependent -> (independent, function, scale)."""
+    out = {}
+    cs = model.getConstraintSet()
+    for i in range(cs.getSize()):
+        c = osim.CoordinateCouplerConstraint.safeDownCast(cs.get(i))
+        if c is None or not c.get_isEnforced():
+            continue
+        names = c.getIndependentCoordinateNames()
+        out[c.getDependentCoordinateName()] = (names.get(0), c.getFunction(),
+                                              float(c.getPropertyByName("scale_factor").toString()))
+    return out
+
+
+def derivatives(osim, f, x):
+    """f(x), f'(x), f''(x) of an OpenSim Function of one variable."""
+    at = osim.Vector(1, x)
+    one, two = osim.StdVectorInt(), osim.StdVectorInt()
+    one.append(0)
+    two.append(0)
+    two.append(0)
+    return f.calcValue(at), f.calcDerivative(one, at), f.calcDerivative(two, at)
+
+
+def check_import(osim, d, name, failures):
+    """An OpenSim model imported by manus (DIR/NAME.json, from `cargo xtask osim-reference`)
+    against OpenSim on the same file: lengths and moment arms about every independent coordinate
+    (computeMomentArm, which counts coupled coordinates through the constraint) where neither
+    wraps, and inverse dynamics (OpenSim's per-mobility forces, those of coupled coordinates
+    added to their independent coordinate's times df/dq: what manus's reduced torques are)."""
+    ref = json.loads((d / f"{name}.json").read_text())
+    model = osim.Model(str(d / f"{name}.osim"))
     state = model.initSystem()
     coords = model.getCoordinateSet()
     coord = {n: coords.get(n) for n in ref["dofs"]}
+    couplers = coupler_functions(osim, model)
     muscles = model.getMuscles()
     worst, compared, wrapped = 0.0, 0, {}
     for p in ref["postures"]:
+        # The coupled coordinates from their functions (exact; OpenSim's assemble() would move
+        # every coordinate by ~1e-10 to satisfy the constraints in least squares).
         for j, n in enumerate(ref["dofs"]):
             coord[n].setValue(state, p["q"][j], False)
+        for dep, (ind, fn, scale) in couplers.items():
+            coords.get(dep).setValue(state, scale * derivatives(osim, fn, p["q"][ref["dofs"].index(ind)])[0], False)
         model.realizePosition(state)
-        for k, name in enumerate(ref["branches"]):
-            mu = muscles.get(name)
+        for k, mname in enumerate(ref["branches"]):
+            mu = muscles.get(mname)
             path = mu.getGeometryPath()
             osim_wraps = path.getCurrentPath(state).getSize() > path.getPathPointSet().getSize()
             d_len = abs(mu.getLength(state) - p["length"][k])
             d_arm = max(abs(mu.computeMomentArm(state, coord[n]) - p["arm"][j][k]) for j, n in enumerate(ref["dofs"]))
             if osim_wraps or p["wrapping"][k]:
-                e = wrapped.setdefault(name, [0, 0.0, 0.0])
+                e = wrapped.setdefault(mname, [0, 0.0, 0.0])
                 e[0] += 1
                 e[1] = max(e[1], d_len)
                 e[2] = max(e[2], d_arm)
@@ -223,18 +259,65 @@ def check_import(osim, d, failures):
             compared += 1
             worst = max(worst, d_len, d_arm)
             if d_len > TOL_M or d_arm > TOL_M:
-                failures.append(f"arm26 {name}: length differs by {d_len:.2e} m, moment arm by {d_arm:.2e} m with no wrap active")
-    print(f"import of arm26: {compared} muscle-postures with no wrap active in either: largest "
+                failures.append(f"{name} {mname}: length differs by {d_len:.2e} m, moment arm by {d_arm:.2e} m with no wrap active")
+    print(f"import of {name}: {compared} muscle-postures with no wrap active in either: largest "
           f"difference {worst:.2e} m (tolerance {TOL_M:g} m)")
-    for name in sorted(wrapped):
-        n, dl, da = wrapped[name]
-        print(f"  {name:10s} wrapping at {n:2d} of {len(ref['postures'])} postures: length diff {dl:.2e} m, arm diff {da:.2e} m "
+    for mname in sorted(wrapped):
+        n, dl, da = wrapped[mname]
+        print(f"  {mname:10s} wrapping at {n:2d} of {len(ref['postures'])} postures: length diff {dl:.2e} m, arm diff {da:.2e} m "
               f"(OpenSim's wrap objects and rules; manus: MuJoCo's, ellipsoids left out)")
-    worst_id, idd = inverse_dynamics_gap(osim, model, ref)
-    print(f"import of arm26: inverse dynamics on {len(idd['q'])} frames, largest difference "
+    worst_id, frames = imported_inverse_dynamics_gap(osim, model, ref, couplers)
+    print(f"import of {name}: inverse dynamics on {frames} frames"
+          f"{f' ({len(couplers)} coupled coordinates)' if couplers else ''}, largest difference "
           f"{worst_id:.2e} of the frame's largest torque (tolerance {TOL_ID:g})")
     if worst_id > TOL_ID:
-        failures.append(f"arm26 inverse dynamics differs by {worst_id:.2e} (relative)")
+        failures.append(f"{name} inverse dynamics differs by {worst_id:.2e} (relative)")
+
+
+def imported_inverse_dynamics_gap(osim, model, ref, couplers):
+    for i in range(model.getForceSet().getSize()):
+        model.getForceSet().get(i).set_appliesForce(False)
+    model.setGravity(osim.Vec3(*ref["id"]["gravity"]))
+    state = model.initSystem()
+    coords = model.getCoordinateSet()
+    names = ref["dofs"] + sorted(couplers)
+    coord = {n: coords.get(n) for n in names}
+    index = {}
+    for n in names:
+        for m in names:
+            coord[m].setSpeedValue(state, 0.0)
+        coord[n].setSpeedValue(state, 1.0)
+        u = state.getU()
+        index[n] = max(range(u.size()), key=lambda i: abs(u.get(i)))
+    solver = osim.InverseDynamicsSolver(model)
+    worst = 0.0
+    idd = ref["id"]
+    for f in range(len(idd["q"])):
+        q = dict(zip(ref["dofs"], idd["q"][f]))
+        qd = dict(zip(ref["dofs"], idd["qd"][f]))
+        qdd = dict(zip(ref["dofs"], idd["qdd"][f]))
+        slope = {}
+        for dep, (ind, fn, scale) in couplers.items():
+            v, d1, d2 = derivatives(osim, fn, q[ind])
+            slope[dep] = scale * d1
+            q[dep] = scale * v
+            qd[dep] = scale * d1 * qd[ind]
+            qdd[dep] = scale * (d1 * qdd[ind] + d2 * qd[ind] ** 2)
+        for n in names:
+            coord[n].setValue(state, q[n], False)
+            coord[n].setSpeedValue(state, qd[n])
+        model.realizeVelocity(state)
+        udot = osim.Vector(state.getNU(), 0.0)
+        for n in names:
+            udot.set(index[n], qdd[n])
+        tau = solver.solve(state, udot)
+        reduced = {n: tau.get(index[n]) for n in ref["dofs"]}
+        for dep, (ind, _, _) in couplers.items():
+            reduced[ind] += slope[dep] * tau.get(index[dep])
+        scale = max(max(abs(x) for x in idd["torque"][f]), 1e-9)
+        for j, n in enumerate(ref["dofs"]):
+            worst = max(worst, abs(reduced[n] - idd["torque"][f][j]) / scale)
+    return worst, len(idd["q"])
 
 
 if __name__ == "__main__":

@@ -145,59 +145,128 @@ pub fn run(args: &[String]) -> Result<(), String> {
     });
     write("reference.json", &reference.to_string())?;
 
-    // OpenSim's arm26 imported (fixtures/opensim/): manus's numbers on it, for OpenSim to
-    // compute on the original file.
-    let arm26 = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/opensim/arm26.osim");
-    let import = manus::anatomy::osim::import_file(&arm26).map_err(|e| e.to_string())?;
-    let arm = manus::anatomy::compile(&import.spec).map_err(|e| e.to_string())?;
-    let mut data = KinematicsData::new(&arm);
+    // OpenSim's own models imported (fixtures/opensim/): manus's numbers on them, for OpenSim
+    // to compute on the original files.
+    let fixture = |name: &str| {
+        let file =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../fixtures/opensim/{name}.osim"));
+        std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))
+    };
+    imported_reference(dir, "arm26", &fixture("arm26")?, &mut seed)?;
+    // The wrist model's 28 bodies are all massless (its inverse dynamics is 0 = 0): the copy
+    // checked gives each an assumed mass, centre of mass and inertia, so that the coupled
+    // coordinates' dynamics is tested too. Paths are the file's.
+    imported_reference(
+        dir,
+        "wrist_with_mass",
+        &with_masses(&fixture("wrist")?),
+        &mut seed,
+    )?;
+    println!(
+        "wrote {}/hand38.osim, hand38.names.csv, reference.json, arm26.osim, arm26.json, wrist_with_mass.osim, wrist_with_mass.json",
+        dir.display()
+    );
+    Ok(())
+}
+
+/// `xml` (an OpenSim model whose bodies are all massless) with body k given mass
+/// 0.05 + 0.01 k kg, a centre of mass off the origin and a full inertia tensor (assumed test
+/// numbers, not anatomy).
+fn with_masses(xml: &str) -> String {
+    let mut out = String::with_capacity(xml.len());
+    let mut k = 0;
+    let mut rest = xml;
+    while let Some(at) = rest.find("<mass>0</mass>") {
+        out.push_str(&rest[..at]);
+        out.push_str(&format!("<mass>{}</mass>", 0.05 + 0.01 * k as f64));
+        rest = &rest[at + "<mass>0</mass>".len()..];
+        for (empty, full) in [
+            (
+                "<mass_center>0 0 0</mass_center>",
+                format!(
+                    "<mass_center>0.004 {} 0.002</mass_center>",
+                    -0.003 * (k % 4) as f64
+                ),
+            ),
+            (
+                "<inertia>0 0 0 0 0 0</inertia>",
+                "<inertia>2e-05 3e-05 2.5e-05 1e-06 -1e-06 5e-07</inertia>".to_string(),
+            ),
+        ] {
+            if let Some(i) = rest.find(empty) {
+                out.push_str(&rest[..i]);
+                out.push_str(&full);
+                rest = &rest[i + empty.len()..];
+            }
+        }
+        k += 1;
+    }
+    out.push_str(rest);
+    out
+}
+
+/// An OpenSim model `xml` imported: at 20 seeded postures, every muscle's length, moment
+/// arms (manus's analytic R) and whether a wrap is active; a 40-frame trajectory (each DoF on a
+/// sinusoid within its range, analytic qd and qdd) with manus's inverse-dynamics torques; and
+/// each coupled joint with its driver. Writes DIR/NAME.osim (the file) and DIR/NAME.json.
+fn imported_reference(dir: &Path, name: &str, xml: &str, seed: &mut u64) -> Result<(), String> {
+    let file = dir.join(format!("{name}.osim"));
+    std::fs::write(&file, xml).map_err(|e| format!("{}: {e}", file.display()))?;
+    let import = manus::anatomy::osim::import_file(&file).map_err(|e| e.to_string())?;
+    let m = manus::anatomy::compile(&import.spec).map_err(|e| e.to_string())?;
+    let g = nalgebra::Vector3::from(manus::kinematics::DEFAULT_GRAVITY);
+    let mut data = KinematicsData::new(&m);
     let mut postures = Vec::new();
     for _ in 0..20 {
-        let q = seeded_posture(&arm, &mut seed);
-        forward(&arm, &mut data, &q).map_err(|e| e.to_string())?;
-        muscle_paths(&arm, &mut data);
+        let q = seeded_posture(&m, seed);
+        forward(&m, &mut data, &q).map_err(|e| e.to_string())?;
+        muscle_paths(&m, &mut data);
         let length = data.muscle_length().to_vec();
         let r = data.moment_arm();
-        let arm_rows: Vec<Vec<f64>> = (0..arm.n_dof())
-            .map(|j| (0..arm.n_muscles()).map(|m| r[(j, m)]).collect())
+        let arm_rows: Vec<Vec<f64>> = (0..m.n_dof())
+            .map(|j| (0..m.n_muscles()).map(|k| r[(j, k)]).collect())
             .collect();
-        let wraps: Vec<bool> = arm.branch_ids().map(|k| wrapping(&arm, &data, k)).collect();
+        let wraps: Vec<bool> = m.branch_ids().map(|k| wrapping(&m, &data, k)).collect();
         postures.push(
             serde_json::json!({"q": q, "length": length, "arm": arm_rows, "wrapping": wraps}),
         );
     }
-    // A trajectory: both DoF on sinusoids within range, analytic qd, qdd.
     let (mut tq, mut tqd, mut tqdd, mut ttau) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut dy = manus::kinematics::DynamicsData::new(&arm);
+    let mut dy = manus::kinematics::DynamicsData::new(&m);
     for k in 0..40 {
         let t = k as f64 * 0.05;
         let (mut q, mut qd, mut qdd) = (Vec::new(), Vec::new(), Vec::new());
-        for (j, [lo, hi]) in arm.joint_range().iter().enumerate() {
+        for (j, [lo, hi]) in m.joint_range().iter().enumerate() {
             let (c, a, w) = (0.5 * (lo + hi), 0.3 * (hi - lo), 2.0 + 1.5 * j as f64);
             q.push(c + a * (w * t).sin());
             qd.push(a * w * (w * t).cos());
             qdd.push(-a * w * w * (w * t).sin());
         }
-        forward(&arm, &mut data, &q).map_err(|e| e.to_string())?;
-        manus::kinematics::inverse_dynamics(&arm, &data, &mut dy, &qd, &qdd, &g, &[])
+        forward(&m, &mut data, &q).map_err(|e| e.to_string())?;
+        manus::kinematics::inverse_dynamics(&m, &data, &mut dy, &qd, &qdd, &g, &[])
             .map_err(|e| e.to_string())?;
         ttau.push(dy.torque().to_vec());
         tq.push(q);
         tqd.push(qd);
         tqdd.push(qdd);
     }
-    let arm_reference = serde_json::json!({
-        "dofs": arm.joint_name(),
-        "branches": arm.muscle_name(),
+    let coupled: Vec<serde_json::Value> = m
+        .coupled_ids()
+        .map(|c| {
+            serde_json::json!({
+                "name": m.coupled_name()[c.index()],
+                "driver": m.joint_name()[m.coupled_driver()[c.index()].index()],
+            })
+        })
+        .collect();
+    let reference = serde_json::json!({
+        "dofs": m.joint_name(),
+        "coupled": coupled,
+        "branches": m.muscle_name(),
         "postures": postures,
         "id": {"q": tq, "qd": tqd, "qdd": tqdd, "torque": ttau, "gravity": manus::kinematics::DEFAULT_GRAVITY},
         "warnings": import.warnings,
     });
-    std::fs::copy(&arm26, dir.join("arm26.osim")).map_err(|e| e.to_string())?;
-    write("arm26.json", &arm_reference.to_string())?;
-    println!(
-        "wrote {}/hand38.osim, hand38.names.csv, reference.json, arm26.osim, arm26.json",
-        dir.display()
-    );
-    Ok(())
+    std::fs::write(dir.join(format!("{name}.json")), reference.to_string())
+        .map_err(|e| format!("{name}.json: {e}"))
 }

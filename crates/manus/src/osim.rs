@@ -28,6 +28,7 @@ use std::fmt::Write as _;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
+use crate::anatomy::function::Spline;
 use crate::anatomy::{CouplingFn, Model, PassiveElastic, PathNode, Shape};
 
 /// One hinge of a body as a CustomJoint writes it.
@@ -36,8 +37,32 @@ struct Hinge {
     axis: Vector3<f64>,
     pos: Vector3<f64>,
     reference: f64,
+    /// The angle as a function of the coordinate, where it is not the coordinate itself.
+    function: Option<CouplingFn>,
     range: [f64; 2],
     default: f64,
+}
+
+/// A function of one coordinate as OpenSim writes it (`attributes` inside the opening tag).
+fn function_xml(f: &CouplingFn, attributes: &str) -> String {
+    match f {
+        CouplingFn::Linear { slope, offset } => format!(
+            "<LinearFunction{attributes}><coefficients>{slope} {offset}</coefficients></LinearFunction>"
+        ),
+        CouplingFn::Spline(sp) => {
+            let list = |v: &[f64]| {
+                v.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            };
+            format!(
+                "<SimmSpline{attributes}><x>{}</x><y>{}</y></SimmSpline>",
+                list(sp.knots()),
+                list(sp.values())
+            )
+        }
+    }
 }
 
 /// An exported model: the `.osim` text, the muscle name map, and what did not map exactly.
@@ -194,7 +219,19 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
     );
     let g = crate::kinematics::DEFAULT_GRAVITY;
     let _ = writeln!(x, "<gravity>{} {} {}</gravity>", g[0], g[1], g[2]);
-    let _ = writeln!(x, "<Ground name=\"ground\" />");
+    // A massless root named `ground` at the identity pose (what the import makes of OpenSim's
+    // ground) is written as OpenSim's ground itself, not as a body welded to it.
+    let root_is_ground = m.body_name()[0] == "ground"
+        && m.body_mass()[0] == 0.0
+        && m.body_pos()[0] == Vector3::zeros()
+        && m.body_quat()[0] == UnitQuaternion::identity();
+    let frame = |b: usize| -> String {
+        if b == 0 && root_is_ground {
+            "/ground".into()
+        } else {
+            format!("/bodyset/{}", nm(&m.body_name()[b]))
+        }
+    };
 
     // The quadrant each path element over a surface needs (from its side site). OpenSim keeps
     // one quadrant per wrap object, MuJoCo one side per path element: a surface that paths
@@ -237,8 +274,55 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
     };
 
     // Bodies, with their wrap surfaces.
+    let wrap_set = |b: usize| -> String {
+        let surfaces: Vec<usize> = (0..m.n_surfaces())
+            .filter(|&s| m.surface_body()[s].index() == b)
+            .collect();
+        let mut w = String::new();
+        if surfaces.is_empty() {
+            return w;
+        }
+        let _ = writeln!(w, "<WrapObjectSet name=\"wrapobjectset\"><objects>");
+        for s in surfaces {
+            let (kind, size) = match m.surface_shape()[s] {
+                Shape::Sphere { radius } => ("WrapSphere", format!("<radius>{radius}</radius>")),
+                Shape::Cylinder {
+                    radius,
+                    half_length,
+                } => (
+                    "WrapCylinder",
+                    format!(
+                        "<radius>{radius}</radius><length>{}</length>",
+                        2.0 * half_length
+                    ),
+                ),
+            };
+            // A surface no path uses is written once, quadrant all.
+            let quadrants = if objects[s].is_empty() {
+                vec!["all".to_string()]
+            } else {
+                objects[s].clone()
+            };
+            for q in &quadrants {
+                let _ = writeln!(
+                    w,
+                    "<{kind} name=\"{}\"><xyz_body_rotation>{}</xyz_body_rotation><translation>{}</translation><quadrant>{q}</quadrant>{size}</{kind}>",
+                    nm(&object_name(s, q)),
+                    v3(&euler_of(&m.surface_quat()[s])),
+                    v3(&m.surface_pos()[s])
+                );
+            }
+        }
+        let _ = writeln!(w, "</objects></WrapObjectSet>");
+        w
+    };
+    if root_is_ground {
+        let _ = writeln!(x, "<Ground name=\"ground\">{}</Ground>", wrap_set(0));
+    } else {
+        let _ = writeln!(x, "<Ground name=\"ground\" />");
+    }
     let _ = writeln!(x, "<BodySet name=\"bodyset\"><objects>");
-    for b in 0..m.n_bodies() {
+    for b in (0..m.n_bodies()).filter(|&b| !(b == 0 && root_is_ground)) {
         let name = nm(&m.body_name()[b]);
         let i = m.body_inertia()[b];
         let _ = writeln!(x, "<Body name=\"{name}\">");
@@ -254,45 +338,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             i[(0, 2)],
             i[(1, 2)]
         );
-        let surfaces: Vec<usize> = (0..m.n_surfaces())
-            .filter(|&s| m.surface_body()[s].index() == b)
-            .collect();
-        if !surfaces.is_empty() {
-            let _ = writeln!(x, "<WrapObjectSet name=\"wrapobjectset\"><objects>");
-            for s in surfaces {
-                let (kind, size) = match m.surface_shape()[s] {
-                    Shape::Sphere { radius } => {
-                        ("WrapSphere", format!("<radius>{radius}</radius>"))
-                    }
-                    Shape::Cylinder {
-                        radius,
-                        half_length,
-                    } => (
-                        "WrapCylinder",
-                        format!(
-                            "<radius>{radius}</radius><length>{}</length>",
-                            2.0 * half_length
-                        ),
-                    ),
-                };
-                // A surface no path uses is written once, quadrant all.
-                let quadrants = if objects[s].is_empty() {
-                    vec!["all".to_string()]
-                } else {
-                    objects[s].clone()
-                };
-                for q in &quadrants {
-                    let _ = writeln!(
-                        x,
-                        "<{kind} name=\"{}\"><xyz_body_rotation>{}</xyz_body_rotation><translation>{}</translation><quadrant>{q}</quadrant>{size}</{kind}>",
-                        nm(&object_name(s, q)),
-                        v3(&euler_of(&m.surface_quat()[s])),
-                        v3(&m.surface_pos()[s])
-                    );
-                }
-            }
-            let _ = writeln!(x, "</objects></WrapObjectSet>");
-        }
+        let _ = write!(x, "{}", wrap_set(b));
         let _ = writeln!(x, "</Body>");
     }
     let _ = writeln!(x, "</objects></BodySet>");
@@ -302,11 +348,14 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
     let neutral = m.neutral_posture();
     for body in m.body_ids() {
         let b = body.index();
+        if b == 0 && root_is_ground {
+            continue;
+        }
         let name = nm(&m.body_name()[b]);
         let parent = m.body_parent()[b];
         let parent_path = match parent {
             None => "/ground".to_string(),
-            Some(p) => format!("/bodyset/{}", nm(&m.body_name()[p.index()])),
+            Some(p) => frame(p.index()),
         };
         // The body's hinges: its DoF joints, or its coupled joints (each a coordinate that a
         // CoordinateCouplerConstraint ties to its driver).
@@ -320,6 +369,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                         axis: m.joint_axis()[j].into_inner(),
                         pos: m.joint_pos()[j],
                         reference: m.joint_reference()[j],
+                        function: m.joint_function()[j].clone(),
                         range: m.joint_range()[j],
                         default: neutral[j],
                     }
@@ -336,6 +386,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                         axis: m.coupled_axis()[c].into_inner(),
                         pos: m.coupled_pos()[c],
                         reference: m.coupled_reference()[c],
+                        function: None,
                         // Whatever the driver's range maps to is allowed.
                         range: [-1e5, 1e5],
                         default: m.coupled_function()[c].eval(neutral[driver])[0],
@@ -401,12 +452,31 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                 let _ = write!(x, "<TransformAxis name=\"rotation{}\">", k + 1);
                 match hinges.get(k) {
                     Some(h) => {
+                        // theta - reference, theta = q or the joint's function of q.
+                        let function = match &h.function {
+                            None => CouplingFn::Linear {
+                                slope: 1.0,
+                                offset: -h.reference,
+                            },
+                            Some(CouplingFn::Linear { slope, offset }) => CouplingFn::Linear {
+                                slope: *slope,
+                                offset: offset - h.reference,
+                            },
+                            Some(CouplingFn::Spline(sp)) => {
+                                let y: Vec<f64> =
+                                    sp.values().iter().map(|v| v - h.reference).collect();
+                                // Knots that made a spline once make one again.
+                                CouplingFn::Spline(
+                                    Spline::new(sp.knots(), &y).expect("the same knots"),
+                                )
+                            }
+                        };
                         let _ = write!(
                             x,
-                            "<coordinates>{}</coordinates><axis>{}</axis><LinearFunction name=\"function\"><coefficients>1 {}</coefficients></LinearFunction>",
+                            "<coordinates>{}</coordinates><axis>{}</axis>{}",
                             nm(&h.name),
                             v3(axis),
-                            -h.reference
+                            function_xml(&function, " name=\"function\"")
                         );
                     }
                     None => {
@@ -437,24 +507,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
         let _ = writeln!(x, "<ConstraintSet name=\"constraintset\"><objects>");
         for c in m.coupled_ids() {
             let c = c.index();
-            let function = match &m.coupled_function()[c] {
-                CouplingFn::Linear { slope, offset } => format!(
-                    "<LinearFunction><coefficients>{slope} {offset}</coefficients></LinearFunction>"
-                ),
-                CouplingFn::Spline(sp) => {
-                    let list = |v: &[f64]| {
-                        v.iter()
-                            .map(|x| x.to_string())
-                            .collect::<Vec<_>>()
-                            .join(" ")
-                    };
-                    format!(
-                        "<SimmSpline><x>{}</x><y>{}</y></SimmSpline>",
-                        list(sp.knots()),
-                        list(sp.values())
-                    )
-                }
-            };
+            let function = function_xml(&m.coupled_function()[c], "");
             let _ = writeln!(
                 x,
                 "<CoordinateCouplerConstraint name=\"{}_coupler\"><isEnforced>true</isEnforced><coupled_coordinates_function>{function}</coupled_coordinates_function><independent_coordinate_names>{}</independent_coordinate_names><dependent_coordinate_name>{}</dependent_coordinate_name><scale_factor>1</scale_factor></CoordinateCouplerConstraint>",
@@ -497,9 +550,9 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                     point += 1;
                     let _ = writeln!(
                         x,
-                        "<PathPoint name=\"{}-P{point}\"><socket_parent_frame>/bodyset/{}</socket_parent_frame><location>{}</location></PathPoint>",
+                        "<PathPoint name=\"{}-P{point}\"><socket_parent_frame>{}</socket_parent_frame><location>{}</location></PathPoint>",
                         nm(&name),
-                        nm(&m.body_name()[m.site_body()[s].index()]),
+                        frame(m.site_body()[s].index()),
                         v3(&m.site_pos()[s])
                     );
                 }
@@ -517,9 +570,9 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                     let (lo, hi) = (lo + slack, hi - slack);
                     let _ = writeln!(
                         x,
-                        "<ConditionalPathPoint name=\"{}-P{point}\"><socket_parent_frame>/bodyset/{}</socket_parent_frame><location>{}</location><socket_coordinate>/jointset/{}_joint/{}</socket_coordinate><range>{lo} {hi}</range></ConditionalPathPoint>",
+                        "<ConditionalPathPoint name=\"{}-P{point}\"><socket_parent_frame>{}</socket_parent_frame><location>{}</location><socket_coordinate>/jointset/{}_joint/{}</socket_coordinate><range>{lo} {hi}</range></ConditionalPathPoint>",
                         nm(&name),
-                        nm(&m.body_name()[m.site_body()[s].index()]),
+                        frame(m.site_body()[s].index()),
                         v3(&m.site_pos()[s]),
                         nm(&m.body_name()[m.joint_body()[j].index()]),
                         nm(&m.joint_name()[j])
@@ -571,9 +624,9 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
     for s in (0..m.n_sites()).filter(|&s| !used_sites[s]) {
         let _ = writeln!(
             x,
-            "<Marker name=\"{}\"><socket_parent_frame>/bodyset/{}</socket_parent_frame><location>{}</location><fixed>true</fixed></Marker>",
+            "<Marker name=\"{}\"><socket_parent_frame>{}</socket_parent_frame><location>{}</location><fixed>true</fixed></Marker>",
             nm(&m.site_name()[s]),
-            nm(&m.body_name()[m.site_body()[s].index()]),
+            frame(m.site_body()[s].index()),
             v3(&m.site_pos()[s])
         );
     }

@@ -1,7 +1,9 @@
 //! OpenSim files: hand38 exported and imported back keeps its skeleton, inertias, paths and
-//! muscles (`manus::osim::export`, `anatomy::osim::import_str`); arm26 (OpenSim's own test
-//! model, fixtures/opensim/) imports with its wraps; bad files are errors naming the element;
-//! random edits of a valid file never panic the importer.
+//! muscles (`manus::osim::export`, `anatomy::osim::import_str`); arm26 and wrist (OpenSim's own
+//! test models, fixtures/opensim/) import with their wraps, coupled coordinates and conditional
+//! path points, and the wrist model survives its own round trip; bad files are errors naming
+//! the element; random edits of valid files never panic the importer. (OpenSim itself checks
+//! the imports in tools/opensim/check_export.py, which .ci/run runs.)
 
 use std::path::Path;
 
@@ -134,6 +136,124 @@ fn arm26_imports_with_its_elbow_wrap_on_the_segment_that_crosses_the_elbow() {
     assert!(import.warnings.iter().any(|w| w.contains("TRIlonghh")));
 }
 
+fn fixture(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../fixtures/opensim/{name}"))
+}
+
+#[test]
+fn wrist_imports_its_coupled_coordinates_and_conditional_points_and_round_trips() {
+    let import = manus::anatomy::osim::import_file(&fixture("wrist.osim")).unwrap();
+    let model = compile(&import.spec).unwrap_or_else(|e| panic!("{e}"));
+    // 13 coordinates: 10 DoF and the 3 the couplers drive.
+    assert_eq!(model.n_dof(), 10);
+    let coupled: Vec<(String, String)> = model
+        .coupled_ids()
+        .map(|c| {
+            (
+                model.coupled_name()[c.index()].clone(),
+                model.joint_name()[model.coupled_driver()[c.index()].index()].clone(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        coupled,
+        [
+            ("rotaxis_auxprfem_r3".into(), "flexion".into()),
+            ("auxprrud_auxdrfem_r3".into(), "flexion".into()),
+            ("auxdrfem_auxdrrud_r1".into(), "deviation".into())
+        ]
+    );
+    // `deviation` turns its carpal row by a spline of itself.
+    let dev = model.joint_id("deviation").unwrap().index();
+    assert!(matches!(
+        model.joint_function()[dev],
+        Some(manus::anatomy::CouplingFn::Spline(_))
+    ));
+    assert_eq!(model.n_muscles(), 26);
+    let conditional = model
+        .branch_ids()
+        .flat_map(|k| model.branch_path(k).iter())
+        .filter(|n| matches!(n, manus::anatomy::PathNode::Conditional { .. }))
+        .count();
+    assert_eq!(conditional, 54);
+
+    // Exported and imported back: the same lengths and moment arms (1e-12 m) at 20 postures.
+    let export = manus::osim::export(&model).unwrap();
+    let back = compile(
+        &import_str(&export.xml, Path::new("wrist2.osim"))
+            .unwrap()
+            .spec,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((back.n_dof(), back.n_coupled()), (10, 3));
+    let (mut ka, mut kb) = (KinematicsData::new(&model), KinematicsData::new(&back));
+    let mut worst = 0.0f64;
+    for q in seeded_postures(&model, 20, 7) {
+        forward(&model, &mut ka, &q).unwrap();
+        muscle_paths(&model, &mut ka);
+        forward(&back, &mut kb, &reorder(&model, &back, &q)).unwrap();
+        muscle_paths(&back, &mut kb);
+        for m in 0..model.n_muscles() {
+            let mb = back.muscle_id(&model.muscle_name()[m]).unwrap().index();
+            worst = worst.max((ka.muscle_length()[m] - kb.muscle_length()[mb]).abs());
+            for (j, name) in model.joint_name().iter().enumerate() {
+                let jb = back.joint_id(name).unwrap().index();
+                worst = worst.max((ka.moment_arm()[(j, m)] - kb.moment_arm()[(jb, mb)]).abs());
+            }
+        }
+    }
+    assert!(worst < 1e-12, "round trip moves paths by {worst:e} m");
+}
+
+#[test]
+fn couplers_and_path_points_manus_cannot_take_are_errors_naming_the_element() {
+    let good = std::fs::read_to_string(fixture("wrist.osim")).unwrap();
+    // (edits, each the first occurrence; what the error says)
+    let cases: [(&[(&str, &str)], &str); 4] = [
+        (
+            &[(
+                "<independent_coordinate_names>flexion</independent_coordinate_names>",
+                "<independent_coordinate_names>flexion deviation</independent_coordinate_names>",
+            )],
+            "couples 2 independent coordinates",
+        ),
+        (
+            &[("<x> -1.5708 1.5708</x>", "<x> 1.5708 -1.5708</x>")],
+            "must increase strictly",
+        ),
+        (
+            &[
+                (
+                    "<ConditionalPathPoint name=\"FCU-P2\">",
+                    "<MovingPathPoint name=\"FCU-P2\">",
+                ),
+                ("</ConditionalPathPoint>", "</MovingPathPoint>"),
+            ],
+            "MovingPathPoint is not supported",
+        ),
+        (
+            &[(
+                "<socket_coordinate>/jointset/updown/flexion</socket_coordinate>",
+                "<socket_coordinate>/jointset/rotaxis-auxprfem/rotaxis_auxprfem_r3</socket_coordinate>",
+            )],
+            "not an independent coordinate",
+        ),
+    ];
+    for (edits, says) in cases {
+        let mut text = good.clone();
+        for (from, to) in edits {
+            assert!(text.contains(from), "{from}");
+            text = text.replacen(from, to, 1);
+        }
+        let to = edits[0].1;
+        let err = import_str(&text, Path::new("bad.osim"))
+            .err()
+            .unwrap_or_else(|| panic!("{to}: accepted"));
+        assert!(err.to_string().contains(says), "{to}: {err}");
+        assert!(err.to_string().contains("bad.osim:"), "{err}");
+    }
+}
+
 #[test]
 fn bad_files_are_errors_naming_the_element() {
     let good = manus::osim::export(&manus::anatomy::default_model())
@@ -194,9 +314,13 @@ fn bad_files_are_errors_naming_the_element() {
 }
 
 #[test]
-fn random_edits_of_a_valid_file_never_panic_the_importer() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/opensim/arm26.osim");
-    let good = std::fs::read_to_string(path).unwrap();
+fn random_edits_of_valid_files_never_panic_the_importer() {
+    for (file, edits) in [("arm26.osim", 400), ("wrist.osim", 200)] {
+        random_edits(&std::fs::read_to_string(fixture(file)).unwrap(), edits);
+    }
+}
+
+fn random_edits(good: &str, n: usize) {
     let bytes = good.as_bytes();
     let mut seed = 0x0515_u64;
     let mut next = |n: usize| {
@@ -206,7 +330,7 @@ fn random_edits_of_a_valid_file_never_panic_the_importer() {
         (seed >> 33) as usize % n.max(1)
     };
     let pieces: [&[u8]; 8] = [b"nan", b"-1", b"<", b">", b"\"", b"1e400", b"</Body>", b" "];
-    for _ in 0..400 {
+    for _ in 0..n {
         let mut text = bytes.to_vec();
         for _ in 0..1 + next(4) {
             let at = next(text.len());
