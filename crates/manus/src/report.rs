@@ -75,6 +75,50 @@ pub fn model_info(model: &Model, origin: &str) -> String {
         );
     }
 
+    // Hinges that are not DoF, and DoF whose hinge turns by a function of them.
+    let angle_function = |f: &crate::anatomy::CouplingFn| match f {
+        crate::anatomy::CouplingFn::Linear { slope, offset } => {
+            format!("{slope} q {offset:+} rad")
+        }
+        crate::anatomy::CouplingFn::Spline(sp) => format!("spline of {} knots", sp.knots().len()),
+    };
+    let functions: Vec<String> = model
+        .joint_ids()
+        .filter_map(|j| {
+            model.joint_function()[j.index()].as_ref().map(|f| {
+                format!(
+                    "  {}: the hinge turns by a {}",
+                    model.joint_name()[j.index()],
+                    angle_function(f)
+                )
+            })
+        })
+        .collect();
+    if !functions.is_empty() {
+        let _ = writeln!(out, "\nDoF whose hinge angle is a function of the DoF:");
+        for line in functions {
+            let _ = writeln!(out, "{line}");
+        }
+    }
+    if model.n_coupled() > 0 {
+        let _ = writeln!(
+            out,
+            "\nCoupled joints ({}; not DoF: their angle follows a DoF's, their torques and moment arms count on it):",
+            model.n_coupled()
+        );
+        for c in model.coupled_ids() {
+            let i = c.index();
+            let _ = writeln!(
+                out,
+                "  {} on {}: {} of {}",
+                model.coupled_name()[i],
+                model.body_name()[model.coupled_body()[i].index()],
+                angle_function(&model.coupled_function()[i]),
+                model.joint_name()[model.coupled_driver()[i].index()]
+            );
+        }
+    }
+
     let _ = writeln!(out, "\nMuscles ({}):", model.n_muscles());
     let name_w = width(model.muscle_name(), "muscle");
     let _ = writeln!(

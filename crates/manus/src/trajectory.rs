@@ -158,10 +158,11 @@ impl<'m> RowMapper<'m> {
     ) -> (RowMapper<'m>, Vec<String>) {
         let mut warnings = Vec::new();
         let mut column_of = vec![None; model.n_dof()];
-        let mut unknown = Vec::new();
+        let (mut unknown, mut coupled) = (Vec::new(), Vec::new());
         for (c, name) in columns.iter().enumerate() {
             match model.joint_id(name) {
                 Some(j) => column_of[j.index()] = Some(c),
+                None if model.coupled_name().contains(name) => coupled.push(name.as_str()),
                 None => unknown.push(name.as_str()),
             }
         }
@@ -170,6 +171,12 @@ impl<'m> RowMapper<'m> {
                 "columns not DoF of model `{}`, ignored: {}",
                 model.name(),
                 unknown.join(", ")
+            ));
+        }
+        if !coupled.is_empty() {
+            warnings.push(format!(
+                "columns of coupled joints, ignored (their angles follow their drivers'): {}",
+                coupled.join(", ")
             ));
         }
         let missing: Vec<&str> = model
