@@ -353,3 +353,85 @@ fn random_edits(good: &str, n: usize) {
         }
     }
 }
+
+/// `manus simulate`'s pipeline on the imported wrist model (massless, as OpenSim ships it):
+/// a gentle second of wrist, index and thumb flexion (the movement
+/// tools/reference/opensim_static_optimization.py gives OpenSim's StaticOptimization, which
+/// fails on every frame). Every frame is solved; where reserves are used, each frame carries a
+/// certificate that no forces within the bounds do without them (the wrist model has no
+/// intrinsic hand muscles), and the torque balance holds.
+#[test]
+fn simulate_solves_every_frame_of_the_wrist_model_or_proves_the_reserve() {
+    use manus::simulate::{diagnose_reserves, SimConfig, Simulator};
+    let spec = manus::anatomy::osim::import_file(&fixture("wrist.osim"))
+        .unwrap()
+        .spec;
+    let model = compile(&spec).unwrap();
+    let frames = 30;
+    let mut table = manus::sto::StoTable {
+        name: "wrist_gentle".into(),
+        in_degrees: true,
+        columns: [
+            "elbow_flexion",
+            "flexion",
+            "deviation",
+            "MCP2_flex",
+            "PIP_flex",
+            "DIP_flex",
+            "thumb_flex",
+        ]
+        .map(String::from)
+        .to_vec(),
+        time: Vec::new(),
+        rows: Vec::new(),
+    };
+    for k in 0..frames {
+        let t = k as f64 / (frames - 1) as f64;
+        let s = (std::f64::consts::PI * t).sin();
+        table.time.push(t);
+        table.rows.push(vec![
+            90.0,
+            30.0 * s,
+            10.0 * s,
+            20.0 * s,
+            30.0 * s,
+            20.0 * s,
+            10.0 * s,
+        ]);
+    }
+    let t = manus::trajectory::Trajectory::from_table(&table, &model, false).unwrap();
+    let config = SimConfig::default();
+    let trial = Simulator::new(model.clone(), config.clone())
+        .unwrap()
+        .run(&t)
+        .unwrap();
+    assert_eq!(trial.frames.len(), frames);
+    for (k, f) in trial.frames.iter().enumerate() {
+        assert!(
+            matches!(
+                f.status,
+                manus::optim::Status::Solved | manus::optim::Status::SolvedWithReserves { .. }
+            ),
+            "frame {k}: {:?}",
+            f.status
+        );
+        for j in 0..model.n_dof() {
+            let rf: f64 = (0..model.n_muscles())
+                .map(|i| f.moment_arm[(j, i)] * f.force[i])
+                .sum();
+            let err = (rf + f.passive_torque[j] + f.reserve[j] - f.torque[j]).abs();
+            assert!(err < 1e-7, "frame {k} dof {j}: {err}");
+        }
+        assert!(f.force.iter().chain(&f.activation).all(|x| x.is_finite()));
+    }
+    let diagnosed = diagnose_reserves(&model, &config, &trial, frames);
+    assert_eq!(diagnosed.len(), trial.frames_with_reserves());
+    for d in &diagnosed {
+        assert!(
+            d.reach.certified_bound > 0.0 && d.shortfall >= d.reach.certified_bound * (1.0 - 1e-6),
+            "frame {}: {:?}",
+            d.frame,
+            d.reach
+        );
+    }
+}

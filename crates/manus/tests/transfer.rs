@@ -361,3 +361,49 @@ fn transfers_onto_a_site_and_through_a_new_pulley() {
     );
     compile(&onto).unwrap();
 }
+
+/// OpenSim's tendon-transfer tutorial on its wrist model (fixtures/opensim/wrist.osim): ECU's
+/// insertion moved from the fifth metacarpal to the third along `ECU_post-surgery`'s route.
+/// Cutting `ECU_pre-surgery` after its fourth point and joining `ECU_post-surgery` at its fifth
+/// gives the donor `ECU_post-surgery`'s path, so its moment arms about every DoF equal that
+/// muscle's at 20 seeded postures (1e-12 m). At neutral its `deviation` arm changes sign (+24.7
+/// mm, ulnar deviation in this model, to -14.6 mm: radial) and its wrist extension arm grows
+/// (`flexion` -6.0 to -16.6 mm), the tutorial's point.
+#[test]
+fn opensims_ecu_transfer_tutorial_reproduces_ecu_post_surgery() {
+    let file =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/opensim/wrist.osim");
+    let original = manus::anatomy::osim::import_file(&file).unwrap().spec;
+    let ops = [Operation::Transfer(Transfer {
+        cut: Some(Anchor::Site("ECU_pre-surgery-P4".into())),
+        join: Some(Anchor::Site("ECU_post-surgery-P5".into())),
+        ..Transfer::new("ECU_pre-surgery", "ECU_post-surgery")
+    })];
+    let model = compile(&surgery::operate(&original, &ops).unwrap()).unwrap();
+    let before = compile(&original).unwrap();
+    let mut worst = 0.0f64;
+    for q in postures(&model, 20, 17) {
+        let g = geometry(&model, &q);
+        for dof in model.joint_name() {
+            let d =
+                arm(&model, &g, dof, "ECU_pre-surgery") - arm(&model, &g, dof, "ECU_post-surgery");
+            worst = worst.max(d.abs());
+        }
+    }
+    assert!(
+        worst < 1e-12,
+        "transferred ECU differs from ECU_post-surgery by {worst:e} m"
+    );
+    let neutral = before.neutral_posture();
+    let (g0, g1) = (geometry(&before, &neutral), geometry(&model, &neutral));
+    let (dev0, dev1) = (
+        arm(&before, &g0, "deviation", "ECU_pre-surgery"),
+        arm(&model, &g1, "deviation", "ECU_pre-surgery"),
+    );
+    assert!(dev0 * dev1 < 0.0, "deviation arm {dev0} -> {dev1}");
+    let (ext0, ext1) = (
+        arm(&before, &g0, "flexion", "ECU_pre-surgery"),
+        arm(&model, &g1, "flexion", "ECU_pre-surgery"),
+    );
+    assert!(ext1 < ext0 && ext0 < 0.0, "flexion arm {ext0} -> {ext1}");
+}
