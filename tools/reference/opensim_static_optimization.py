@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """OpenSim 4.6's StaticOptimization beside `manus simulate` on OpenSim's own wrist model.
 
-    python tools/reference/opensim_static_optimization.py OUT_DIR [MANUS_BINARY]
+    python tools/reference/opensim_static_optimization.py OUT_DIR [MANUS_BINARY [WITH_MASS]]
 
 1. Writes OUT_DIR/wrist_gentle.mot: a gentle 30-frame movement of fixtures/opensim/wrist.osim
    (1 s; wrist flexion 0 -> 30 deg -> 0, deviation 0 -> 10 -> 0, the index flexing 20-30 deg,
@@ -14,6 +14,9 @@
    `manus simulate --osim fixtures/opensim/wrist.osim --motion OUT_DIR/wrist_gentle.mot` and
    reads its summary.json: frames solved by the muscles alone, frames needing reserves (each with
    its proof in reserves_explained.csv), time per frame.
+4. With WITH_MASS (`cargo xtask osim-reference DIR` writes DIR/wrist_with_mass.osim: the same
+   model with assumed body masses, wrist.osim's own bodies being all massless): OpenSim's
+   StaticOptimization on it, the same way, to show what its failures come from.
 Prints both side by side. Needs the `opensim` package (tools/opensim/requirements.txt).
 """
 
@@ -73,8 +76,9 @@ def write_motion(osim, path):
             f.write("\t".join(f"{v:.10g}" for v in r) + "\n")
 
 
-def run_opensim(osim, out, motion):
-    model = osim.Model(str(WRIST))
+def run_opensim(osim, out, motion, file=WRIST):
+    out.mkdir(parents=True, exist_ok=True)
+    model = osim.Model(str(file))
     coords = model.getCoordinateSet()
     for i in range(coords.getSize()):
         a = osim.CoordinateActuator(coords.get(i).getName())
@@ -103,6 +107,7 @@ def run_opensim(osim, out, motion):
     tool.printToXML(str(setup))
     tool = osim.AnalyzeTool(str(setup))
     log = out / "opensim_so.log"
+    log.unlink(missing_ok=True)  # the file sink appends
     osim.Logger.removeFileSink()
     osim.Logger.addFileSink(str(log))
     start = time.perf_counter()
@@ -110,7 +115,7 @@ def run_opensim(osim, out, motion):
     elapsed = time.perf_counter() - start
     osim.Logger.removeFileSink()
     text = log.read_text()
-    failed = len(re.findall(r"OPTIMIZATION FAILED", text))
+    failed = len(set(re.findall(r"could not find a solution at time = ([0-9.e+-]+)", text)))
     return failed, elapsed
 
 
@@ -125,7 +130,7 @@ def run_manus(binary, out, motion):
 
 
 def main():
-    if len(sys.argv) not in (2, 3):
+    if len(sys.argv) not in (2, 3, 4):
         print(__doc__)
         return 2
     import opensim as osim
@@ -136,12 +141,24 @@ def main():
     write_motion(osim, motion)
     failed, t_osim = run_opensim(osim, out, motion)
     print(f"OpenSim 4.6 StaticOptimization, wrist.osim, {FRAMES} frames, reserves on all 13 "
-          f"coordinates: {failed} frames 'OPTIMIZATION FAILED', {1e3 * t_osim / FRAMES:.1f} ms a frame "
+          f"coordinates: {failed} of {FRAMES} frames 'OPTIMIZATION FAILED', {1e3 * t_osim / FRAMES:.1f} ms a frame "
           f"(the whole AnalyzeTool run)")
-    if len(sys.argv) == 3:
+    if len(sys.argv) == 4:
+        failed, t_mass = run_opensim(osim, out / "with_mass", motion, Path(sys.argv[3]).resolve())
+        print(f"OpenSim 4.6 StaticOptimization on the same model with assumed body masses: {failed} "
+              f"of {FRAMES} frames failed, {1e3 * t_mass / FRAMES:.1f} ms a frame")
+    if len(sys.argv) >= 3:
         summary, t_manus = run_manus(sys.argv[2], out, motion)
-        print(json.dumps({k: summary.get(k) for k in ("frames", "reserve_frames", "statuses")}, indent=1))
-        print(f"manus simulate (whole run, process start included): {1e3 * t_manus / FRAMES:.2f} ms a frame")
+        statuses = summary["statuses"]
+        causes = summary["reserve_causes"]
+        largest = summary["largest_reserve_torque_nm"]
+        print(f"manus simulate, the same file and motion: statuses {statuses}; "
+              f"{summary['frames_with_reserves']} frames with reserves, each proven "
+              f"({causes['frames_with_certified_gap']} certified, causes {causes['frames']}), "
+              f"largest certified gap {1e3 * causes['largest_gap_nm']:.2f} mN m, largest reserve "
+              + ", ".join(f"{k} {1e3 * v:+.2f}" for k, v in sorted(largest.items())) + " mN m")
+        print(f"manus: {summary['latency']['frame']['median_us']:.1f} us a frame (median), "
+              f"{1e3 * t_manus / FRAMES:.2f} ms a frame for the whole run (import, files, plots)")
     return 0
 
 
