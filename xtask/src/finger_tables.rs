@@ -319,6 +319,7 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
                 "double exponential (Knutson 2000)"
             }
             manus_anatomy::PassiveElastic::Linear { .. } => "linear",
+            manus_anatomy::PassiveElastic::Expression { .. } => "expression",
         };
         let _ = writeln!(
             w,

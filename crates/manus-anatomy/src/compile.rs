@@ -671,7 +671,20 @@ fn check_passive(c: &mut Checker, joint: &str, p: &PassiveSpec) -> Passive {
             ],
             "a stiffness must not be negative",
         ),
+        PassiveElastic::Expression { .. } => {}
     }
+    let expression = match &p.elastic {
+        PassiveElastic::Expression { expression } => {
+            match crate::expression::Expression::parse(expression) {
+                Ok(e) => Some(e),
+                Err(e) => {
+                    bad(format!("expression `{expression}`: {e}"));
+                    None
+                }
+            }
+        }
+        _ => None,
+    };
     // The continuation's slopes beyond each end: the tangent's there, held at or below zero.
     let extension_slope = match &p.elastic {
         PassiveElastic::Polynomial {
@@ -694,6 +707,7 @@ fn check_passive(c: &mut Checker, joint: &str, p: &PassiveSpec) -> Passive {
         damping,
         extension_slope,
         source: p.source.clone(),
+        expression,
     }
 }
 

@@ -15,6 +15,7 @@ pub use nalgebra;
 
 mod compile;
 mod error;
+pub mod expression;
 pub mod function;
 pub mod mjcf;
 mod model;

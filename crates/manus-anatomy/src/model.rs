@@ -93,6 +93,8 @@ pub struct Passive {
     pub extension_slope: [f64; 2],
     /// The spec's `source`.
     pub source: String,
+    /// For an `Expression`: the parsed expression.
+    pub expression: Option<crate::expression::Expression>,
 }
 
 /// The compiled model. See the module docs.

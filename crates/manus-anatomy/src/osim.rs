@@ -4,12 +4,13 @@
 //!
 //! Read: `Ground`; `Body` (mass, mass_center, inertia about it: Ixx Iyy Izz Ixy Ixz Iyz) with its
 //! `WrapSphere` and `WrapCylinder`s; `WeldJoint`, `PinJoint` and `CustomJoint` (rotations whose
-//! function is a `LinearFunction` of one coordinate with slope +1 or -1, or `Constant` 0;
-//! constant translations) with `PhysicalOffsetFrame`s; coordinates (range, default value);
+//! function is a `LinearFunction` or `SimmSpline` of one of the joint's coordinates, or
+//! `Constant` 0; constant translations) with `PhysicalOffsetFrame`s; coordinates (range, default
+//! value); `CoordinateCouplerConstraint`s (their dependent coordinates become coupled joints);
 //! muscles of every class with `max_isometric_force`, `optimal_fiber_length`,
 //! `tendon_slack_length`, `pennation_angle_at_optimal` (Thelen2003Muscle,
 //! Millard2012EquilibriumMuscle, DeGrooteFregly2016Muscle, Schutte1993Muscle_Deprecated, ...)
-//! with `PathPoint`s and `PathWrap`s; `Marker`s as sites.
+//! with `PathPoint`s, `ConditionalPathPoint`s and `PathWrap`s; `Marker`s as sites.
 //!
 //! Where OpenSim and manus differ (docs/opensim.md): manus wraps with MuJoCo's rule, one path
 //! segment per wrap. A `PathWrap` limited to two consecutive points (as manus exports them)
@@ -17,9 +18,11 @@
 //! object's body (a warning says which). A wrap object's quadrant becomes a side site two radii
 //! out along that axis. `WrapEllipsoid` and `WrapTorus` are left out (the paths over them go
 //! straight), with a warning naming them. Not imported, with an error naming the element:
-//! other joint types, rotations that are not +-1 x one coordinate (coupled coordinates, splines),
-//! coordinate-coupling constraints, `ConditionalPathPoint` and `MovingPathPoint`, OpenSim 3 files.
-//! Other forces (coordinate actuators, expression forces, ligaments) are left out with a warning.
+//! other joint types, rotations that are functions of another joint's coordinate, couplers of
+//! several coordinates or chains of them, other constraints, `MovingPathPoint`, OpenSim 3 files.
+//! `ExpressionBasedCoordinateForce`s become their coordinate's passive moment (an expression in
+//! q and qdot, `crate::expression`); other forces (coordinate actuators, ligaments) are left out
+//! with a warning.
 
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -28,7 +31,7 @@ use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 
 use crate::spec::{
     AnatomySpec, BodySpec, CoupledJointSpec, CouplingFunction, Inertial, JointSpec, MuscleSpec,
-    PathElement, Shape, SiteSpec, SurfaceSpec,
+    PassiveElastic, PassiveSpec, PathElement, Shape, SiteSpec, SurfaceSpec,
 };
 
 /// How far beyond its written range OpenSim keeps a `ConditionalPathPoint` on the path [rad]
@@ -195,6 +198,62 @@ struct Frame {
     body: String,
     rot: Rotation3<f64>,
     pos: Vector3<f64>,
+}
+
+/// An `ExpressionBasedCoordinateForce` as its coordinate's passive moment (two on one
+/// coordinate add up); on a coupled coordinate, or switched off, it is left out with a warning.
+fn passive_force(
+    r: &Reader<'_>,
+    f: Node<'_>,
+    fname: &str,
+    joints: &mut [JointSpec],
+    coupled: &[CoupledJointSpec],
+    warnings: &mut Vec<String>,
+) -> Result<(), OsimImportError> {
+    if text(f, "appliesForce") == Some("false") {
+        warnings.push(format!(
+            "ExpressionBasedCoordinateForce `{fname}` does not apply its force: left out"
+        ));
+        return Ok(());
+    }
+    let coordinate = body_of(text(f, "coordinate").unwrap_or(""));
+    let expression = text(f, "expression")
+        .ok_or_else(|| r.err(f, "needs <expression>"))?
+        .to_string();
+    crate::expression::Expression::parse(&expression)
+        .map_err(|e| r.err(f, format!("expression `{expression}`: {e}")))?;
+    let Some(joint) = joints.iter_mut().find(|j| j.name == coordinate) else {
+        if coupled.iter().any(|c| c.name == coordinate) {
+            warnings.push(format!(
+                "ExpressionBasedCoordinateForce `{fname}` acts on the coupled coordinate `{coordinate}`: left out (manus's passive moments act on DoF)"
+            ));
+            return Ok(());
+        }
+        return Err(r.err(
+            f,
+            format!("its coordinate `{coordinate}` is not a coordinate of the model"),
+        ));
+    };
+    let source = format!("OpenSim ExpressionBasedCoordinateForce `{fname}`");
+    joint.passive = Some(match joint.passive.take() {
+        Some(PassiveSpec {
+            elastic: PassiveElastic::Expression { expression: before },
+            source: first,
+            ..
+        }) => PassiveSpec {
+            elastic: PassiveElastic::Expression {
+                expression: format!("({before})+({expression})"),
+            },
+            damping: 0.0,
+            source: format!("{first}; {source}"),
+        },
+        _ => PassiveSpec {
+            elastic: PassiveElastic::Expression { expression },
+            damping: 0.0,
+            source,
+        },
+    });
+    Ok(())
 }
 
 /// Imports the OpenSim model at `path`.
@@ -693,6 +752,10 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
     if let Some(set) = child(model, "ForceSet") {
         for f in objects(set) {
             let fname = f.attribute("name").unwrap_or("").to_string();
+            if f.has_tag_name("ExpressionBasedCoordinateForce") {
+                passive_force(&r, f, &fname, &mut joints, &coupled_joints, &mut warnings)?;
+                continue;
+            }
             let (Some(gp), Some(fmax)) = (
                 child(f, "GeometryPath"),
                 r.number(f, "max_isometric_force")?,

@@ -212,6 +212,11 @@ pub enum PassiveElastic {
         k_positive: f64,
         k_negative: f64,
     },
+    /// tau = expression(q, qdot) [N m], in OpenSim's Lepton syntax (the subset in
+    /// `manus_anatomy::expression`): an imported `ExpressionBasedCoordinateForce`. Its `qdot`
+    /// terms are velocity dependent (damping) and count only in the moment at a velocity; the
+    /// elastic part is its value at qdot = 0.
+    Expression { expression: String },
 }
 
 /// A named point fixed on a body.

@@ -10,7 +10,11 @@ use manus_anatomy::{Model, Passive, PassiveElastic};
 
 /// The passive moment of one joint at angle `q` [rad] and velocity `qd` [rad/s], in N m.
 pub fn passive_torque(p: &Passive, q: f64, qd: f64) -> f64 {
-    elastic_torque(p, q) - p.damping * qd
+    match &p.expression {
+        // An expression may use qdot itself.
+        Some(e) => e.eval(q, qd).0 - p.damping * qd,
+        None => elastic_torque(p, q) - p.damping * qd,
+    }
 }
 
 /// The elastic part of a passive moment at angle `q` [rad], in N m (see [`PassiveElastic`]).
@@ -63,6 +67,10 @@ fn elastic(p: &Passive, q: f64) -> (f64, f64) {
         } => {
             let k = if q > *rest { k_positive } else { k_negative };
             (-k * (q - rest), -k)
+        }
+        // At rest (qdot = 0); `compile` parsed it.
+        PassiveElastic::Expression { .. } => {
+            p.expression.as_ref().map_or((0.0, 0.0), |e| e.eval(q, 0.0))
         }
     }
 }

@@ -194,6 +194,7 @@ fn passive_expression(p: &crate::anatomy::Passive) -> String {
             k_positive,
             k_negative,
         } => format!("-({k_positive})*max(q-({rest}),0)-({k_negative})*min(q-({rest}),0)"),
+        PassiveElastic::Expression { expression } => format!("({expression})"),
     };
     format!("{elastic}-({})*qdot", p.damping)
 }
@@ -759,8 +760,11 @@ mod tests {
             damping: 0.005,
             extension_slope: [-0.03, -0.01],
             source: String::new(),
+            expression: None,
         };
         let text = passive_expression(&p);
+        // What the import reads back (manus's own Lepton subset) gives the same moments.
+        let parsed = crate::anatomy::expression::Expression::parse(&text).unwrap();
         // Evaluate the expression by hand at three angles: below, inside and above the range.
         let eval = |q: f64| {
             let c = q.clamp(-0.2, 1.0);
@@ -769,6 +773,8 @@ mod tests {
         let kinematics = |q: f64| crate::kinematics::passive::elastic_torque(&p, q);
         for q in [-0.5, 0.3, 1.4] {
             assert!((eval(q) - kinematics(q)).abs() < 1e-15, "{q}");
+            let at = crate::kinematics::passive::passive_torque(&p, q, 0.7);
+            assert!((parsed.eval(q, 0.7).0 - at).abs() < 1e-15, "{q}");
         }
         assert!(text.contains("min(max(q,-0.2),1)"), "{text}");
         assert!(text.ends_with("-(0.005)*qdot"), "{text}");

@@ -55,6 +55,7 @@ pub fn model_info(model: &Model, origin: &str) -> String {
                         "double exponential"
                     }
                     crate::anatomy::PassiveElastic::Linear { .. } => "linear",
+                    crate::anatomy::PassiveElastic::Expression { .. } => "expression",
                 };
                 format!(
                     "{form}, B {} N m s/rad, at 0 deg {:+.4} N m",

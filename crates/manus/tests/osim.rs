@@ -101,6 +101,35 @@ fn hand38_round_trips_through_an_osim_file() {
     }
     assert!(compared > 300, "{compared}");
     assert!(worst < 1e-12, "lengths differ by {worst:e} m");
+
+    // Passive moments: each ExpressionBasedCoordinateForce read back as an expression gives
+    // the same moment as the original element, at 30 postures and velocities (damping in it).
+    let mut worst_passive = 0.0f64;
+    let n_passive = back.joint_passive().iter().flatten().count();
+    assert_eq!(n_passive, original.joint_passive().iter().flatten().count());
+    assert!(n_passive > 0);
+    for (k, q) in seeded_postures(&original, 30, 5).into_iter().enumerate() {
+        let qd: Vec<f64> = (0..q.len())
+            .map(|j| 0.1 * ((j + k) % 7) as f64 - 0.3)
+            .collect();
+        let mut pa = vec![0.0; original.n_dof()];
+        let mut pb = vec![0.0; back.n_dof()];
+        manus::kinematics::passive_torques(&original, &q, &qd, &mut pa);
+        manus::kinematics::passive_torques(
+            &back,
+            &reorder(&original, &back, &q),
+            &reorder(&original, &back, &qd),
+            &mut pb,
+        );
+        for (j, name) in original.joint_name().iter().enumerate() {
+            let jb = back.joint_id(name).unwrap().index();
+            worst_passive = worst_passive.max((pa[j] - pb[jb]).abs());
+        }
+    }
+    assert!(
+        worst_passive < 1e-14,
+        "passive moments differ by {worst_passive:e} N m"
+    );
     // Parameters: f_max split by the shares, the rest as they were.
     for (osim, manus_name, _, share) in &export.names {
         let (a, b) = (
@@ -260,8 +289,12 @@ fn bad_files_are_errors_naming_the_element() {
         .unwrap()
         .xml;
     // (edits, what the error says; "" = still imports)
-    let cases: [(&[(&str, &str)], &str); 6] = [
+    let cases: [(&[(&str, &str)], &str); 7] = [
         (&[("<?xml", "not XML <<< <?xml")], "XML error"),
+        (
+            &[("<expression>", "<expression>foo(q)+")],
+            "unknown function `foo`",
+        ),
         (
             &[("<Model name=\"hand38\">", "<Model name=\"hand38\"><!-- -->")],
             "",
