@@ -13,6 +13,11 @@ compares what OpenSim computes on the file with manus's numbers:
    The passive joint moments (ExpressionBasedCoordinateForce) equal manus's within 1e-9 N m.
 4. Inverse dynamics on open-close (OpenSim's InverseDynamicsSolver with every force off) equals
    manus's torques within 1e-6 relative (to the largest torque of the frame, floor 1e-9 N m).
+5. OpenSim's own models imported by manus (DIR/arm26.json, DIR/wrist_with_mass.json): lengths
+   and moment arms where neither wraps within 1e-6 m, inverse dynamics within 1e-6 relative
+   (the wrist's coupled coordinates reduced by their couplers' slopes).
+6. The wrist model exported again by manus (DIR/wrist_exported.osim) loads in OpenSim and gives
+   the original file's lengths and moment arms within 1e-6 m.
 
 Exit status 0 when every check holds, 1 otherwise. Prints a report either way.
 """
@@ -154,6 +159,11 @@ def main(directory):
         if (d / f"{name}.json").exists():
             check_import(osim, d, name, failures)
 
+    # 6. The wrist model exported again by manus: OpenSim loads it, and its lengths and moment
+    # arms equal those of OpenSim's own file.
+    if (d / "wrist_exported.osim").exists():
+        check_reexport(osim, d, failures)
+
     if failures:
         print("FAILED:")
         for f in failures[:40]:
@@ -272,6 +282,37 @@ def check_import(osim, d, name, failures):
           f"{worst_id:.2e} of the frame's largest torque (tolerance {TOL_ID:g})")
     if worst_id > TOL_ID:
         failures.append(f"{name} inverse dynamics differs by {worst_id:.2e} (relative)")
+
+
+def check_reexport(osim, d, failures):
+    """OpenSim on manus's export of the imported wrist model against OpenSim on the original, at
+    the postures of wrist_with_mass.json (the coupled coordinates from each file's couplers)."""
+    ref = json.loads((d / "wrist_with_mass.json").read_text())
+    models = [osim.Model(str(d / name)) for name in ("wrist_with_mass.osim", "wrist_exported.osim")]
+    states = [m.initSystem() for m in models]
+    worst, compared = 0.0, 0
+    for p in ref["postures"]:
+        values = []
+        for m, state in zip(models, states):
+            coords = m.getCoordinateSet()
+            for j, n in enumerate(ref["dofs"]):
+                coords.get(n).setValue(state, p["q"][j], False)
+            for dep, (ind, fn, scale) in coupler_functions(osim, m).items():
+                coords.get(dep).setValue(state, scale * derivatives(osim, fn, p["q"][ref["dofs"].index(ind)])[0], False)
+            m.realizePosition(state)
+            muscles = m.getMuscles()
+            row = []
+            for name in ref["branches"]:
+                mu = muscles.get(name)
+                row.append(mu.getLength(state))
+                row.extend(mu.computeMomentArm(state, coords.get(n)) for n in ref["dofs"])
+            values.append(row)
+        worst = max(worst, max(abs(a - b) for a, b in zip(*values)))
+        compared += 1
+    print(f"wrist exported by manus, loaded by OpenSim: lengths and moment arms at {compared} postures "
+          f"equal OpenSim's on the original file to {worst:.2e} m (tolerance {TOL_M:g} m)")
+    if worst > TOL_M:
+        failures.append(f"the re-exported wrist differs from the original in OpenSim by {worst:.2e} m")
 
 
 def imported_inverse_dynamics_gap(osim, model, ref, couplers):

@@ -162,8 +162,16 @@ pub fn run(args: &[String]) -> Result<(), String> {
         &with_masses(&fixture("wrist")?),
         &mut seed,
     )?;
+    // The wrist model exported again by manus (couplers, angle functions, conditional points
+    // written by `manus::osim::export`): check_export.py loads it in OpenSim and compares it
+    // with the original file.
+    let wrist = manus::anatomy::osim::import_str(&fixture("wrist")?, Path::new("wrist.osim"))
+        .map_err(|e| e.to_string())?;
+    let wrist = manus::anatomy::compile(&wrist.spec).map_err(|e| e.to_string())?;
+    let again = manus::osim::export(&wrist).map_err(|e| e.to_string())?;
+    write("wrist_exported.osim", &again.xml)?;
     println!(
-        "wrote {}/hand38.osim, hand38.names.csv, reference.json, arm26.osim, arm26.json, wrist_with_mass.osim, wrist_with_mass.json",
+        "wrote {}/hand38.osim, hand38.names.csv, reference.json, arm26.osim, arm26.json, wrist_with_mass.osim, wrist_with_mass.json, wrist_exported.osim",
         dir.display()
     );
     Ok(())
