@@ -176,36 +176,8 @@ def main(directory):
 def inverse_dynamics_gap(osim, model, ref):
     """OpenSim's inverse dynamics of ref["id"] (every force off) against manus's torques: the
     largest difference relative to each frame's largest torque, and the trajectory."""
-    for i in range(model.getForceSet().getSize()):
-        model.getForceSet().get(i).set_appliesForce(False)
-    model.setGravity(osim.Vec3(*ref["id"]["gravity"]))
-    state = model.initSystem()
-    coord = {n: model.getCoordinateSet().get(n) for n in ref["dofs"]}
-    # The mobility index of each coordinate (OpenSim's generalized forces are in that order).
-    index = {}
-    for n in ref["dofs"]:
-        for m in ref["dofs"]:
-            coord[m].setSpeedValue(state, 0.0)
-        coord[n].setSpeedValue(state, 1.0)
-        u = state.getU()
-        index[n] = max(range(u.size()), key=lambda i: abs(u.get(i)))
-    solver = osim.InverseDynamicsSolver(model)
-    worst = 0.0
-    idd = ref["id"]
-    for f in range(len(idd["q"])):
-        for j, n in enumerate(ref["dofs"]):
-            coord[n].setValue(state, idd["q"][f][j], False)
-            coord[n].setSpeedValue(state, idd["qd"][f][j])
-        model.assemble(state)
-        model.realizeVelocity(state)
-        udot = osim.Vector(state.getNU(), 0.0)
-        for j, n in enumerate(ref["dofs"]):
-            udot.set(index[n], idd["qdd"][f][j])
-        tau = solver.solve(state, udot)
-        scale = max(max(abs(x) for x in idd["torque"][f]), 1e-9)
-        for j, n in enumerate(ref["dofs"]):
-            worst = max(worst, abs(tau.get(index[n]) - idd["torque"][f][j]) / scale)
-    return worst, idd
+    worst, _ = imported_inverse_dynamics_gap(osim, model, ref, {})
+    return worst, ref["id"]
 
 
 def coupler_functions(osim, model):
@@ -316,6 +288,11 @@ def check_reexport(osim, d, failures):
 
 
 def imported_inverse_dynamics_gap(osim, model, ref, couplers):
+    """OpenSim's inverse dynamics of ref["id"] with every force off against manus's torques, the
+    largest difference relative to each frame's largest torque (floor 1e-9 N m), and the frame
+    count. `couplers` (dependent -> (independent, function, scale)) gives the coupled
+    coordinates their values, speeds and accelerations and adds their generalized forces to
+    their independent coordinates' times the slope."""
     for i in range(model.getForceSet().getSize()):
         model.getForceSet().get(i).set_appliesForce(False)
     model.setGravity(osim.Vec3(*ref["id"]["gravity"]))

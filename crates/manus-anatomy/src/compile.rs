@@ -213,18 +213,8 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         );
     }
     // Joints grouped by body, DoF order within a body.
-    let mut body_joint_adr = vec![0; order.len()];
-    let mut body_joint_num = vec![0; order.len()];
-    let mut body_joint_list = Vec::with_capacity(joint_body.len());
-    for b in 0..order.len() {
-        body_joint_adr[b] = body_joint_list.len();
-        for (j, jb) in joint_body.iter().enumerate() {
-            if jb.index() == b {
-                body_joint_list.push(JointId::from_usize(j));
-            }
-        }
-        body_joint_num[b] = body_joint_list.len() - body_joint_adr[b];
-    }
+    let (body_joint_adr, body_joint_num, list) = group_by_body(order.len(), &joint_body);
+    let body_joint_list: Vec<JointId> = list.into_iter().map(JointId::from_usize).collect();
 
     // --- Coupled joints ------------------------------------------------------------------
     let n_joints = spec.joints.len();
@@ -298,18 +288,8 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         coupled_driver.push(driver);
         coupled_function.push(function);
     }
-    let mut body_coupled_adr = vec![0; order.len()];
-    let mut body_coupled_num = vec![0; order.len()];
-    let mut body_coupled_list = Vec::with_capacity(coupled_body.len());
-    for b in 0..order.len() {
-        body_coupled_adr[b] = body_coupled_list.len();
-        for (j, jb) in coupled_body.iter().enumerate() {
-            if jb.index() == b {
-                body_coupled_list.push(CoupledId::from_usize(j));
-            }
-        }
-        body_coupled_num[b] = body_coupled_list.len() - body_coupled_adr[b];
-    }
+    let (body_coupled_adr, body_coupled_num, list) = group_by_body(order.len(), &coupled_body);
+    let body_coupled_list: Vec<CoupledId> = list.into_iter().map(CoupledId::from_usize).collect();
 
     // --- Sites and surfaces ---------------------------------------------------------------
     let mut site_body = Vec::with_capacity(spec.sites.len());
@@ -557,6 +537,19 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
         branch_node_num,
         path_node,
     })
+}
+
+/// Items (indices into `item_body`) grouped by body, in item order within a body: each body's
+/// start in the list and count, and the list.
+fn group_by_body(n_bodies: usize, item_body: &[BodyId]) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
+    let (mut adr, mut num) = (vec![0; n_bodies], vec![0; n_bodies]);
+    let mut list = Vec::with_capacity(item_body.len());
+    for b in 0..n_bodies {
+        adr[b] = list.len();
+        list.extend((0..item_body.len()).filter(|&i| item_body[i].index() == b));
+        num[b] = list.len() - adr[b];
+    }
+    (adr, num, list)
 }
 
 /// A hinge's angle function, compiled; a fault naming the joint when its numbers are not

@@ -165,6 +165,17 @@ fn arm26_imports_with_its_elbow_wrap_on_the_segment_that_crosses_the_elbow() {
     assert!(import.warnings.iter().any(|w| w.contains("TRIlonghh")));
 }
 
+/// `good` with each (from, to) edit applied to the first occurrence of `from` (which must be
+/// there).
+fn edited(good: &str, edits: &[(&str, &str)]) -> String {
+    let mut text = good.to_string();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from}");
+        text = text.replacen(from, to, 1);
+    }
+    text
+}
+
 fn fixture(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../fixtures/opensim/{name}"))
 }
@@ -269,11 +280,7 @@ fn couplers_and_path_points_manus_cannot_take_are_errors_naming_the_element() {
         ),
     ];
     for (edits, says) in cases {
-        let mut text = good.clone();
-        for (from, to) in edits {
-            assert!(text.contains(from), "{from}");
-            text = text.replacen(from, to, 1);
-        }
+        let text = edited(&good, edits);
         let to = edits[0].1;
         let err = import_str(&text, Path::new("bad.osim"))
             .err()
@@ -329,11 +336,7 @@ fn bad_files_are_errors_naming_the_element() {
         ),
     ];
     for (edits, says) in cases {
-        let mut text = good.clone();
-        for (from, to) in edits {
-            assert!(text.contains(from), "{from}");
-            text = text.replacen(from, to, 1);
-        }
+        let text = edited(&good, edits);
         let to = edits[0].1;
         let result = import_str(&text, Path::new("bad.osim"));
         if says.is_empty() {
