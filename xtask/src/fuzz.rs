@@ -35,7 +35,10 @@ pub const TARGETS: [(&str, &str); 13] = [
         "a RON model: parse and compile (manus model check)",
     ),
     ("mjcf", "an MJCF file: import and compile (--mjcf)"),
-    ("osim", "an OpenSim 4 file: import and compile (--osim)"),
+    (
+        "osim",
+        "an OpenSim 4 file: import, compile and paths at neutral (--osim)",
+    ),
     (
         "motion",
         "a RON motion: parse and compile against hand38 (--motion FILE.ron)",
@@ -138,7 +141,11 @@ fn seeds(target: &str) -> Vec<Vec<u8>> {
         "stream" => vec![stream_seed()],
         "jobs" => vec![br#"(jobs: [(name: "a", motion: "pinch", operations: [Scale(muscle: "FDS2", factor: 1.2)], seed: Some(1)), (name: "b", model: Some("hand42"), motion: "open-close", config: (bounds: Fmax))])"#.to_vec()],
         "mjcf" => vec![MJCF_SEED.as_bytes().to_vec(), read("fixtures/mjcf/myoarm/myohand_manus.xml")],
-        "osim" => vec![read("fixtures/opensim/arm26.osim"), read("fixtures/bad-input/ball-joint.osim")],
+        "osim" => vec![
+            read("fixtures/opensim/arm26.osim"),
+            read("fixtures/opensim/wrist.osim"),
+            read("fixtures/bad-input/ball-joint.osim"),
+        ],
         _ => Vec::new(),
     }
 }
@@ -247,13 +254,18 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
                     }),
             )
         }
+        // Imported, compiled, and its paths computed at the neutral posture (couplers, splines
+        // and conditional points are evaluated there).
         "osim" => outcome(
             anatomy::osim::import_str(&text(), std::path::Path::new("fuzz.osim"))
                 .map_err(|e| e.to_string())
-                .and_then(|i| {
-                    anatomy::compile(&i.spec)
-                        .map(|_| ())
-                        .map_err(|e| e.to_string())
+                .and_then(|i| anatomy::compile(&i.spec).map_err(|e| e.to_string()))
+                .and_then(|m| {
+                    let mut data = manus::kinematics::KinematicsData::new(&m);
+                    manus::kinematics::forward(&m, &mut data, &m.neutral_posture())
+                        .map_err(|e| e.to_string())?;
+                    manus::kinematics::muscle_paths(&m, &mut data);
+                    Ok(())
                 }),
         ),
         // As `manus simulate` uses a motion: compiled, then sampled frame by frame (here the
