@@ -216,3 +216,84 @@ fn compile_reports_every_fault_not_only_the_first() {
     let err = compile(&spec).unwrap_err();
     assert_eq!(err.faults.len(), 4, "{err}");
 }
+
+/// Coupled joints, angle functions and conditional sites that cannot work are named faults:
+/// a coupled joint on a body that has a DoF, driven by a coupled joint or by nothing, with
+/// knots out of order; a DoF whose angle line is not finite; a conditional site that is the
+/// insertion or switches on a coupled joint; and a good model with both compiles.
+#[test]
+fn bad_couplings_and_conditional_sites_are_named_faults() {
+    use manus_anatomy::{CoupledJointSpec, CouplingFunction, PathElement};
+    let base = manus_anatomy::parse(
+        &std::fs::read_to_string(fixtures().join("test/two_link_finger.ron")).unwrap(),
+    )
+    .unwrap();
+    let coupled = |name: &str, body: &str, driver: &str, x: Vec<f64>| CoupledJointSpec {
+        name: name.into(),
+        body: body.into(),
+        axis: [0.0, 0.0, 1.0],
+        pos: [0.0; 3],
+        reference: None,
+        driver: driver.into(),
+        function: CouplingFunction::Spline {
+            y: vec![0.0; x.len()],
+            x,
+        },
+    };
+    let conditional = |site: &str, joint: &str| PathElement::Conditional {
+        site: site.into(),
+        joint: joint.into(),
+        range: [0.0, 1.0],
+    };
+
+    // A good one: the middle phalanx turned by a line of the MCP instead of its own DoF, and a
+    // conditional via point.
+    let mut good = base.clone();
+    good.joints.retain(|j| j.name != "pip_flexion");
+    good.coupled_joints.push(CoupledJointSpec {
+        function: CouplingFunction::Linear {
+            slope: 0.7,
+            offset: 0.0,
+        },
+        ..coupled("pip_coupled", "middle", "mcp_flexion", vec![])
+    });
+    good.muscles[0]
+        .path
+        .insert(2, conditional("flexor_a1_pulley", "mcp_flexion"));
+    let model = compile(&good).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((model.n_dof(), model.n_coupled()), (1, 1));
+
+    let mut bad = base.clone();
+    bad.joints[0].function = Some(CouplingFunction::Linear {
+        slope: f64::NAN,
+        offset: 0.0,
+    });
+    bad.coupled_joints = vec![
+        coupled("on_a_dof_body", "middle", "mcp_flexion", vec![0.0, 1.0]),
+        coupled(
+            "by_a_coupled",
+            "metacarpal",
+            "on_a_dof_body",
+            vec![0.0, 1.0],
+        ),
+        coupled("by_nothing", "metacarpal", "nowhere", vec![1.0, 0.0]),
+    ];
+    bad.muscles[0]
+        .path
+        .push(conditional("flexor_insertion", "mcp_flexion"));
+    bad.muscles[1]
+        .path
+        .insert(2, conditional("extensor_hood", "by_nothing"));
+    let err = compile(&bad).unwrap_err().to_string();
+    for says in [
+        "joint `mcp_flexion`: the angle function NaN q + 0 is not finite",
+        "joint `on_a_dof_body`: body `middle` also has a DoF joint",
+        "joint `by_a_coupled`: its driver `on_a_dof_body` is itself a coupled joint",
+        "joint `by_nothing`: its driver `nowhere` is not a joint of the model",
+        "joint `by_nothing`: the angle function's spline: knot abscissae must increase strictly",
+        "muscle `flexor`: the conditional site `flexor_insertion` is the first or last element",
+        "muscle `extensor`: the conditional site `extensor_hood` depends on `by_nothing`, which is not a DoF joint",
+    ] {
+        assert!(err.contains(says), "missing `{says}` in:\n{err}");
+    }
+}
