@@ -159,18 +159,7 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
     for joint in &spec.joints {
         let item = &joint.name;
         let body = c.body_ref(ItemKind::Joint, item, &joint.body, &body_lookup);
-        let axis = c.vec3(ItemKind::Joint, item, "axis", joint.axis);
-        let axis = match Unit::try_new(axis, 1e-12) {
-            Some(a) => a,
-            None => {
-                if axis.iter().all(|v| v.is_finite()) {
-                    c.push(Fault::ZeroAxis {
-                        joint: item.clone(),
-                    });
-                }
-                Vector3::z_axis()
-            }
-        };
+        let axis = c.axis(item, joint.axis);
         let pos = c.vec3(ItemKind::Joint, item, "pos", joint.pos);
         let [lo, hi] = joint.range;
         let lo = c.finite(ItemKind::Joint, item, "range", lo);
@@ -244,15 +233,7 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
                 );
             }
         }
-        let axis = c.vec3(ItemKind::Joint, item, "axis", cj.axis);
-        let axis = Unit::try_new(axis, 1e-12).unwrap_or_else(|| {
-            if axis.iter().all(|v| v.is_finite()) {
-                c.push(Fault::ZeroAxis {
-                    joint: item.clone(),
-                });
-            }
-            Vector3::z_axis()
-        });
+        let axis = c.axis(item, cj.axis);
         let pos = c.vec3(ItemKind::Joint, item, "pos", cj.pos);
         let reference = c.finite(
             ItemKind::Joint,
@@ -882,6 +863,19 @@ impl Checker {
         v: [f64; 3],
     ) -> Vector3<f64> {
         Vector3::from(v.map(|x| self.finite(kind, item, field, x)))
+    }
+
+    /// A hinge's axis, normalised; a fault when it is not finite or has zero length.
+    fn axis(&mut self, joint: &str, axis: [f64; 3]) -> Unit<Vector3<f64>> {
+        let axis = self.vec3(ItemKind::Joint, joint, "axis", axis);
+        Unit::try_new(axis, 1e-12).unwrap_or_else(|| {
+            if axis.iter().all(|v| v.is_finite()) {
+                self.push(Fault::ZeroAxis {
+                    joint: joint.to_string(),
+                });
+            }
+            Vector3::z_axis()
+        })
     }
 
     fn quat(
