@@ -10,7 +10,8 @@ compares what OpenSim computes on the file with manus's numbers:
    (computeMomentArm) equal manus's for the same branch within 1e-6 m wherever neither manus nor
    OpenSim wraps the path; where a wrap is active in either, the differences are reported per
    muscle with the reason (the two wrapping rules differ: docs/opensim.md).
-   The passive joint moments (ExpressionBasedCoordinateForce) equal manus's within 1e-9 N m.
+   The passive joint moments (ExpressionBasedCoordinateForce) equal manus's within 1e-9 N m,
+   and so do the passive bands' (Ligaments: tension x moment arm).
 4. Inverse dynamics on open-close (OpenSim's InverseDynamicsSolver with every force off) equals
    manus's torques within 1e-6 relative (to the largest torque of the frame, floor 1e-9 N m).
 5. OpenSim models imported by manus (DIR/arm26.json, DIR/arm26_moving.json (arm26 with two
@@ -135,6 +136,25 @@ def main(directory):
           f"postures, largest difference {worst_passive:.2e} N m")
     if not passive or worst_passive > 1e-9:
         failures.append(f"passive moments differ by {worst_passive:.2e} N m")
+
+    # 3c. Passive bands (Ligaments over a cylinder per joint): tension x moment arm, summed per
+    # coordinate, at the same postures.
+    ligaments = [osim.Ligament.safeDownCast(forces.get(i)) for i in range(forces.getSize())]
+    ligaments = [f for f in ligaments if f is not None]
+    worst_band = 0.0
+    largest_band = 0.0
+    for p in ref["postures"]:
+        for j, n in enumerate(ref["dofs"]):
+            coord[n].setValue(state, p["q"][j], False)
+        model.realizePosition(state)
+        for j, n in enumerate(ref["dofs"]):
+            moment = sum(f.getTension(state) * f.computeMomentArm(state, coord[n]) for f in ligaments)
+            worst_band = max(worst_band, abs(moment - p["bands"][j]))
+            largest_band = max(largest_band, abs(p["bands"][j]))
+    print(f"passive bands: {len(ligaments)} Ligaments at {len(ref['postures'])} postures, largest "
+          f"difference {worst_band:.2e} N m (largest band moment {largest_band:.2e} N m)")
+    if largest_band > 0.0 and (not ligaments or worst_band > 1e-9):
+        failures.append(f"passive band moments differ by {worst_band:.2e} N m")
 
     print(f"paths: {compared} muscle-postures with no wrap active in either: largest difference "
           f"length {worst['length']:.2e} m, moment arm {worst['arm']:.2e} m (tolerance {TOL_M:g} m)")

@@ -5,7 +5,7 @@
 //! - 30 seeded postures (uniform in each DoF's range): per branch (= OpenSim muscle) its length,
 //!   its moment arms -dL_k/dq (central differences of the analytic length, h = 1e-6 rad: error
 //!   below 1e-11 m) and whether any of its wraps is active; the passive joint moments there at
-//!   0.3 rad/s on every DoF;
+//!   0.3 rad/s on every DoF (the joints' own elements, and the passive bands' part apart);
 //! - open-close (no external loads): q, qd, qdd and manus's inverse-dynamics torques per frame;
 //! - each muscle's parameters, f_max split by the slips' shares.
 
@@ -116,10 +116,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
         // Passive moments at q, with a joint speed of 0.3 rad/s on every DoF (damping counts).
         let qd = vec![0.3; model.n_dof()];
         let mut passive = vec![0.0; model.n_dof()];
-        // What the file's ExpressionBasedCoordinateForces hold: the joints' own elements (the
-        // export leaves passive bands out, with a note).
+        // What the file's ExpressionBasedCoordinateForces hold: the joints' own elements; the
+        // passive bands' moments (the file's Ligaments) are the rest of the passive moment.
         manus::kinematics::passive::joint_element_torques(&model, &q, &qd, &mut passive);
-        postures.push(serde_json::json!({"q": q, "length": length, "arm": arm, "wrapping": wraps, "qd": qd, "passive": passive}));
+        let mut all = vec![0.0; model.n_dof()];
+        manus::kinematics::passive_torques(&model, &q, &qd, &mut all);
+        let bands: Vec<f64> = all.iter().zip(&passive).map(|(a, j)| a - j).collect();
+        postures.push(serde_json::json!({"q": q, "length": length, "arm": arm, "wrapping": wraps, "qd": qd, "passive": passive, "bands": bands}));
     }
 
     let t =

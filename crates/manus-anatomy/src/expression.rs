@@ -76,9 +76,20 @@ pub struct ExpressionError {
 impl Expression {
     /// Parses `text`.
     pub fn parse(text: &str) -> Result<Expression, ExpressionError> {
+        Expression::parse_with(text, None)
+    }
+
+    /// Parses `text` as a function of the one variable `variable` (OpenSim's
+    /// `ExpressionBasedFunction`), read as `q`; `qdot` is then no variable.
+    pub fn parse_function_of(text: &str, variable: &str) -> Result<Expression, ExpressionError> {
+        Expression::parse_with(text, Some(variable))
+    }
+
+    fn parse_with(text: &str, variable: Option<&str>) -> Result<Expression, ExpressionError> {
         let mut p = Parser {
             chars: text.chars().collect(),
             at: 0,
+            variable: variable.map(str::to_string),
         };
         let root = p.sum()?;
         p.skip_space();
@@ -108,23 +119,46 @@ impl Expression {
     }
 }
 
+impl Expression {
+    /// The expression as Lepton text with `q` written as `q_text` (in parentheses unless it is
+    /// `q`): the same function of another argument.
+    pub fn text_in(&self, q_text: &str) -> String {
+        let q = if q_text == "q" {
+            q_text.to_string()
+        } else {
+            format!("({q_text})")
+        };
+        Written(self, &q).to_string()
+    }
+}
+
 impl fmt::Display for Expression {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fn write(n: &Node, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", Written(self, "q"))
+    }
+}
+
+/// An expression with its `q` written as the given text.
+struct Written<'a>(&'a Expression, &'a str);
+
+impl fmt::Display for Written<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let q = self.1;
+        fn write(n: &Node, q: &str, f: &mut fmt::Formatter<'_>) -> fmt::Result {
             match n {
                 Node::Number(v) => write!(f, "({v})"),
-                Node::Q => f.write_str("q"),
+                Node::Q => f.write_str(q),
                 Node::Qdot => f.write_str("qdot"),
                 Node::Neg(a) => {
                     f.write_str("(-")?;
-                    write(a, f)?;
+                    write(a, q, f)?;
                     f.write_str(")")
                 }
                 Node::Binary(op, a, b) => {
                     f.write_str("(")?;
-                    write(a, f)?;
+                    write(a, q, f)?;
                     write!(f, "{op}")?;
-                    write(b, f)?;
+                    write(b, q, f)?;
                     f.write_str(")")
                 }
                 Node::Call(func, args) => {
@@ -133,13 +167,13 @@ impl fmt::Display for Expression {
                         if k > 0 {
                             f.write_str(",")?;
                         }
-                        write(a, f)?;
+                        write(a, q, f)?;
                     }
                     f.write_str(")")
                 }
             }
         }
-        write(&self.root, f)
+        write(&self.0.root, q, f)
     }
 }
 
@@ -204,6 +238,8 @@ fn eval(n: &Node, q: f64, qdot: f64) -> (f64, f64) {
 struct Parser {
     chars: Vec<char>,
     at: usize,
+    /// A function's own variable, read as `q` (then `q` and `qdot` are not variables).
+    variable: Option<String>,
 }
 
 impl Parser {
@@ -316,10 +352,17 @@ impl Parser {
                     }
                     return Ok(Node::Call(func, args));
                 }
-                match name.as_str() {
-                    "q" => Ok(Node::Q),
-                    "qdot" => Ok(Node::Qdot),
-                    _ => {
+                match (&self.variable, name.as_str()) {
+                    (Some(v), _) if *v == name => Ok(Node::Q),
+                    (None, "q") => Ok(Node::Q),
+                    (None, "qdot") => Ok(Node::Qdot),
+                    (Some(v), _) => {
+                        self.at = start;
+                        Err(self.error(format!(
+                            "unknown variable `{name}` (the function's variable is {v})"
+                        )))
+                    }
+                    (None, _) => {
                         self.at = start;
                         Err(self.error(format!(
                             "unknown variable `{name}` (the variables are q and qdot)"

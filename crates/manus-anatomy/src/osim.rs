@@ -20,8 +20,9 @@
 //! several coordinates or chains of them, other constraints, OpenSim 3 files. A
 //! `MovingPathPoint` becomes a moving site (`SiteMotion`: its x, y, z functions of a DoF).
 //! `ExpressionBasedCoordinateForce`s become their coordinate's passive moment (an expression in
-//! q and qdot, `crate::expression`); other forces (coordinate actuators, ligaments) are left out
-//! with a warning.
+//! q and qdot, `crate::expression`). A `Ligament` built the way manus's export writes a passive
+//! band (a cylinder centred on each joint it crosses, `ligament_band`) becomes that band again;
+//! other ligaments and other forces (coordinate actuators) are left out with a warning.
 
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -792,10 +793,25 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
 
     // Muscles (anything with a GeometryPath and a max_isometric_force).
     let mut muscles = Vec::new();
+    let mut passive_bands = Vec::new();
+    // The wrap objects only a band's ligament wraps over: the band stands for them.
+    let mut band_cylinders: HashSet<String> = HashSet::new();
     let mut left_out: Vec<String> = Vec::new();
     if let Some(set) = child(model, "ForceSet") {
         for f in objects(set) {
             let fname = f.attribute("name").unwrap_or("").to_string();
+            if f.has_tag_name("Ligament") {
+                match ligament_band(f, &fname, &bodies, &joints, &surfaces, &wrap_objects) {
+                    Ok((band, cylinders)) => {
+                        passive_bands.push(band);
+                        band_cylinders.extend(cylinders);
+                    }
+                    Err(why) => warnings.push(format!(
+                        "Ligament `{fname}` left out: {why} (a ligament is read only as the passive band manus writes as one)"
+                    )),
+                }
+                continue;
+            }
             if f.has_tag_name("ExpressionBasedCoordinateForce") {
                 passive_force(&r, f, &fname, &mut joints, &coupled_joints, &mut warnings)?;
                 continue;
@@ -955,6 +971,12 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
             });
         }
     }
+    surfaces.retain(|s| {
+        !band_cylinders.contains(&s.name)
+            || muscles
+                .iter()
+                .any(|m: &MuscleSpec| m.path_wraps.iter().any(|w| w.surface == s.name))
+    });
     if !left_out.is_empty() {
         warnings.push(format!(
             "forces left out (not muscles with a path): {}",
@@ -968,7 +990,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
         spec: AnatomySpec {
             name,
             coupled_joints,
-            passive_bands: Vec::new(),
+            passive_bands,
             description: format!("imported from the OpenSim model {}", path.display()),
             bodies,
             joints,
@@ -979,4 +1001,225 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
         },
         warnings,
     })
+}
+
+/// A `Ligament` as a passive band, where it is one. manus's export writes a band (a moment of
+/// sum ratio q, `crate::PassiveBandSpec`) as a ligament crossing each of the band's joints over
+/// a cylinder centred on that joint's axis (`manus::osim`, its `band` module): path points in
+/// pairs, one on the joint's parent and one on its body, both in the plane through the joint
+/// normal to its axis, the pair's segment wrapped over the cylinder, so that the path is
+/// tangents and arcs and its moment arms are the cylinders' radii whatever the posture. This
+/// reads that construction back: the ratios from the radii and the sides the quadrants put the
+/// arcs on, the band's moment -(largest arm) x tension, the tension the ligament's
+/// `ExpressionBasedFunction` of length / resting length (zero at or below the resting length,
+/// as OpenSim has it). Any other ligament is not a band: the reason is returned and the
+/// ligament left out with the other forces.
+fn ligament_band(
+    f: Node<'_>,
+    fname: &str,
+    bodies: &[BodySpec],
+    joints: &[JointSpec],
+    surfaces: &[SurfaceSpec],
+    wrap_objects: &HashMap<String, Quadrant>,
+) -> Result<(crate::spec::PassiveBandSpec, Vec<String>), String> {
+    use std::f64::consts::PI;
+    let number = |n: Node<'_>, tag: &str| -> Result<f64, String> {
+        text(n, tag)
+            .and_then(|t| t.parse::<f64>().ok())
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("no finite <{tag}>"))
+    };
+    let vec3 = |n: Node<'_>, tag: &str| -> Result<Vector3<f64>, String> {
+        let v: Vec<f64> = text(n, tag)
+            .unwrap_or("")
+            .split_whitespace()
+            .filter_map(|x| x.parse().ok())
+            .collect();
+        match v[..] {
+            [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector3::new(x, y, z)),
+            _ => Err(format!("<{tag}> is not three finite numbers")),
+        }
+    };
+    let resting = number(f, "resting_length")?;
+    let pcsa = number(f, "pcsa_force")?;
+    if resting <= 0.0 {
+        return Err("its resting length is not positive".into());
+    }
+    let curve = f
+        .children()
+        .find(|c| c.attribute("name") == Some("force_length_curve"))
+        .filter(|c| c.has_tag_name("ExpressionBasedFunction"))
+        .ok_or("its force-length curve is not an ExpressionBasedFunction")?;
+    let variables: Vec<&str> = text(curve, "variables")
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let [variable] = variables[..] else {
+        return Err("its force-length curve is not a function of one variable".into());
+    };
+    let curve = crate::expression::Expression::parse_function_of(
+        text(curve, "expression").unwrap_or(""),
+        variable,
+    )
+    .map_err(|e| format!("its force-length curve is not in the Lepton subset read: {e}"))?;
+    let gp = child(f, "GeometryPath").ok_or("it has no GeometryPath")?;
+    let mut points = Vec::new();
+    for p in child(gp, "PathPointSet").into_iter().flat_map(objects) {
+        if !p.has_tag_name("PathPoint") {
+            return Err(format!("its path has a {}", p.tag_name().name()));
+        }
+        let body = body_of(text(p, "socket_parent_frame").unwrap_or(""));
+        points.push((body, vec3(p, "location")?));
+    }
+    let wraps: Vec<Node<'_>> = child(gp, "PathWrapSet")
+        .into_iter()
+        .flat_map(objects)
+        .collect();
+    if wraps.is_empty() || points.len() != 2 * wraps.len() {
+        return Err("its path is not a pair of points per wrap".into());
+    }
+    let body = |name: &str| bodies.iter().find(|b| b.name == name);
+    let quat = |q: [f64; 4]| {
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+    };
+    let mut crossings: Vec<(String, f64)> = Vec::new(); // (joint, dL/dq)
+    let mut cylinders = Vec::new();
+    let (mut l0, mut offset_length) = (0.0, 0.0);
+    for (k, w) in wraps.iter().enumerate() {
+        let range = text(*w, "range").unwrap_or("");
+        if range.split_whitespace().collect::<Vec<_>>()
+            != [format!("{}", 2 * k + 1), format!("{}", 2 * k + 2)]
+        {
+            return Err(format!(
+                "its wrap {} is not over its own pair of points",
+                k + 1
+            ));
+        }
+        let object = text(*w, "wrap_object").unwrap_or("");
+        let surface = surfaces
+            .iter()
+            .find(|s| s.name == object)
+            .ok_or_else(|| format!("its wrap object `{object}` is not an active wrap object"))?;
+        let (Shape::Cylinder { radius, .. }, Some(quadrant)) =
+            (surface.shape, wrap_objects.get(object))
+        else {
+            return Err(format!("`{object}` is not an active cylinder"));
+        };
+        let Some((axis_index, sign)) = quadrant.axis() else {
+            return Err(format!("`{object}` has no quadrant"));
+        };
+        if radius <= 0.0 {
+            return Err(format!("`{object}` has no positive radius"));
+        }
+        let (parent_point, child_point) = (&points[2 * k], &points[2 * k + 1]);
+        let b = body(&child_point.0).ok_or("a path point is not on a body")?;
+        if surface.body != b.name || b.parent.as_deref() != Some(parent_point.0.as_str()) {
+            return Err(format!(
+                "the points around `{object}` are not on its body and that body's parent"
+            ));
+        }
+        let mut on_body = joints.iter().filter(|j| j.body == b.name);
+        let (Some(joint), None) = (on_body.next(), on_body.next()) else {
+            return Err(format!("body `{}` does not turn by one joint", b.name));
+        };
+        if joint.function.is_some() {
+            return Err(format!("joint `{}` turns by a function", joint.name));
+        }
+        let axis = Vector3::from(joint.axis).normalize();
+        let anchor = Vector3::from(joint.pos);
+        let rot = quat(surface.quat);
+        if (Vector3::from(surface.pos) - anchor).norm() > 1e-9
+            || (rot * Vector3::z()).cross(&axis).norm() > 1e-9
+        {
+            return Err(format!(
+                "`{object}` is not centred on joint `{}`'s axis",
+                joint.name
+            ));
+        }
+        // Both ends in the body's frame at the joint's reference angle, from the anchor.
+        let distal = child_point.1 - anchor;
+        let proximal = quat(b.quat).inverse() * (parent_point.1 - Vector3::from(b.pos)) - anchor;
+        let scale = distal.norm().max(proximal.norm());
+        if distal.dot(&axis).abs() > 1e-9 * scale.max(1e-3)
+            || proximal.dot(&axis).abs() > 1e-9 * scale.max(1e-3)
+            || distal.norm() <= radius
+            || proximal.norm() <= radius
+        {
+            return Err(format!(
+                "the points around `{object}` are not outside it in its middle plane"
+            ));
+        }
+        let x = distal.normalize();
+        let y = axis.cross(&x);
+        let mut u = Vector3::zeros();
+        u[axis_index] = sign;
+        let u = rot * u;
+        // The arc lengthens with the angle on the side opposite y.
+        if u.dot(&y).abs() < 0.1 {
+            return Err(format!(
+                "`{object}`'s quadrant does not pick a side of the joint"
+            ));
+        }
+        let side = -u.dot(&y).signum();
+        let psi = proximal
+            .dot(&y)
+            .atan2(proximal.dot(&x))
+            .rem_euclid(2.0 * PI);
+        let span = if side > 0.0 { 2.0 * PI - psi } else { psi };
+        let (ad, ap) = (
+            (radius / distal.norm()).acos(),
+            (radius / proximal.norm()).acos(),
+        );
+        let beta = span - ad - ap;
+        let reference = joint.reference.unwrap_or(0.0);
+        for end in joint.range {
+            let arc = beta + side * (end - reference);
+            if !(arc > 0.0 && arc < PI) {
+                return Err(format!(
+                    "over `{object}` the arc would be {:.1} deg at joint `{}`'s range end, where OpenSim's path is no longer an arc of constant moment arm",
+                    arc.to_degrees(),
+                    joint.name
+                ));
+            }
+        }
+        l0 += (distal.norm_squared() - radius * radius).sqrt()
+            + (proximal.norm_squared() - radius * radius).sqrt()
+            + radius * beta;
+        offset_length += side * radius * reference;
+        // The straight part to the next pair's first point, on this body.
+        if let Some(next) = points.get(2 * k + 2) {
+            if next.0 != b.name {
+                return Err("its pairs of points are not on one chain of bodies".into());
+            }
+            l0 += (next.1 - child_point.1).norm();
+        }
+        crossings.push((joint.name.clone(), side * radius));
+        cylinders.push(object.to_string());
+    }
+    // L = l0 + sum arm_k (q_k - reference_k) = l0 - offset_length + rho q_b, q_b = sum ratio q.
+    let rho = crossings.iter().fold(0.0f64, |a, c| a.max(c.1.abs()));
+    let x_of_q = format!("((({l0})-({offset_length}))+({rho})*q)/({resting})");
+    let tension = curve.text_in(&x_of_q);
+    let expression = format!("(-({}))*({tension})*step(({x_of_q})-1)", rho * pcsa);
+    crate::expression::Expression::parse(&expression)
+        .map_err(|e| format!("its tension is not an expression manus reads: {e}"))?;
+    let band = crate::spec::PassiveBandSpec {
+        name: fname.to_string(),
+        joints: crossings
+            .iter()
+            .map(|(joint, arm)| crate::spec::BandJoint {
+                joint: joint.clone(),
+                ratio: arm / rho,
+            })
+            .collect(),
+        passive: PassiveSpec {
+            elastic: PassiveElastic::Expression { expression },
+            damping: 0.0,
+            source: format!(
+                "OpenSim Ligament `{fname}` over a cylinder per joint (read back as the band manus writes it as): -{rho} m x its tension; a tension below zero is read as zero"
+            ),
+            only: Some(crate::MomentSign::Negative),
+        },
+    };
+    Ok((band, cylinders))
 }

@@ -22,7 +22,11 @@
 //!   the two can disagree; [`OsimExport::notes`] names each such case in the model.
 //! - A joint's passive moment becomes an `ExpressionBasedCoordinateForce` with the same curve
 //!   (a polynomial's continuation beyond its range written with min/max) and damping.
+//! - A passive band (a moment of several joints) becomes a `Ligament` whose moment arms are the
+//!   band's ratios (`band`).
 //! - Sites that no path uses (side sites among them) become markers.
+
+mod band;
 
 use std::fmt::Write as _;
 
@@ -165,19 +169,27 @@ fn complete_axes(used: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
 
 /// The Lepton expression of a passive moment in `q` and `qdot` [N m].
 fn passive_expression(p: &crate::anatomy::Passive) -> String {
+    let elastic = elastic_expression(p, "q").expect("`q` is the expression's own variable");
+    format!("{elastic}-({})*qdot", p.damping)
+}
+
+/// The Lepton expression of a passive element's elastic moment [N m] (its one-sign clip
+/// included) with the angle written as `q`, an expression. None for an `Expression` element
+/// not parsed (`compile` parses every one) given anything but its own variable `q`.
+fn elastic_expression(p: &crate::anatomy::Passive, q: &str) -> Option<String> {
     let elastic = match &p.elastic {
         PassiveElastic::Polynomial {
             coefficients,
             valid_range: [lo, hi],
         } => {
             // The polynomial at q clamped into its range, plus the continuation's lines.
-            let c = format!("min(max(q,{lo}),{hi})");
+            let c = format!("min(max({q},{lo}),{hi})");
             let mut poly = String::from("0");
             for (k, a) in coefficients.iter().enumerate() {
                 let _ = write!(poly, "+({a})*({c})^{k}");
             }
             format!(
-                "{poly}+({})*min(q-({lo}),0)+({})*max(q-({hi}),0)",
+                "{poly}+({})*min({q}-({lo}),0)+({})*max({q}-({hi}),0)",
                 p.extension_slope[0], p.extension_slope[1]
             )
         }
@@ -188,20 +200,23 @@ fn passive_expression(p: &crate::anatomy::Passive) -> String {
             a2,
             k2,
             q2,
-        } => format!("({a1})*(exp(-({k1})*(q-({q1})))-1)-({a2})*(exp(({k2})*(q-({q2})))-1)"),
+        } => format!("({a1})*(exp(-({k1})*({q}-({q1})))-1)-({a2})*(exp(({k2})*({q}-({q2})))-1)"),
         PassiveElastic::Linear {
             rest,
             k_positive,
             k_negative,
-        } => format!("-({k_positive})*max(q-({rest}),0)-({k_negative})*min(q-({rest}),0)"),
-        PassiveElastic::Expression { expression } => format!("({expression})"),
+        } => format!("-({k_positive})*max({q}-({rest}),0)-({k_negative})*min({q}-({rest}),0)"),
+        PassiveElastic::Expression { expression } => match &p.expression {
+            _ if q == "q" => format!("({expression})"),
+            Some(parsed) => parsed.text_in(q),
+            None => return None,
+        },
     };
-    let elastic = match p.only {
+    Some(match p.only {
         None => elastic,
         Some(MomentSign::Positive) => format!("max({elastic},0)"),
         Some(MomentSign::Negative) => format!("min({elastic},0)"),
-    };
-    format!("{elastic}-({})*qdot", p.damping)
+    })
 }
 
 /// Writes `model` as an OpenSim 4 model (see the module docs for the mapping).
@@ -286,13 +301,34 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
         }
     };
 
+    // Passive bands as ligaments: their cylinders go into the bodies' wrap sets.
+    let mut band_cylinders: Vec<Vec<String>> = vec![Vec::new(); m.n_bodies()];
+    let mut ligaments = Vec::new();
+    for b in m.passive_bands() {
+        match band::ligaments(m, b, &frame) {
+            Ok(list) => {
+                for l in list {
+                    for (body, xml) in &l.cylinders {
+                        band_cylinders[*body].push(xml.clone());
+                    }
+                    ligaments.push(l.xml);
+                }
+            }
+            Err(why) => notes.push(format!(
+                "passive band `{}` ({}) is not written: {why}; OpenSim's moments at those joints lack it",
+                b.name,
+                crate::report::band_joints(m, b)
+            )),
+        }
+    }
+
     // Bodies, with their wrap surfaces.
     let wrap_set = |b: usize| -> String {
         let surfaces: Vec<usize> = (0..m.n_surfaces())
             .filter(|&s| m.surface_body()[s].index() == b)
             .collect();
         let mut w = String::new();
-        if surfaces.is_empty() {
+        if surfaces.is_empty() && band_cylinders[b].is_empty() {
             return w;
         }
         let _ = writeln!(w, "<WrapObjectSet name=\"wrapobjectset\"><objects>");
@@ -329,6 +365,9 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                     v3(&m.surface_pos()[s])
                 );
             }
+        }
+        for c in &band_cylinders[b] {
+            let _ = writeln!(w, "{c}");
         }
         let _ = writeln!(w, "</objects></WrapObjectSet>");
         w
@@ -683,12 +722,8 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             );
         }
     }
-    for band in m.passive_bands() {
-        notes.push(format!(
-            "passive band `{}` ({}) is not written: an OpenSim force of one coordinate cannot hold a moment of several; OpenSim's moments at those joints lack it",
-            band.name,
-            crate::report::band_joints(m, band)
-        ));
+    for l in &ligaments {
+        let _ = writeln!(x, "{l}");
     }
     let _ = writeln!(x, "</objects></ForceSet>");
 

@@ -89,21 +89,24 @@ fn hand38_round_trips_through_an_osim_file() {
     assert!(compared > 300, "{compared}");
     assert!(worst < 1e-12, "lengths differ by {worst:e} m");
 
-    // Passive moments: each ExpressionBasedCoordinateForce read back as an expression gives
-    // the same moment as the original element, at 30 postures and velocities (damping in it).
-    let mut worst_passive = 0.0f64;
+    // Passive moments: each ExpressionBasedCoordinateForce read back as an expression, and
+    // each Ligament read back as its passive band, give the same moments as the original's
+    // elements and bands, at 30 postures and velocities (damping in it).
     let n_passive = back.joint_passive().iter().flatten().count();
     assert_eq!(n_passive, original.joint_passive().iter().flatten().count());
     assert!(n_passive > 0);
+    assert_eq!(back.passive_bands().len(), original.passive_bands().len());
+    assert!(!original.passive_bands().is_empty());
+    let (mut worst_passive, mut largest_band) = (0.0f64, 0.0f64);
     for (k, q) in seeded_postures(&original, 30, 5).into_iter().enumerate() {
         let qd: Vec<f64> = (0..q.len())
             .map(|j| 0.1 * ((j + k) % 7) as f64 - 0.3)
             .collect();
         let mut pa = vec![0.0; original.n_dof()];
         let mut pb = vec![0.0; back.n_dof()];
-        // OpenSim's coordinate forces hold the joints' own elements; the passive bands are
-        // left out with a note (checked below).
-        manus::kinematics::passive::joint_element_torques(&original, &q, &qd, &mut pa);
+        let mut joint_only = vec![0.0; original.n_dof()];
+        manus::kinematics::passive_torques(&original, &q, &qd, &mut pa);
+        manus::kinematics::passive::joint_element_torques(&original, &q, &qd, &mut joint_only);
         manus::kinematics::passive_torques(
             &back,
             &reorder(&original, &back, &q),
@@ -113,20 +116,16 @@ fn hand38_round_trips_through_an_osim_file() {
         for (j, name) in original.joint_name().iter().enumerate() {
             let jb = back.joint_id(name).unwrap().index();
             worst_passive = worst_passive.max((pa[j] - pb[jb]).abs());
+            largest_band = largest_band.max((pa[j] - joint_only[j]).abs());
         }
     }
+    // The bands carry moments here (so their part is compared), and the arithmetic of the
+    // ligament's length (a sum of lengths near 5 cm) rounds at 1e-17 m.
+    assert!(largest_band > 1e-3, "{largest_band}");
     assert!(
-        worst_passive < 1e-14,
+        worst_passive < 1e-12,
         "passive moments differ by {worst_passive:e} N m"
     );
-    // Each passive band is named in a note, as left out.
-    for band in original.passive_bands() {
-        let named = format!("passive band `{}`", band.name);
-        assert!(
-            export.notes.iter().any(|n| n.contains(&named)),
-            "no note on {named}"
-        );
-    }
     // Parameters: f_max split by the shares, the rest as they were.
     for (osim, manus_name, _, share) in &export.names {
         let (a, b) = (
@@ -445,9 +444,21 @@ fn random_edits_of_valid_files_never_panic_the_importer() {
     for (file, edits) in [("arm26.osim", 400), ("wrist.osim", 200)] {
         random_edits(&std::fs::read_to_string(fixture(file)).unwrap(), edits);
     }
+    // A passive band's ligament, as the export writes it.
+    let xml = manus::osim::export(&manus::anatomy::default_model())
+        .unwrap()
+        .xml;
+    let start = xml.find("<Ligament ").unwrap();
+    let end = start + xml[start..].find("</Ligament>").unwrap();
+    random_edits_within(&xml, start..end, 60);
 }
 
 fn random_edits(good: &str, n: usize) {
+    random_edits_within(good, 0..good.len(), n);
+}
+
+/// Random edits of `good` at places within `within` (byte offsets).
+fn random_edits_within(good: &str, within: std::ops::Range<usize>, n: usize) {
     let bytes = good.as_bytes();
     let mut seed = 0x0515_u64;
     let mut next = |n: usize| {
@@ -460,7 +471,7 @@ fn random_edits(good: &str, n: usize) {
     for _ in 0..n {
         let mut text = bytes.to_vec();
         for _ in 0..1 + next(4) {
-            let at = next(text.len());
+            let at = (within.start + next(within.len())).min(text.len());
             match next(3) {
                 0 => {
                     let end = (at + next(40)).min(text.len());
@@ -688,4 +699,116 @@ fn an_imported_spec_with_path_wraps_ellipsoids_and_moving_sites_round_trips_thro
         .any(|m| m.path_wraps.iter().any(|w| w.range.is_some())));
     let back = manus::anatomy::AnatomySpec::from_ron(&spec.to_ron()).unwrap();
     assert_eq!(back, spec);
+}
+
+/// The exported model's Ligaments (its passive bands) with their `GeometryPath` made a muscle's,
+/// so that the importer wraps it by OpenSim's rules.
+fn ligaments_as_muscles(xml: &str) -> String {
+    let mut out = String::new();
+    let mut rest = xml;
+    while let Some(start) = rest.find("<Ligament ") {
+        out.push_str(&rest[..start]);
+        let end = rest[start..].find("</Ligament>").unwrap() + start + "</Ligament>".len();
+        let element = &rest[start..end];
+        let path_end = element.find("</GeometryPath>").unwrap() + "</GeometryPath>".len();
+        out.push_str(&element["<Ligament ".len() - 1..path_end].replacen(
+            " name",
+            "<Thelen2003Muscle name",
+            1,
+        ));
+        out.push_str("<max_isometric_force>1</max_isometric_force><optimal_fiber_length>0.01</optimal_fiber_length><tendon_slack_length>0.01</tendon_slack_length></Thelen2003Muscle>");
+        rest = &rest[end..];
+    }
+    out.push_str(rest);
+    out
+}
+
+#[test]
+fn passive_bands_are_written_as_ligaments_with_the_bands_ratios_as_moment_arms() {
+    // OpenSim computes the ligaments' moments in tools/opensim/check_export.py (equal to
+    // manus's band moments); here manus's own reading of OpenSim's wrapping (which the importer
+    // applies to muscle paths) checks the construction: over a cylinder per joint, the path's
+    // moment arms are the same at every posture and in the band's ratios.
+    let original = manus::anatomy::default_model();
+    let export = manus::osim::export(&original).unwrap();
+    assert_eq!(
+        export.xml.matches("<Ligament ").count(),
+        original.passive_bands().len()
+    );
+    assert!(
+        export.notes.iter().all(|n| !n.contains("passive band")),
+        "{:?}",
+        export.notes
+    );
+    let xml = ligaments_as_muscles(&export.xml);
+    let import = import_str(&xml, Path::new("hand38.osim")).unwrap();
+    let back = compile(&import.spec).unwrap_or_else(|e| panic!("{e}"));
+    let mut data = KinematicsData::new(&back);
+    let mut length = |q: &[f64], m: usize| {
+        forward(&back, &mut data, q).unwrap();
+        muscle_paths(&back, &mut data);
+        data.muscle_length()[m]
+    };
+    let h = 1e-6;
+    for band in original.passive_bands() {
+        let m = back.muscle_id(&band.name).unwrap().index();
+        let mut first: Option<Vec<f64>> = None;
+        for q in seeded_postures(&original, 40, 17) {
+            let q = reorder(&original, &back, &q);
+            let arms: Vec<f64> = band
+                .joints
+                .iter()
+                .map(|&(j, _)| {
+                    let jb = back.joint_id(&original.joint_name()[j]).unwrap().index();
+                    let (mut up, mut down) = (q.clone(), q.clone());
+                    up[jb] += h;
+                    down[jb] -= h;
+                    // dL/dq: the ligament lengthens as q_b grows.
+                    (length(&up, m) - length(&down, m)) / (2.0 * h)
+                })
+                .collect();
+            // In the band's ratios (differences of lengths near 4 cm: 1e-9 m of rounding).
+            let scale = arms[0] / band.joints[0].1;
+            assert!(scale > 1e-3, "{}: arm scale {scale}", band.name);
+            for (a, &(_, ratio)) in arms.iter().zip(&band.joints) {
+                assert!((a - scale * ratio).abs() < 1e-8, "{}: {arms:?}", band.name);
+            }
+            // And the same at every posture.
+            let first = first.get_or_insert(arms.clone());
+            for (a, b) in arms.iter().zip(first.iter()) {
+                assert!((a - b).abs() < 1e-8, "{}: {arms:?} vs {first:?}", band.name);
+            }
+        }
+    }
+
+    // A band read back from a ligament (its curve now an expression of the ligament's length)
+    // is written and read again as the same band: the same moments.
+    let once = compile(
+        &import_str(&export.xml, Path::new("hand38.osim"))
+            .unwrap()
+            .spec,
+    )
+    .unwrap();
+    let again = manus::osim::export(&once).unwrap();
+    assert!(again.notes.iter().all(|n| !n.contains("passive band")));
+    let twice = compile(
+        &import_str(&again.xml, Path::new("again.osim"))
+            .unwrap()
+            .spec,
+    )
+    .unwrap();
+    let mut worst = 0.0f64;
+    for q in seeded_postures(&once, 30, 23) {
+        let zero = vec![0.0; q.len()];
+        let (mut a, mut b) = (vec![0.0; q.len()], vec![0.0; q.len()]);
+        manus::kinematics::passive_torques(&once, &q, &zero, &mut a);
+        manus::kinematics::passive_torques(&twice, &reorder(&once, &twice, &q), &zero, &mut b);
+        for (j, name) in once.joint_name().iter().enumerate() {
+            worst = worst.max((a[j] - b[twice.joint_id(name).unwrap().index()]).abs());
+        }
+    }
+    assert!(
+        worst < 1e-12,
+        "the twice-written bands differ by {worst:e} N m"
+    );
 }
