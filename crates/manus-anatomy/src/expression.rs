@@ -481,4 +481,32 @@ mod tests {
             assert!(err.to_string().contains(says), "{text}: {err}");
         }
     }
+
+    #[test]
+    fn a_function_of_its_own_variable_and_the_same_function_of_another_argument() {
+        // OpenSim's ExpressionBasedFunction names its variable; read as q.
+        let f = Expression::parse_function_of("2*x^2-exp(-x)+max(x,0.5)", "x").unwrap();
+        let g = Expression::parse("2*q^2-exp(-q)+max(q,0.5)").unwrap();
+        for x in [-1.0, 0.2, 0.7, 3.0] {
+            assert_eq!(f.eval(x, 0.0), g.eval(x, 0.0));
+        }
+        // q and qdot are not the function's variables.
+        for text in ["x+q", "x*qdot"] {
+            let err = Expression::parse_function_of(text, "x").unwrap_err();
+            assert!(
+                err.to_string().contains("the function's variable is x"),
+                "{err}"
+            );
+        }
+        // Written in another argument: f(3 q - 1), by its value and its slope (chain rule).
+        let h = Expression::parse(&g.text_in("3*q-1")).unwrap();
+        for q in [-0.4, 0.1, 0.45, 1.2] {
+            let (v, d) = h.eval(q, 0.0);
+            let (gv, gd) = g.eval(3.0 * q - 1.0, 0.0);
+            assert!((v - gv).abs() < 1e-12 * gv.abs().max(1.0), "{q}");
+            assert!((d - 3.0 * gd).abs() < 1e-12 * gd.abs().max(1.0), "{q}");
+        }
+        // Written in q, it is its own text.
+        assert_eq!(g.text_in("q"), g.to_string());
+    }
 }

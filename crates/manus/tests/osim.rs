@@ -812,3 +812,50 @@ fn passive_bands_are_written_as_ligaments_with_the_bands_ratios_as_moment_arms()
         "the twice-written bands differ by {worst:e} N m"
     );
 }
+
+#[test]
+fn a_ligament_not_built_as_a_band_is_left_out_with_the_reason() {
+    let xml = manus::osim::export(&manus::anatomy::default_model())
+        .unwrap()
+        .xml;
+    let start = xml.find("<Ligament name=\"dorsal_apparatus2\"").unwrap();
+    let end = start + xml[start..].find("</Ligament>").unwrap();
+    let ligament = &xml[start..end];
+    let curve = ligament.find("<ExpressionBasedFunction").unwrap();
+    for (what, edit, says) in [
+        (
+            "a spline curve",
+            format!(
+                "{}<SimmSpline name=\"force_length_curve\"><x>0 1 2</x><y>0 0 1</y></SimmSpline>",
+                &ligament[..curve]
+            ),
+            "not an ExpressionBasedFunction",
+        ),
+        (
+            "a wrap over the whole path",
+            ligament.replacen("<range>1 2</range>", "<range>-1 -1</range>", 1),
+            "not over its own pair of points",
+        ),
+        (
+            "a point moved off the joint's plane",
+            {
+                let at = ligament.find("<location>").unwrap() + "<location>".len();
+                let to = at + ligament[at..].find("</location>").unwrap();
+                format!("{}0.01 0.02 0.03{}", &ligament[..at], &ligament[to..])
+            },
+            "not outside it in its middle plane",
+        ),
+    ] {
+        let edited = format!("{}{edit}{}", &xml[..start], &xml[end..]);
+        let import = import_str(&edited, Path::new("edited.osim")).unwrap();
+        let warning = import
+            .warnings
+            .iter()
+            .find(|w| w.contains("Ligament `dorsal_apparatus2` left out"))
+            .unwrap_or_else(|| panic!("{what}: no warning in {:?}", import.warnings));
+        assert!(warning.contains(says), "{what}: {warning}");
+        assert_eq!(import.spec.passive_bands.len(), 3, "{what}");
+        // The other bands' cylinders are gone, this one's stay (unused) surfaces.
+        compile(&import.spec).unwrap_or_else(|e| panic!("{what}: {e}"));
+    }
+}
