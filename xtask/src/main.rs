@@ -17,6 +17,7 @@ mod fuzz;
 mod hood;
 mod osim_reference;
 mod passive;
+mod pinch_reach;
 mod scaling;
 mod validate;
 mod validate_fingers;

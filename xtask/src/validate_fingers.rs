@@ -191,5 +191,15 @@ pub fn section(
     );
     metrics.insert("hand42_open_close_eip_max".into(), eip_oc);
     metrics.insert("hand42_pinch_edc_max".into(), edc_pinch);
+
+    // The pinch's contact geometry: the frame at 1.0 s, the tips together.
+    let pinch =
+        manus::motions::load("pinch", &model, Default::default()).map_err(|e| e.to_string())?;
+    let frame = pinch
+        .time
+        .iter()
+        .position(|&t| t >= 1.0 - 1e-9)
+        .ok_or("the pinch is shorter than 1 s")?;
+    crate::pinch_reach::report(&model, &pinch.q[frame], report, metrics)?;
     Ok(())
 }
