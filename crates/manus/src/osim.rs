@@ -307,6 +307,12 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
     for b in m.passive_bands() {
         match band::ligaments(m, b, &frame) {
             Ok(list) => {
+                if b.passive.damping != 0.0 {
+                    notes.push(format!(
+                        "passive band `{}`: its damping ({} N m s/rad) is not written (an OpenSim Ligament has none)",
+                        b.name, b.passive.damping
+                    ));
+                }
                 for l in list {
                     for (body, xml) in &l.cylinders {
                         band_cylinders[*body].push(xml.clone());

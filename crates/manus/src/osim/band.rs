@@ -251,3 +251,72 @@ pub(super) fn ligaments(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::anatomy::{compile, default_spec, BandJoint};
+
+    #[test]
+    fn a_band_of_both_signs_is_two_ligaments_whose_tensions_make_its_moment() {
+        // hand38 with one DIP band unclipped and damped, and a band across a two-DoF body.
+        let mut spec = default_spec();
+        let band = &mut spec.passive_bands[0];
+        band.passive.only = None;
+        band.passive.damping = 0.002;
+        let mut mcp = spec.passive_bands[1].clone();
+        mcp.name = "across_the_mcp".into();
+        mcp.joints = vec![
+            BandJoint {
+                joint: "mcp3_flexion".into(),
+                ratio: 1.0,
+            },
+            BandJoint {
+                joint: "pm3_flexion".into(),
+                ratio: -0.5,
+            },
+        ];
+        spec.passive_bands.push(mcp);
+        let model = compile(&spec).unwrap();
+        let export = crate::osim::export(&model).unwrap();
+        let note = |what: &str| export.notes.iter().any(|n| n.contains(what));
+        assert!(note("passive band `across_the_mcp`") && note("`mcp3_flexion` shares its body"));
+        assert!(note("its damping (0.002 N m s/rad) is not written"));
+
+        let band = &model.passive_bands()[0];
+        let ligaments = ligaments(&model, band, &|b| model.body_name()[b].clone()).unwrap();
+        let names: Vec<&str> = ligaments.iter().map(|l| l.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [format!("{}_neg", band.name), format!("{}_pos", band.name)]
+        );
+        // Over q_b, the two tensions (as OpenSim evaluates them: the curve at x = L / resting
+        // length, zero at or below it) turn the joints by -s rho ratio T each: the band's
+        // elastic moment, both signs.
+        let curves: Vec<_> = ligaments
+            .iter()
+            .map(|l| {
+                crate::anatomy::expression::Expression::parse(&l.tension(band, "q").unwrap())
+                    .unwrap()
+            })
+            .collect();
+        for k in 0..=40 {
+            let qb = -1.0 + 0.06 * k as f64;
+            let moment: f64 = ligaments
+                .iter()
+                .zip(&curves)
+                .map(|(l, c)| {
+                    let x = (l.l0 + l.sign * l.rho * (qb - l.offset)) / l.resting_length;
+                    let tension = if x > 1.0 { c.eval(x, 0.0).0 } else { 0.0 };
+                    assert!(tension >= 0.0, "a ligament pushes at q_b {qb}");
+                    -l.sign * l.rho * tension
+                })
+                .sum();
+            let expected = crate::kinematics::passive::elastic_torque(&band.passive, qb);
+            assert!(
+                (moment - expected).abs() < 1e-12,
+                "q_b {qb}: {moment} vs {expected}"
+            );
+        }
+    }
+}
