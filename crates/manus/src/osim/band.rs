@@ -95,6 +95,18 @@ pub(super) fn ligaments(
     band: &PassiveBand,
     frame: &dyn Fn(usize) -> String,
 ) -> Result<Vec<Ligament>, String> {
+    if band
+        .passive
+        .expression
+        .as_ref()
+        .is_some_and(|e| e.uses_qdot())
+    {
+        return Err("its curve uses qdot, which a ligament's force-length curve cannot".into());
+    }
+    let taken = |name: &str| {
+        m.muscle_name().iter().any(|n| n.as_str() == name)
+            || m.surface_name().iter().any(|n| n.as_str() == name)
+    };
     let mut crossings = Vec::new();
     for &(j, ratio) in &band.joints {
         let name = m.joint_name()[j].clone();
@@ -165,6 +177,9 @@ pub(super) fn ligaments(
             (None, true) => format!("{}_neg", band.name),
             (None, false) => format!("{}_pos", band.name),
         };
+        if taken(&name) {
+            return Err(format!("a muscle or surface is named `{name}` too"));
+        }
         let mut cylinders = Vec::new();
         let mut points = String::new();
         let mut wraps = String::new();
@@ -187,6 +202,9 @@ pub(super) fn ligaments(
             let xc = yc.cross(&zc);
             let rotation = Matrix3::from_columns(&[xc, yc, zc]);
             let cylinder = format!("{name}_{}", c.name);
+            if taken(&cylinder) {
+                return Err(format!("a muscle or surface is named `{cylinder}` too"));
+            }
             cylinders.push((
                 c.body,
                 format!(
