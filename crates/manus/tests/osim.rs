@@ -119,8 +119,9 @@ fn hand38_round_trips_through_an_osim_file() {
             largest_band = largest_band.max((pa[j] - joint_only[j]).abs());
         }
     }
-    // The bands carry moments here (so their part is compared), and the arithmetic of the
-    // ligament's length (a sum of lengths near 5 cm) rounds at 1e-17 m.
+    // The bands carry moments here (so their part is compared). What is left is rounding in
+    // the ligament's length (sums of lengths near 5 cm) and in its tension's expression:
+    // 2.9e-16 N m measured, far inside 1e-12.
     assert!(largest_band > 1e-3, "{largest_band}");
     assert!(
         worst_passive < 1e-12,
