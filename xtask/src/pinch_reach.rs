@@ -181,11 +181,14 @@ pub fn report(
     let moved: Vec<usize> = MOVED.iter().map(|n| joint(n)).collect::<Result<_>>()?;
     let at = g.tips(pinch_frame)?;
     let (thumb_facing, index_facing) = at.facing();
+    let meets = if at.distance() > 2.0 * PULP_GAP {
+        "so its 5 N contact acts at a distance, along the line between the tips"
+    } else {
+        "about two pulps apart: the tips meet"
+    };
     metrics.insert("pinch_tip_distance_mm".into(), at.distance() * 1e3);
 
-    let (_, near) = search(&mut g, pinch_frame, &moved, &|t| {
-        vec![(t.distance() - 0.0) / 1e-3]
-    })?;
+    let (_, near) = search(&mut g, pinch_frame, &moved, &|t| vec![t.distance() / 1e-3])?;
     let near_tips = g.tips(&near)?;
     let (_, facing) = search(&mut g, pinch_frame, &moved, &|t| {
         let e = (t.thumb - (t.index + t.index_pulp * PULP_GAP)) / 1e-3;
@@ -201,8 +204,7 @@ pub fn report(
         "### Can the thumb meet the index? (xtask/src/pinch_reach.rs)\n\n\
          The pinch fixture at its pinch frame (t = 1.0 s): the tip sites are {:.1} mm apart; \
          the thumb's pulp faces the index tip by {thumb_facing:.2} and the index's the thumb \
-         tip by {index_facing:.2} (1 = straight at it), so its 5 N contact acts at a distance, \
-         along the line between the tips.\n\n\
+         tip by {index_facing:.2} (1 = straight at it), {meets}.\n\n\
          Searching the index's three flexion DoF and the thumb's four within their ranges: the \
          nearest the tips get is {:.1} mm ({}), the pulps facing the other tip by {:.2} (thumb) \
          and {:.2} (index). Asking for the thumb tip {:.0} mm palmar of the index tip with \
