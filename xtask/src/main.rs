@@ -5,6 +5,7 @@
 //!   validate), stopping at the first failure.
 //! - `build-model`: regenerates `fixtures/models/hand38.ron`, `hand42.ron` and their tables in
 //!   `fixtures/models/README.md` from the vendored MyoArm MJCF and `../shared/data`.
+//! - `edc-split`: open-close with EDC split into one muscle per finger, beside hand38's EDC.
 //! - `osim-reference DIR`: hand38 as OpenSim and manus's numbers for OpenSim to be checked
 //!   against (`tools/opensim/check_export.py`).
 //! - `scaling`: time per frame and stage against the number of muscles (docs/performance.md).
@@ -12,6 +13,7 @@
 //!   `target/validate/`, checked against `fixtures/validation/thresholds.ron`.
 
 mod build_model;
+mod edc_split;
 mod finger_tables;
 mod fuzz;
 mod hood;
@@ -29,6 +31,13 @@ fn main() -> ExitCode {
     match args.first().map(String::as_str) {
         Some("ci") => ci(),
         Some("build-model") => match build_model::run() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Some("edc-split") => match edc_split::run() {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e}");
@@ -65,7 +74,7 @@ fn main() -> ExitCode {
         },
         Some("help") | Some("--help") | None => {
             println!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)\n  osim-reference DIR  hand38 as .osim and manus's numbers for tools/opensim/check_export.py\n  scaling      [--passes N] [--out FILE.svg]: time per frame against model size (docs/performance.md)"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  edc-split    open-close with EDC split per finger beside hand38's one EDC (fixtures/models/README.md)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)\n  osim-reference DIR  hand38 as .osim and manus's numbers for tools/opensim/check_export.py\n  scaling      [--passes N] [--out FILE.svg]: time per frame against model size (docs/performance.md)"
             );
             ExitCode::SUCCESS
         }
