@@ -8,12 +8,15 @@
 //! seeded starts, damped Gauss-Newton on finite-difference Jacobians) for (a) the thumb tip as
 //! near the index tip as it gets and (b) the thumb tip 13 mm palmar of the index tip with the
 //! thumb's pulp facing the index's. A pulp's facing direction is where its tip moves as the
-//! distal joint flexes.
+//! distal joint flexes. Then the pinch is simulated with (a) put into the motion (its closing
+//! stages at 3/8, 3/4 and all of the way there, as the fixture's are), to show what a contact
+//! that does meet asks of the muscles.
 
 use std::fmt::Write as _;
 
 use manus::anatomy::Model;
 use manus::kinematics::{forward, KinematicsData};
+use manus::simulate::{SimConfig, Simulator};
 use nalgebra::{DMatrix, DVector, Vector3};
 
 type Result<T> = std::result::Result<T, String>;
@@ -199,6 +202,48 @@ pub fn report(
     let miss = (facing_tips.thumb - (facing_tips.index + facing_tips.index_pulp * PULP_GAP)).norm();
     metrics.insert("pinch_pulp_to_pulp_miss_mm".into(), miss * 1e3);
 
+    // (a) put into the pinch: the three closing postures scaled toward it, as the fixture's.
+    let mut spec = manus::motions::builtin("pinch").ok_or("no built-in pinch")?;
+    for (posture, share) in [("pinch_1", 0.375), ("pinch_2", 0.75), ("pinch_3_tips", 1.0)] {
+        let angles = spec
+            .postures
+            .get_mut(posture)
+            .ok_or(format!("the pinch has no posture {posture}"))?;
+        for (&j, name) in moved.iter().zip(MOVED) {
+            let degrees = (share * near[j].to_degrees() * 10.0).round() / 10.0;
+            angles.insert(name.to_string(), degrees);
+        }
+    }
+    let t = manus::motions::compile(&spec, model).map_err(|e| e.to_string())?;
+    let mut sim = Simulator::new(model.clone(), SimConfig::default()).map_err(|e| e.to_string())?;
+    let trial = sim.run(&t).map_err(|e| e.to_string())?;
+    let with_reserves = trial
+        .frames
+        .iter()
+        .filter(|f| f.reserve.iter().any(|r| *r != 0.0))
+        .count();
+    let at_pinch = trial
+        .frames
+        .iter()
+        .find(|f| f.time >= 1.0 - 1e-9)
+        .ok_or("the pinch is shorter than 1 s")?;
+    let mut top: Vec<(f64, &str)> = at_pinch
+        .activation
+        .iter()
+        .zip(model.muscle_name())
+        .map(|(a, n)| (*a, n.as_str()))
+        .collect();
+    top.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let top: Vec<String> = top[..5.min(top.len())]
+        .iter()
+        .map(|(a, n)| format!("{n} {a:.2}"))
+        .collect();
+    let largest = trial
+        .frames
+        .iter()
+        .flat_map(|f| f.activation.iter().copied())
+        .fold(0.0, f64::max);
+
     let _ = writeln!(
         report,
         "### Can the thumb meet the index? (xtask/src/pinch_reach.rs)\n\n\
@@ -209,7 +254,11 @@ pub fn report(
          nearest the tips get is {:.1} mm ({}), the pulps facing the other tip by {:.2} (thumb) \
          and {:.2} (index). Asking for the thumb tip {:.0} mm palmar of the index tip with \
          the two pulps facing, the best posture misses by {:.1} mm (pulps facing {:.2} and \
-         {:.2}; {}).\n",
+         {:.2}; {}).\n\n\
+         The pinch with the nearest posture put into the motion (its closing stages 3/8, 3/4 \
+         and all of the way to it): at 1.0 s the most active muscles are {}; the largest \
+         activation over the movement is {largest:.2}, and {with_reserves} of {} frames need \
+         reserves.\n",
         at.distance() * 1e3,
         near_tips.distance() * 1e3,
         posture_text(model, &near, &moved),
@@ -220,6 +269,8 @@ pub fn report(
         facing_tips.facing().0,
         facing_tips.facing().1,
         posture_text(model, &facing, &moved),
+        top.join(", "),
+        trial.frames.len(),
     );
     Ok(())
 }
