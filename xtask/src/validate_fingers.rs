@@ -1,6 +1,7 @@
 //! The finger-mechanics part of `cargo xtask validate` (issue 20): the extensor mechanism's
 //! moment arms against their literature targets, the passive joint moments against their
-//! source, the index finger's fingertip force capacity, and the paper's claims on hand42.
+//! source, the index finger's fingertip force capacity, the paper's claims on hand42, and
+//! whether the thumb can meet the index in the pinch (`crate::pinch_reach`).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
