@@ -6,7 +6,6 @@
 
 use manus::anatomy::{compile, default_spec, AnatomySpec, Model, MuscleSpec};
 use manus::motions::{self, TableOptions};
-use manus::simulate::{SimConfig, Simulator};
 
 type Result<T> = std::result::Result<T, String>;
 
@@ -49,8 +48,7 @@ fn split(mut spec: AnatomySpec) -> Result<AnatomySpec> {
 fn activations(model: &Model) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
     let t =
         motions::load("open-close", model, TableOptions::default()).map_err(|e| e.to_string())?;
-    let mut sim = Simulator::new(model.clone(), SimConfig::default()).map_err(|e| e.to_string())?;
-    let trial = sim.run(&t).map_err(|e| e.to_string())?;
+    let trial = crate::validate::simulate(model, &t)?;
     Ok((
         trial.frames.iter().map(|f| f.time).collect(),
         trial.frames.iter().map(|f| f.activation.clone()).collect(),

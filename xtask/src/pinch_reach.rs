@@ -16,7 +16,6 @@ use std::fmt::Write as _;
 
 use manus::anatomy::Model;
 use manus::kinematics::{forward, KinematicsData};
-use manus::simulate::{SimConfig, Simulator};
 use nalgebra::{DMatrix, DVector, Vector3};
 
 type Result<T> = std::result::Result<T, String>;
@@ -102,12 +101,9 @@ fn search(
     for start in 0..60 {
         let mut q = q0.to_vec();
         if start > 0 {
+            let drawn = g.model.seeded_posture(&mut seed);
             for &j in moved {
-                let [lo, hi] = g.model.joint_range()[j];
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                q[j] = lo + (seed >> 11) as f64 / (1u64 << 53) as f64 * (hi - lo);
+                q[j] = drawn[j];
             }
         }
         // Each residual in mm (positions) or per 0.1 of a unit vector, plus 0.01 per degree
@@ -215,8 +211,7 @@ pub fn report(
         }
     }
     let t = manus::motions::compile(&spec, model).map_err(|e| e.to_string())?;
-    let mut sim = Simulator::new(model.clone(), SimConfig::default()).map_err(|e| e.to_string())?;
-    let trial = sim.run(&t).map_err(|e| e.to_string())?;
+    let trial = crate::validate::simulate(model, &t)?;
     let with_reserves = trial
         .frames
         .iter()

@@ -76,7 +76,8 @@ fn fnv1a(bytes: &[u8]) -> String {
     format!("{h:016x}")
 }
 
-fn simulate(model: &Model, motion: &manus::trajectory::Trajectory) -> Result<Trial> {
+/// A movement on a model with the default configuration (also for `edc_split`, `pinch_reach`).
+pub(crate) fn simulate(model: &Model, motion: &manus::trajectory::Trajectory) -> Result<Trial> {
     let mut sim = Simulator::new(model.clone(), SimConfig::default()).map_err(|e| e.to_string())?;
     sim.run(motion).map_err(|e| e.to_string())
 }
