@@ -158,8 +158,14 @@ pub fn section(
     ] {
         q[model.joint_id(name).ok_or("no DoF")?.index()] = f64::to_radians(d);
     }
-    let fs = manus::force_set::force_set(&model, &q, 2, manus::kinematics::DEFAULT_GRAVITY)
-        .map_err(|e| e.to_string())?;
+    let fs = manus::force_set::force_set(
+        &model,
+        &q,
+        2,
+        manus::kinematics::DEFAULT_GRAVITY,
+        &manus::muscle::MuscleConstants::PAPER,
+    )
+    .map_err(|e| e.to_string())?;
     let svg = manus::plot::force_set_svg(
         "index fingertip force sets, hand38 (MCP 30, PIP 45, DIP 20 deg)",
         &fs.planes,

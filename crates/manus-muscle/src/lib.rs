@@ -19,8 +19,11 @@ mod model;
 pub use curves::{active_force_length, optimal_fiber_length_at, passive_force_length};
 pub use model::{InverseStatus, MuscleParams, MuscleState, INVERSE_MAX_ITER, MONOTONE_IA};
 
-/// Constants of the muscle model shared by all muscles, each from the cited source.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Constants of the muscle model shared by all muscles, each from the cited source. A
+/// simulation's configuration carries them (RON, every field named; no `Default`: the
+/// paper's values are [`MuscleConstants::PAPER`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MuscleConstants {
     /// Change of optimal fibre length with activation, l0(a) = l0 (gamma (1 - a) + 1);
     /// gamma = 0.15 (Lloyd & Besier 2003, paper eq. 6).

@@ -403,6 +403,17 @@ pub enum InverseStatus {
 }
 
 impl InverseStatus {
+    /// The outcome's name without its numbers ("BelowPassiveFloor"), for tables and JSON.
+    pub fn name(&self) -> &'static str {
+        match self {
+            InverseStatus::Solved { .. } => "Solved",
+            InverseStatus::BelowPassiveFloor { .. } => "BelowPassiveFloor",
+            InverseStatus::AboveMaximum { .. } => "AboveMaximum",
+            InverseStatus::NoExactSolution { .. } => "NoExactSolution",
+            InverseStatus::InvalidInput => "InvalidInput",
+        }
+    }
+
     /// The activation this outcome stands for: the solution, or the nearest end of [0, 1] when
     /// there is none (0 below the passive floor or for invalid input, 1 above the maximum).
     pub fn closest_activation(&self) -> f64 {

@@ -263,21 +263,20 @@ impl DualSolver {
         self.have_states = from.have_states;
     }
 
-    /// Solves `p` (with reserves) from `start`, the multipliers of the same frame solved with
-    /// reserves `factor` times cheaper, raising the cost tenfold per stage, each stage
-    /// warm-started from the last: `true` with the answer in `out` (status from its
-    /// reserves); `false`, leaving `out` alone, if a stage does not converge or `p` has no
-    /// reserves. Allocates nothing.
+    /// Solves `p` with reserves of cost `target` (in place of `p.reserve_cost`: a setting of
+    /// this solve, not an edit of the problem) from `start`, the multipliers of the same frame
+    /// solved with reserves `factor` times cheaper, raising the cost tenfold per stage, each
+    /// stage warm-started from the last: `true` with the answer in `out` (status from its
+    /// reserves); `false`, leaving `out` alone, if a stage does not converge. Allocates
+    /// nothing.
     pub fn solve_dearer(
         &mut self,
         p: &StaticProblem,
         start: &DVector<f64>,
+        target: f64,
         factor: f64,
         out: &mut StaticSolution,
     ) -> bool {
-        let Some(target) = p.reserve_cost else {
-            return false;
-        };
         self.load_columns(p);
         // r = lambda / 2c: at a cost ten times higher the same reserve needs a tenfold lambda,
         // which the frames that need little reserve approach from below.
@@ -441,7 +440,7 @@ impl DualSolver {
                 }
             }
             self.col_len[i] = len;
-            let (f_max, w) = (p.f_max[i], p.weight[i]);
+            let (f_max, w) = (p.force_scale[i], p.weight[i]);
             self.gain[i] = f_max * f_max / (2.0 * w);
             self.cost_of_force[i] = w / (f_max * f_max);
         }
@@ -530,7 +529,7 @@ impl DualSolver {
                 .iter()
                 .fold((0.0f64, 0.0f64), |(s, b), v| (s + v * v, b.max(v.abs())));
             stiffest = stiffest.max(k * sq);
-            scale = scale.max(p.f_max[i] * p.f_max[i] * big * big);
+            scale = scale.max(p.force_scale[i] * p.force_scale[i] * big * big);
         }
         let scale = scale.max(1e-30);
         // With reserves, the torque residual cannot be resolved below the rounding of lambda
@@ -968,7 +967,7 @@ mod tests {
                     declined += 1;
                     // Dearer reserves from this solve's multipliers, against a cold solve.
                     p.reserve_cost = Some(1e4);
-                    assert!(dearer.solve_dearer(&p, &before.multiplier, 1e3, &mut b));
+                    assert!(dearer.solve_dearer(&p, &before.multiplier, 1e4, 1e3, &mut b));
                     cold.reset();
                     let mut c = StaticSolution::zeros(1, 3);
                     cold.solve(&p, &mut c);

@@ -47,7 +47,7 @@ const TOLERANCE: f64 = 1e-10;
 
 /// The criterion's value at forces `force` (the min/max value without its regulariser).
 pub fn criterion_value(p: &StaticProblem, criterion: Criterion, force: &DVector<f64>) -> f64 {
-    let ratio = |i: usize| force[i] / p.f_max[i];
+    let ratio = |i: usize| force[i] / p.force_scale[i];
     let n = p.n_muscles();
     match criterion {
         Criterion::Quadratic => (0..n).map(|i| p.weight[i] * ratio(i).powi(2)).sum(),
@@ -240,14 +240,14 @@ impl InteriorSolver {
         self.col_val.clear();
         self.b.copy_from_slice(p.torque.as_slice());
         for i in 0..n {
-            let l = p.lower[i] / p.f_max[i];
+            let l = p.lower[i] / p.force_scale[i];
             // The cubic criterion is only convex for F >= 0.
             self.lo[i] = if cubic { l.max(0.0) } else { l };
-            self.up[i] = (p.upper[i] / p.f_max[i]).max(self.lo[i]);
+            self.up[i] = (p.upper[i] / p.force_scale[i]).max(self.lo[i]);
             if self.up[i] - self.lo[i] < 1e-12 {
                 // A fixed muscle: its force is a known torque.
                 for j in 0..m {
-                    self.b[j] -= p.moment_arm[(j, i)] * p.f_max[i] * self.lo[i];
+                    self.b[j] -= p.moment_arm[(j, i)] * p.force_scale[i] * self.lo[i];
                 }
                 self.x[i] = self.lo[i];
                 continue;
@@ -255,7 +255,7 @@ impl InteriorSolver {
             self.free.push(i);
             self.col_start.push(self.col_row.len());
             for j in 0..m {
-                let a = p.moment_arm[(j, i)] * p.f_max[i];
+                let a = p.moment_arm[(j, i)] * p.force_scale[i];
                 if a != 0.0 {
                     self.col_row.push(j);
                     self.col_val.push(a);
@@ -442,7 +442,7 @@ impl InteriorSolver {
         }
         out.iterations = iterations;
         for i in 0..n {
-            let f = (self.x[i] * p.f_max[i]).clamp(p.lower[i].min(p.upper[i]), p.upper[i]);
+            let f = (self.x[i] * p.force_scale[i]).clamp(p.lower[i].min(p.upper[i]), p.upper[i]);
             out.force[i] = if self.criterion == Criterion::Cubic {
                 f.max(0.0)
             } else {

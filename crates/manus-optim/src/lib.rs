@@ -72,7 +72,7 @@ pub enum ProblemError {
         index: usize,
         value: f64,
     },
-    #[error("muscle {index}: f_max is {value}; it must be positive")]
+    #[error("muscle {index}: force_scale is {value}; it must be positive")]
     NonPositiveFmax { index: usize, value: f64 },
     #[error("muscle {index}: lower bound {lower} is above upper bound {upper}")]
     Bounds {
@@ -89,8 +89,10 @@ pub struct StaticProblem {
     pub moment_arm: DMatrix<f64>,
     /// Joint torques to produce, n_dof [N m].
     pub torque: DVector<f64>,
-    /// Normalising forces Fmax_i, n_muscles [N].
-    pub f_max: DVector<f64>,
+    /// Per column, the force the criterion measures it by, n_muscles [N]: the term
+    /// w_i (F_i / force_scale_i)^2. A muscle's Fmax_i (the paper's eq. 2); a column that is
+    /// not a muscle (a simulator's joint stop) carries its price scale here.
+    pub force_scale: DVector<f64>,
     /// Per-muscle weights w_i (1 in the paper), n_muscles.
     pub weight: DVector<f64>,
     /// Force bounds [N] (0 and Fmax in the paper), n_muscles each.
@@ -135,6 +137,18 @@ pub enum Status {
 }
 
 impl Status {
+    /// The status's name without its numbers ("SolvedWithReserves"), for tables and JSON.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Solved => "Solved",
+            Status::SolvedWithReserves { .. } => "SolvedWithReserves",
+            Status::Infeasible { .. } => "Infeasible",
+            Status::MaxIterations => "MaxIterations",
+            Status::FellBack => "FellBack",
+            Status::NumericalError => "NumericalError",
+        }
+    }
+
     /// Solved, with or without reserves (a converged answer to the problem posed).
     pub fn is_solved(&self) -> bool {
         matches!(self, Status::Solved | Status::SolvedWithReserves { .. })
@@ -213,11 +227,22 @@ impl StaticProblem {
             weight: DVector::from_element(n, 1.0),
             lower: DVector::zeros(n),
             upper: f_max.clone(),
-            f_max,
+            force_scale: f_max,
             reserve_cost: None,
         };
         p.validate()?;
         Ok(p)
+    }
+
+    /// Copies `other` (of the same shape) into `self` without allocating.
+    pub fn assign(&mut self, other: &StaticProblem) {
+        self.moment_arm.copy_from(&other.moment_arm);
+        self.torque.copy_from(&other.torque);
+        self.force_scale.copy_from(&other.force_scale);
+        self.weight.copy_from(&other.weight);
+        self.lower.copy_from(&other.lower);
+        self.upper.copy_from(&other.upper);
+        self.reserve_cost = other.reserve_cost;
     }
 
     /// The same problem with reserve actuators of cost `cost` (see [`DEFAULT_RESERVE_COST`]).
@@ -231,7 +256,7 @@ impl StaticProblem {
     }
 
     pub fn n_muscles(&self) -> usize {
-        self.f_max.len()
+        self.force_scale.len()
     }
 
     /// Checks shapes, finiteness, Fmax > 0 and lower <= upper.
@@ -254,7 +279,7 @@ impl StaticProblem {
         let vectors: [(&'static str, &[f64]); 5] = [
             ("moment_arm", self.moment_arm.as_slice()),
             ("torque", self.torque.as_slice()),
-            ("f_max", self.f_max.as_slice()),
+            ("force_scale", self.force_scale.as_slice()),
             ("weight", self.weight.as_slice()),
             ("lower", self.lower.as_slice()),
         ];
@@ -273,10 +298,10 @@ impl StaticProblem {
             }
         }
         for i in 0..n {
-            if self.f_max[i] <= 0.0 {
+            if self.force_scale[i] <= 0.0 {
                 return Err(ProblemError::NonPositiveFmax {
                     index: i,
-                    value: self.f_max[i],
+                    value: self.force_scale[i],
                 });
             }
             // Bounds must be finite (the reference solver needs them as constraint rows).
@@ -294,7 +319,7 @@ impl StaticProblem {
     /// The criterion sum_i w_i (F_i / Fmax_i)^2.
     pub fn objective(&self, force: &DVector<f64>) -> f64 {
         (0..self.n_muscles())
-            .map(|i| self.weight[i] * (force[i] / self.f_max[i]).powi(2))
+            .map(|i| self.weight[i] * (force[i] / self.force_scale[i]).powi(2))
             .sum()
     }
 
@@ -321,7 +346,7 @@ impl StaticProblem {
         for i in 0..self.n_muscles() {
             let f = force[i];
             bounds = bounds.max(self.lower[i] - f).max(f - self.upper[i]);
-            let unconstrained = self.f_max[i].powi(2) * rt_lambda[i] / (2.0 * self.weight[i]);
+            let unconstrained = self.force_scale[i].powi(2) * rt_lambda[i] / (2.0 * self.weight[i]);
             let optimal = unconstrained.clamp(self.lower[i], self.upper[i]);
             stationarity = stationarity.max((f - optimal).abs());
         }

@@ -70,6 +70,17 @@ pub enum ReachCause {
     Capacity,
 }
 
+impl ReachCause {
+    /// The cause's name in tables and JSON ("geometry").
+    pub fn name(self) -> &'static str {
+        match self {
+            ReachCause::Reachable => "reachable",
+            ReachCause::Geometry => "geometry",
+            ReachCause::Capacity => "capacity",
+        }
+    }
+}
+
 impl Reach {
     /// The cause, with `tolerance` [N m] for "reachable" (e.g. [`crate::RESERVE_THRESHOLD`]).
     /// Geometry when at least half the gap is proven to remain with muscles [`STRONGER`] times
@@ -148,7 +159,7 @@ fn project(p: &StaticProblem, bounded: bool) -> Option<(DVector<f64>, f64)> {
     for i in 0..n {
         for j in 0..m {
             rowval.push(j);
-            nzval.push(p.moment_arm[(j, i)] * p.f_max[i]);
+            nzval.push(p.moment_arm[(j, i)] * p.force_scale[i]);
         }
         if bounded {
             rowval.push(m + i);
@@ -168,9 +179,9 @@ fn project(p: &StaticProblem, bounded: bool) -> Option<(DVector<f64>, f64)> {
     let a = CscMatrix::new(m + rows_bounds, nvar, colptr, rowval, nzval);
     let mut b: Vec<f64> = p.torque.iter().copied().collect();
     if bounded {
-        b.extend((0..n).map(|i| p.upper[i] / p.f_max[i]));
+        b.extend((0..n).map(|i| p.upper[i] / p.force_scale[i]));
     }
-    b.extend((0..n).map(|i| -p.lower[i] / p.f_max[i]));
+    b.extend((0..n).map(|i| -p.lower[i] / p.force_scale[i]));
     // P = diag(0 (forces), 1e4 (gaps)), upper triangle: gaps in units of 10 mN m, so that a
     // hand's gaps (1-10 mN m) give clarabel an objective of order one. (With P = 1, 74 of the
     // 201 open-close frames stopped at AlmostSolved, overstating the gap by up to 0.6%.)
@@ -208,7 +219,7 @@ fn project(p: &StaticProblem, bounded: bool) -> Option<(DVector<f64>, f64)> {
     let force = DVector::from_iterator(
         n,
         (0..n).map(|i| {
-            let f = sol.x[i] * p.f_max[i];
+            let f = sol.x[i] * p.force_scale[i];
             if bounded {
                 f.clamp(p.lower[i], p.upper[i])
             } else {

@@ -65,13 +65,12 @@ impl ClarabelSolver {
         }
     }
 
-    fn fill(&mut self, p: &StaticProblem) {
+    fn fill(&mut self, p: &StaticProblem, c: f64) {
         let (m, n) = (self.n_dof, self.n_muscles);
         self.a_values.clear();
-        let c = p.reserve_cost.unwrap_or(crate::DEFAULT_RESERVE_COST);
         for i in 0..n {
             for j in 0..m {
-                self.a_values.push(p.moment_arm[(j, i)] * p.f_max[i]);
+                self.a_values.push(p.moment_arm[(j, i)] * p.force_scale[i]);
             }
             self.a_values.push(1.0);
             self.a_values.push(-1.0);
@@ -81,8 +80,9 @@ impl ClarabelSolver {
         }
         self.b.clear();
         self.b.extend(p.torque.iter());
-        self.b.extend((0..n).map(|i| p.upper[i] / p.f_max[i]));
-        self.b.extend((0..n).map(|i| -p.lower[i] / p.f_max[i]));
+        self.b.extend((0..n).map(|i| p.upper[i] / p.force_scale[i]));
+        self.b
+            .extend((0..n).map(|i| -p.lower[i] / p.force_scale[i]));
         self.p_values.clear();
         self.p_values.extend((0..n).map(|i| 2.0 * p.weight[i]));
         if self.reserves {
@@ -125,7 +125,20 @@ impl ClarabelSolver {
 
     /// Solves `p` into `out`: updates the kept solver's numbers, or builds it on first use.
     pub fn solve(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
-        self.fill(p);
+        self.solve_with_reserve_cost(p, p.reserve_cost, out);
+    }
+
+    /// Solves `p` with reserves of cost `cost` in place of `p.reserve_cost` (a re-solve with
+    /// dearer reserves is a setting of the solve, not an edit of the problem). A solver made
+    /// without reserves ignores it.
+    pub fn solve_with_reserve_cost(
+        &mut self,
+        p: &StaticProblem,
+        cost: Option<f64>,
+        out: &mut StaticSolution,
+    ) {
+        let c = cost.unwrap_or(crate::DEFAULT_RESERVE_COST);
+        self.fill(p, c);
         let updated = match self.solver.as_mut() {
             Some(s) => {
                 s.update_A(&self.a_values).is_ok()
@@ -137,17 +150,19 @@ impl ClarabelSolver {
         if !updated {
             self.solver = self.build();
         }
-        self.run(p, out);
+        self.run(p, c, out);
     }
 
     /// Solves `p` with a solver built for this frame alone (the cost of not keeping one).
     pub fn solve_rebuilt(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
-        self.fill(p);
+        let c = p.reserve_cost.unwrap_or(crate::DEFAULT_RESERVE_COST);
+        self.fill(p, c);
         self.solver = self.build();
-        self.run(p, out);
+        self.run(p, c, out);
     }
 
-    fn run(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
+    /// The solve itself, `c` the reserves' cost the numbers were filled with.
+    fn run(&mut self, p: &StaticProblem, c: f64, out: &mut StaticSolution) {
         let (m, n) = (self.n_dof, self.n_muscles);
         let Some(solver) = self.solver.as_mut() else {
             out.status = Status::NumericalError;
@@ -156,9 +171,8 @@ impl ClarabelSolver {
         solver.solve();
         let sol = &solver.solution;
         out.iterations = sol.iterations as usize;
-        let c = p.reserve_cost.unwrap_or(crate::DEFAULT_RESERVE_COST);
         for i in 0..n {
-            out.force[i] = (sol.x[i] * p.f_max[i]).clamp(p.lower[i], p.upper[i]);
+            out.force[i] = (sol.x[i] * p.force_scale[i]).clamp(p.lower[i], p.upper[i]);
         }
         for j in 0..m {
             out.multiplier[j] = -sol.z[j];
@@ -247,18 +261,18 @@ pub fn solve_criterion(p: &StaticProblem, criterion: Criterion, out: &mut Static
     let mut b = Vec::new();
     b.extend(p.torque.iter());
     let lower = |i: usize| {
-        let l = p.lower[i] / p.f_max[i];
+        let l = p.lower[i] / p.force_scale[i];
         if criterion == Criterion::Cubic {
             l.max(0.0)
         } else {
             l
         }
     };
-    b.extend((0..n).map(|i| (p.upper[i] / p.f_max[i]).max(lower(i))));
+    b.extend((0..n).map(|i| (p.upper[i] / p.force_scale[i]).max(lower(i))));
     b.extend((0..n).map(|i| -lower(i)));
     for (i, col) in cols.iter_mut().enumerate().take(n) {
         for j in 0..m {
-            col.push((j, p.moment_arm[(j, i)] * p.f_max[i]));
+            col.push((j, p.moment_arm[(j, i)] * p.force_scale[i]));
         }
         col.push((m + i, 1.0));
         col.push((m + n + i, -1.0));
@@ -343,7 +357,7 @@ pub fn solve_criterion(p: &StaticProblem, criterion: Criterion, out: &mut Static
     let sol = &solver.solution;
     out.iterations = sol.iterations as usize;
     for i in 0..n {
-        out.force[i] = (sol.x[i] * p.f_max[i]).clamp(p.lower[i].min(p.upper[i]), p.upper[i]);
+        out.force[i] = (sol.x[i] * p.force_scale[i]).clamp(p.lower[i].min(p.upper[i]), p.upper[i]);
     }
     for j in 0..m {
         out.multiplier[j] = -sol.z[j];

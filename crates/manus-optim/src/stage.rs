@@ -83,7 +83,7 @@ impl StaticStage {
     /// `SolvedWithReserves` means the muscles could not, and a frame the muscles can balance
     /// gets the exact optimum without reserves where the solvers find it. Allocates nothing
     /// with the fast solver (the first fallback builds clarabel).
-    pub fn solve(&mut self, p: &mut StaticProblem, out: &mut StaticSolution) {
+    pub fn solve(&mut self, p: &StaticProblem, out: &mut StaticSolution) {
         match (self.kind, self.interior.as_mut()) {
             (SolverKind::Fast, Some(interior)) => {
                 interior.solve(p, out);
@@ -133,14 +133,13 @@ impl StaticStage {
                     {
                         if let Some(c) = p.reserve_cost {
                             // From this solve's multipliers, the cost raised in stages.
-                            p.reserve_cost = Some(c * RESOLVE_COST_FACTOR);
                             let solved = self.strict.solve_dearer(
                                 p,
                                 &out.multiplier,
+                                c * RESOLVE_COST_FACTOR,
                                 RESOLVE_COST_FACTOR,
                                 &mut self.scratch,
                             );
-                            p.reserve_cost = Some(c);
                             if solved && matches!(self.scratch.status, Status::Solved) {
                                 out.assign(&self.scratch);
                             }
@@ -167,18 +166,17 @@ impl StaticStage {
                 if out.reserve.amax() > 0.0 && out.status.is_solved() {
                     // As for the fast solver: where the muscles can make the torques, the
                     // answer without reserves replaces the trade-off's.
+                    // A solver made without reserves solves the problem without them.
                     let (c, exact) = self.clarabel_exact.get_or_insert_with(|| {
                         (
                             ClarabelSolver::new(p.n_dof(), p.n_muscles(), false),
                             StaticSolution::zeros(p.n_dof(), p.n_muscles()),
                         )
                     });
-                    let cost = p.reserve_cost.take();
                     c.solve(p, exact);
-                    p.reserve_cost = cost;
                     if matches!(exact.status, Status::Solved) {
                         out.assign(exact);
-                    } else if let Some(cost) = cost {
+                    } else if let Some(cost) = p.reserve_cost {
                         // As for the fast solver: a frame that needs less reserve than counts
                         // (proven by this solve's multipliers) is solved again with reserves
                         // RESOLVE_COST_FACTOR times dearer, so both solvers answer the same
@@ -186,9 +184,7 @@ impl StaticStage {
                         let needed = self.exact.reserve_lower_bound(p, &out.multiplier);
                         if out.reserve.amax() < EXACT_RESOLVE_BELOW && needed <= RESERVE_THRESHOLD {
                             let c = self.clarabel.as_mut().expect("built above");
-                            p.reserve_cost = Some(cost * RESOLVE_COST_FACTOR);
-                            c.solve(p, exact);
-                            p.reserve_cost = Some(cost);
+                            c.solve_with_reserve_cost(p, Some(cost * RESOLVE_COST_FACTOR), exact);
                             if matches!(exact.status, Status::Solved) {
                                 out.assign(exact);
                             }
@@ -239,7 +235,7 @@ mod tests {
                 let mut p = antagonists(0.5);
                 p.reserve_cost = Some(1e6);
                 let mut out = StaticSolution::zeros(1, 2);
-                stage.solve(&mut p, &mut out);
+                stage.solve(&p, &mut out);
                 // The cost trade-off leaves r = lambda / 2c: 5e-7 N m for the quadratic
                 // criterion (lambda = 2 F / (Fmax^2 r_flexor) = 1), far below the threshold
                 // at which a frame counts as needing reserves; the forces move by as little.
@@ -269,7 +265,7 @@ mod tests {
         let mut p = antagonists(1.5);
         p.reserve_cost = Some(1e6);
         let mut out = StaticSolution::zeros(1, 2);
-        stage.solve(&mut p, &mut out);
+        stage.solve(&p, &mut out);
         assert!((out.force[0] - 100.0).abs() < 1e-6, "{:?}", out.force);
         assert!((out.reserve[0] - 0.5).abs() < 1e-6, "{:?}", out.reserve);
         assert!(matches!(

@@ -36,9 +36,12 @@ fn cubic_stationarity(p: &StaticProblem, s: &StaticSolution) -> f64 {
     let g = p.moment_arm.transpose() * &s.multiplier;
     (0..p.n_muscles())
         .map(|i| {
-            let x = s.force[i] / p.f_max[i];
-            let (lo, up) = (p.lower[i].max(0.0) / p.f_max[i], p.upper[i] / p.f_max[i]);
-            let grad = 3.0 * p.weight[i] * x * x - p.f_max[i] * g[i];
+            let x = s.force[i] / p.force_scale[i];
+            let (lo, up) = (
+                p.lower[i].max(0.0) / p.force_scale[i],
+                p.upper[i] / p.force_scale[i],
+            );
+            let grad = 3.0 * p.weight[i] * x * x - p.force_scale[i] * g[i];
             if x <= lo + 1e-9 {
                 grad.min(0.0).abs().min(grad.abs())
             } else if x >= up - 1e-9 {
@@ -68,7 +71,7 @@ fn interior_point_on_the_quadratic_criterion_equals_the_dual_solver() {
             p.kkt_residual(&b.force, &b.multiplier),
         );
         assert!(
-            diff <= 1e-6 * p.f_max.amax(),
+            diff <= 1e-6 * p.force_scale.amax(),
             "seed {seed}: {diff} kkt interior {ka:?} dual {kb:?} its {}",
             a.iterations
         );
@@ -137,7 +140,7 @@ fn cubic_is_exact_and_agrees_with_clarabel() {
             "seed {seed}: {ja} vs {jb}"
         );
         let diff = (&a.force - &b.force).amax();
-        assert!(diff <= 1e-4 * p.f_max.amax(), "seed {seed}: {diff}");
+        assert!(diff <= 1e-4 * p.force_scale.amax(), "seed {seed}: {diff}");
     }
 }
 
@@ -179,7 +182,7 @@ fn minmax_reaches_the_lp_optimum_and_agrees_with_clarabel() {
         // Lower bound: capping every ratio at ta - 2 bound makes the torques infeasible.
         let mut capped = p.clone();
         for i in 0..p.n_muscles() {
-            capped.upper[i] = ((ta - 2.0 * bound - 1e-6).max(0.0)) * p.f_max[i];
+            capped.upper[i] = ((ta - 2.0 * bound - 1e-6).max(0.0)) * p.force_scale[i];
         }
         let c = interior(&capped, Criterion::Quadratic);
         assert!(

@@ -45,7 +45,7 @@ proptest! {
         let (mut p, _) = random_problem(seed, n_dof, n_dof + 6);
         let mut rng = Rng(seed ^ 0x5eed);
         let capacity: f64 = (0..p.n_muscles())
-            .map(|i| p.moment_arm.column(i).norm() * p.f_max[i])
+            .map(|i| p.moment_arm.column(i).norm() * p.force_scale[i])
             .sum();
         let dir = DVector::from_fn(n_dof, |_, _| rng.range(-1.0, 1.0)).normalize();
         p.torque += dir * capacity * rng.range(0.0, 1.5);
@@ -86,7 +86,7 @@ fn geometry_and_capacity_are_told_apart_on_a_random_problem() {
         p.moment_arm[(0, i)] = p.moment_arm[(0, i)].abs();
     }
     let capacity: f64 = (0..p.n_muscles())
-        .map(|i| p.moment_arm[(0, i)] * p.f_max[i])
+        .map(|i| p.moment_arm[(0, i)] * p.force_scale[i])
         .sum();
     let mut flex = p.clone();
     flex.torque[0] = capacity + 1.0;

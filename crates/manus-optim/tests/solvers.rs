@@ -40,8 +40,8 @@ proptest! {
         let scale = p.torque.amax().max(1.0);
         prop_assert!(fast.torque_residual <= 1e-8 * scale, "{}", fast.torque_residual);
         let kkt = p.kkt_residual(&fast.force, &fast.multiplier);
-        prop_assert!(kkt.bounds <= 1e-12 * p.f_max.amax());
-        prop_assert!(kkt.stationarity <= 1e-6 * p.f_max.amax(), "{kkt:?}");
+        prop_assert!(kkt.bounds <= 1e-12 * p.force_scale.amax());
+        prop_assert!(kkt.stationarity <= 1e-6 * p.force_scale.amax(), "{kkt:?}");
         // clarabel is an interior-point method: where its own KKT stationarity residual
         // exceeds 1e-6 of Fmax (seed 1020241999563419888: 2.1e-4 N, while the fast solution's is
         // 0 and its objective lower), the forces may differ by that much.
@@ -50,7 +50,7 @@ proptest! {
         let (of, oc) = (p.objective(&fast.force), p.objective(&reference.force));
         prop_assert!(of <= oc * (1.0 + 1e-8) + 1e-12, "objective fast {of:e} vs clarabel {oc:e}");
         for i in 0..p.n_muscles() {
-            let allowed = 1e-6 * p.f_max[i] + reference_kkt.stationarity;
+            let allowed = 1e-6 * p.force_scale[i] + reference_kkt.stationarity;
             prop_assert!((fast.force[i] - reference.force[i]).abs() <= allowed,
                 "muscle {i}: fast {} vs clarabel {}", fast.force[i], reference.force[i]);
         }
@@ -65,7 +65,7 @@ proptest! {
         let (mut p, _) = random_problem(seed, n_dof, n_dof + 6);
         let j = (seed % n_dof as u64) as usize;
         // More than every muscle at full force could give about DoF j.
-        let capacity: f64 = (0..p.n_muscles()).map(|i| p.moment_arm[(j, i)].abs() * p.f_max[i]).sum();
+        let capacity: f64 = (0..p.n_muscles()).map(|i| p.moment_arm[(j, i)].abs() * p.force_scale[i]).sum();
         p.torque[j] += 2.0 * capacity + 1.0;
         let with = p.clone().with_reserves(DEFAULT_RESERVE_COST);
         let (fast, reference) = solve_both(&with);
@@ -76,10 +76,10 @@ proptest! {
         // k_i R_i^T lambda carry an error eps |R_i| |lambda| k_i each. Usually about 1e-5 of the
         // torque; up to 4.6e-4 (seed 16894920667558954893).
         let stiffest = (0..with.n_muscles())
-            .map(|i| with.f_max[i].powi(2) / (2.0 * with.weight[i]) * with.moment_arm.column(i).norm_squared())
+            .map(|i| with.force_scale[i].powi(2) / (2.0 * with.weight[i]) * with.moment_arm.column(i).norm_squared())
             .fold(0.0, f64::max);
         let floor = 64.0 * f64::EPSILON * fast.multiplier.amax() * stiffest;
-        prop_assert!(kkt.bounds <= 1e-12 * with.f_max.amax(), "{kkt:?}");
+        prop_assert!(kkt.bounds <= 1e-12 * with.force_scale.amax(), "{kkt:?}");
         prop_assert!(kkt.torque <= (1e-5 * (1.0 + with.torque.amax())).max(floor), "{kkt:?} floor {floor:e}");
         // clarabel may stop short on these badly scaled frames (an expensive reserve
         // carrying a large torque); where it solves, it agrees.
@@ -114,22 +114,22 @@ fn hard_frames_return_a_status_never_nan() {
     for i in 0..n {
         p.moment_arm[(1, i)] = p.moment_arm[(0, i)];
     }
-    p.torque = &p.moment_arm * DVector::from_fn(n, |i, _| 0.3 * p.f_max[i]);
+    p.torque = &p.moment_arm * DVector::from_fn(n, |i, _| 0.3 * p.force_scale[i]);
     cases.push(("rank-deficient R", p));
     // A DoF no muscle crosses, with zero torque (feasible) and with torque (infeasible).
     let mut p = base.clone();
     for i in 0..n {
         p.moment_arm[(2, i)] = 0.0;
     }
-    p.torque = &p.moment_arm * DVector::from_fn(n, |i, _| 0.2 * p.f_max[i]);
+    p.torque = &p.moment_arm * DVector::from_fn(n, |i, _| 0.2 * p.force_scale[i]);
     cases.push(("uncrossed DoF, no torque", p.clone()));
     p.torque[2] = 1.0;
     cases.push(("uncrossed DoF, torque", p));
     // A muscle with zero capacity (the torques made without it, so still feasible).
     let mut p = base.clone();
     p.upper[3] = 0.0;
-    p.torque =
-        &p.moment_arm * DVector::from_fn(n, |i, _| if i == 3 { 0.0 } else { 0.3 * p.f_max[i] });
+    p.torque = &p.moment_arm
+        * DVector::from_fn(n, |i, _| if i == 3 { 0.0 } else { 0.3 * p.force_scale[i] });
     cases.push(("zero-capacity muscle", p));
     for (what, p) in &cases {
         for reserves in [false, true] {
@@ -187,7 +187,7 @@ fn warm_starts_survive_torque_jumps() {
         cold.solve(&p, &mut b);
         assert_eq!(a.status, Status::Solved, "frame {k}");
         assert!(
-            (&a.force - &b.force).amax() <= 1e-6 * p.f_max.amax(),
+            (&a.force - &b.force).amax() <= 1e-6 * p.force_scale.amax(),
             "frame {k}"
         );
     }

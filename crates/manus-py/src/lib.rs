@@ -11,7 +11,7 @@ use manus::anatomy::Model as RsModel;
 use manus::kinematics::{forward, muscle_paths, KinematicsData};
 use manus::motions::{self, TableOptions};
 use manus::optim::{Criterion, StrainMode};
-use manus::results::{status_name, ResultOptions};
+use manus::results::ResultOptions;
 use manus::simulate::{BoundsMode, Frame as RsFrame, SimConfig, Simulator as RsSimulator};
 use manus::simulate::{SolverKind, Trial};
 use manus::sto::StoTable;
@@ -381,9 +381,14 @@ impl Model {
             }
             None => manus::relaxed::passive_dofs(m),
         };
-        let r =
-            manus::relaxed::relaxed_posture(m, &start, &dofs, [gravity.0, gravity.1, gravity.2])
-                .map_err(|e| py_err(e.into()))?;
+        let r = manus::relaxed::relaxed_posture(
+            m,
+            &start,
+            &dofs,
+            [gravity.0, gravity.1, gravity.2],
+            &manus::muscle::MuscleConstants::PAPER,
+        )
+        .map_err(|e| py_err(e.into()))?;
         let d = PyDict::new(py);
         d.set_item("q", r.q.into_pyarray(py))?;
         d.set_item(
@@ -700,11 +705,7 @@ impl SimulationResult {
     /// Each frame's static-optimisation status (Solved, SolvedWithReserves, ...).
     #[getter]
     fn status(&self) -> Vec<&'static str> {
-        self.trial
-            .frames
-            .iter()
-            .map(|f| status_name(&f.status))
-            .collect()
+        self.trial.frames.iter().map(|f| f.status.name()).collect()
     }
 
     /// How many frames ended with each status.
@@ -887,7 +888,7 @@ impl Frame {
     /// The static-optimisation status.
     #[getter]
     fn status(&self) -> &'static str {
-        status_name(&self.frame.status)
+        self.frame.status.name()
     }
     /// Time the Rust pipeline took for this frame [s] (all stages; the rest of a `step` call
     /// is the Python binding's overhead).
@@ -899,7 +900,7 @@ impl Frame {
         format!(
             "<manus.Frame t = {} s: {}>",
             self.frame.time,
-            status_name(&self.frame.status)
+            self.frame.status.name()
         )
     }
 }

@@ -99,6 +99,7 @@ pub fn force_set(
     q: &[f64],
     finger: u8,
     gravity: [f64; 3],
+    constants: &MuscleConstants,
 ) -> Result<ForceSet, ForceSetQueryError> {
     if !(2..=5).contains(&finger) {
         return Err(ForceSetQueryError::NoSuchFinger(finger));
@@ -157,13 +158,12 @@ pub fn force_set(
     }
 
     let params = crate::muscle_params(model);
-    let constants = MuscleConstants::PAPER;
     let n = model.n_muscles();
     let (mut lower, mut upper) = (vec![0.0; n], vec![0.0; n]);
     manus_optim::activation::muscle_bounds(
         &params,
         kin.muscle_length(),
-        &constants,
+        constants,
         &mut lower,
         &mut upper,
     );
@@ -338,7 +338,7 @@ mod tests {
     fn planes_agree_with_the_six_directions_and_bad_fingers_are_named() {
         let model = crate::anatomy::default_model();
         let q = crate::posture::neutral(&model);
-        let fs = force_set(&model, &q, 2, [0.0, 0.0, -9.81]).unwrap();
+        let fs = force_set(&model, &q, 2, [0.0, 0.0, -9.81], &MuscleConstants::PAPER).unwrap();
         let get = |name: &str| {
             fs.directions
                 .iter()
@@ -356,11 +356,11 @@ mod tests {
         assert!(close(fs.planes[1].points[27].1, get("ulnar")));
         assert!(fs.directions.iter().all(|d| d.force.is_ok()));
         assert_eq!(
-            force_set(&model, &q, 9, [0.0; 3]),
+            force_set(&model, &q, 9, [0.0; 3], &MuscleConstants::PAPER),
             Err(ForceSetQueryError::NoSuchFinger(9))
         );
         assert_eq!(
-            force_set(&model, &q, 1, [0.0; 3]),
+            force_set(&model, &q, 1, [0.0; 3], &MuscleConstants::PAPER),
             Err(ForceSetQueryError::NoSuchFinger(1))
         );
     }

@@ -16,6 +16,7 @@ pub use manus_optim as optim;
 
 pub mod batch;
 pub mod bench;
+pub mod diagnosis;
 pub mod error;
 pub mod force_set;
 pub mod moment_arms;

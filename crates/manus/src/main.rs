@@ -358,6 +358,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
                 &q,
                 finger,
                 manus::kinematics::DEFAULT_GRAVITY,
+                &MuscleConstants::PAPER,
             )?;
             print!("{}", manus::force_set::force_set_text(&model, &fs));
             if let Some(out) = out {
@@ -386,7 +387,13 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
             } else {
                 manus::kinematics::DEFAULT_GRAVITY
             };
-            let relaxed = manus::relaxed::relaxed_posture(&model, &start, &dofs, gravity)?;
+            let relaxed = manus::relaxed::relaxed_posture(
+                &model,
+                &start,
+                &dofs,
+                gravity,
+                &MuscleConstants::PAPER,
+            )?;
             print!("{}", manus::relaxed::relaxed_text(&model, &start, &relaxed));
         }
         ModelCommand::Export {

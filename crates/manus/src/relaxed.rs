@@ -132,6 +132,7 @@ struct Workspace<'a> {
     lower: Vec<f64>,
     upper: Vec<f64>,
     gravity: Vector3<f64>,
+    constants: MuscleConstants,
 }
 
 impl Workspace<'_> {
@@ -153,7 +154,7 @@ impl Workspace<'_> {
         manus_optim::activation::muscle_bounds(
             &self.params,
             self.kin.muscle_length(),
-            &MuscleConstants::PAPER,
+            &self.constants,
             &mut self.lower,
             &mut self.upper,
         );
@@ -176,6 +177,7 @@ pub fn relaxed_posture(
     start: &[f64],
     dofs: &[usize],
     gravity: [f64; 3],
+    constants: &MuscleConstants,
 ) -> Result<RelaxedPosture, RelaxedError> {
     if dofs.is_empty() {
         return Err(RelaxedError::NoDofs);
@@ -211,6 +213,7 @@ pub fn relaxed_posture(
         lower: vec![0.0; n],
         upper: vec![0.0; n],
         gravity: Vector3::from(gravity),
+        constants: *constants,
     };
     let range = |k: usize| model.joint_range()[dofs[k]];
     let clamp = |k: usize, v: f64| {

@@ -8,13 +8,11 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Duration;
 
-use manus_muscle::InverseStatus;
-use manus_optim::{ReachCause, Status};
-
 use crate::anatomy::Model;
+use crate::diagnosis::ReserveDiagnosis;
 use crate::output::WriteError;
 use crate::plot::PlotError;
-use crate::simulate::{ReserveDiagnosis, SimConfig, Trial};
+use crate::simulate::{SimConfig, Trial};
 use crate::sink::{Finished, ResultSink, RunStats};
 
 /// Result files as (name, bytes), in the order they are written.
@@ -63,29 +61,6 @@ pub fn median_p99(durations: impl Iterator<Item = Duration>) -> (f64, f64) {
     }
     v.sort_by(f64::total_cmp);
     (v[v.len() / 2], v[((v.len() * 99) / 100).min(v.len() - 1)])
-}
-
-/// A short name of a frame's static status, for tables and JSON.
-pub fn status_name(s: &Status) -> &'static str {
-    match s {
-        Status::Solved => "Solved",
-        Status::SolvedWithReserves { .. } => "SolvedWithReserves",
-        Status::Infeasible { .. } => "Infeasible",
-        Status::MaxIterations => "MaxIterations",
-        Status::FellBack => "FellBack",
-        Status::NumericalError => "NumericalError",
-    }
-}
-
-/// A short name of how an activation was found.
-pub fn inverse_status_name(s: &InverseStatus) -> &'static str {
-    match s {
-        InverseStatus::Solved { .. } => "Solved",
-        InverseStatus::BelowPassiveFloor { .. } => "BelowPassiveFloor",
-        InverseStatus::AboveMaximum { .. } => "AboveMaximum",
-        InverseStatus::NoExactSolution { .. } => "NoExactSolution",
-        InverseStatus::InvalidInput => "InvalidInput",
-    }
 }
 
 /// The files of `trial` as (file name, bytes) and the diagnosis of its frames that fell short
@@ -149,7 +124,7 @@ pub(crate) fn reserves_explained_csv(
             csv,
             "{:.6},{},{:.9e},{:.9e},{:.9e},{:.9e},{}",
             time_of(d.frame),
-            cause_name(d.cause),
+            d.cause.name(),
             d.reach.distance,
             d.reach.certified_bound,
             d.reach.certified_bound_unbounded,
@@ -160,11 +135,11 @@ pub(crate) fn reserves_explained_csv(
     csv
 }
 
-/// How many diagnosed frames have each cause, by [`cause_name`].
+/// How many diagnosed frames have each cause, by [`ReachCause::name`].
 pub fn cause_counts(diagnoses: &[ReserveDiagnosis]) -> BTreeMap<&'static str, usize> {
     let mut counts = BTreeMap::new();
     for d in diagnoses {
-        *counts.entry(cause_name(d.cause)).or_default() += 1;
+        *counts.entry(d.cause.name()).or_default() += 1;
     }
     counts
 }
@@ -179,15 +154,6 @@ pub fn cause_counts_text(diagnoses: &[ReserveDiagnosis]) -> String {
         "none".into()
     } else {
         list.join(", ")
-    }
-}
-
-/// The name of a [`ReachCause`] in the result files.
-pub fn cause_name(c: ReachCause) -> &'static str {
-    match c {
-        ReachCause::Reachable => "reachable",
-        ReachCause::Geometry => "geometry",
-        ReachCause::Capacity => "capacity",
     }
 }
 

@@ -193,7 +193,7 @@ impl Server {
             match stream.step_line(text) {
                 None => {}
                 Some(Ok(f)) => {
-                    let status = crate::results::status_name(&f.status);
+                    let status = f.status.name();
                     let json =
                         crate::view::frame_json(&mut geometry, number, status, read_at_ms, f);
                     self.hub.publish("frame", &json);

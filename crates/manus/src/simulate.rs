@@ -18,8 +18,7 @@ use std::time::{Duration, Instant};
 use manus_muscle::{InverseStatus, MuscleConstants, MuscleParams};
 use manus_optim::activation::{activation_strain, muscle_bounds, MuscleActivation};
 use manus_optim::{
-    Criterion, LagrangeNewton, Reach, ReachCause, StaticProblem, StaticSolution, StaticStage,
-    Status, StrainMode,
+    Criterion, LagrangeNewton, StaticProblem, StaticSolution, StaticStage, Status, StrainMode,
 };
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -78,6 +77,15 @@ pub struct SimConfig {
     /// of its range within its reach (default): the frame is then solved with the joint at
     /// the stop; `false` holds every joint at the movement's angle.
     pub settle: bool,
+    /// The muscle model's shared constants (gamma, b1, b2, operating range); the paper's by
+    /// default ([`MuscleConstants::PAPER`], each cited). Written into a result's summary only
+    /// where they are not the paper's.
+    #[serde(skip_serializing_if = "is_paper")]
+    pub muscle_constants: MuscleConstants,
+}
+
+fn is_paper(c: &MuscleConstants) -> bool {
+    *c == MuscleConstants::PAPER
 }
 
 /// How much cheaper a moment is for a stop than for the strongest muscle at its joint. A stop's
@@ -104,6 +112,7 @@ impl Default for SimConfig {
             reserve_cost: Some(manus_optim::DEFAULT_RESERVE_COST),
             joint_stops: true,
             settle: true,
+            muscle_constants: MuscleConstants::PAPER,
         }
     }
 }
@@ -242,6 +251,12 @@ pub struct Frame {
     pub activation_status: Vec<InverseStatus>,
     /// Reserve torques [N m].
     pub reserve: Vec<f64>,
+    /// The static problem the frame was solved as (at the settled posture where a joint
+    /// settled; reserves as configured): the muscles' columns (their moment arms and the force
+    /// bounds from the muscle model at this frame's lengths), then one column per joint stop
+    /// of the model (zero where the posture does not rest on it, its `force_scale` the stop's
+    /// price scale where it does: [`STOP_PRICE`]). What [`crate::diagnosis`] explains.
+    pub problem: StaticProblem,
     /// The static solve's status, iterations and |R F + r - tau|_inf [N m].
     pub status: Status,
     pub iterations: usize,
@@ -251,7 +266,7 @@ pub struct Frame {
 
 impl Frame {
     /// Whether the muscles fell short of the torques: the static solve used reserve torques, or
-    /// (without reserves) found no forces that make them. The frames [`diagnose_reserves`]
+    /// (without reserves) found no forces that make them. The frames [`crate::diagnosis::diagnose_reserves`]
     /// explains.
     pub fn fell_short(&self) -> bool {
         matches!(
@@ -267,8 +282,9 @@ impl Frame {
         self.torque[j] - self.passive_torque[j]
     }
 
-    pub(crate) fn new(n_dof: usize, n_muscles: usize) -> Frame {
+    pub(crate) fn new(n_dof: usize, n_muscles: usize, problem: StaticProblem) -> Frame {
         Frame {
+            problem,
             time: 0.0,
             q: vec![0.0; n_dof],
             torque: vec![0.0; n_dof],
@@ -299,13 +315,11 @@ pub struct Trial {
 }
 
 impl Trial {
-    /// How many frames ended with each static status (by `results::status_name`).
+    /// How many frames ended with each static status (by `Status::name`).
     pub fn status_counts(&self) -> std::collections::BTreeMap<&'static str, usize> {
         let mut counts = std::collections::BTreeMap::new();
         for f in &self.frames {
-            *counts
-                .entry(crate::results::status_name(&f.status))
-                .or_default() += 1;
+            *counts.entry(f.status.name()).or_default() += 1;
         }
         counts
     }
@@ -374,7 +388,6 @@ pub struct Simulator {
     model: Arc<Model>,
     config: SimConfig,
     gravity: Vector3<f64>,
-    constants: MuscleConstants,
     params: Vec<MuscleParams>,
     kin: KinematicsData,
     dynamics: DynamicsData,
@@ -413,7 +426,7 @@ impl Simulator {
             model,
             gravity: Vector3::new(g[0], g[1], g[2]),
             config,
-            constants: MuscleConstants::PAPER,
+            frame: Frame::new(m, n, problem.clone()),
             problem,
             solution: StaticSolution::zeros(m, columns),
             lagrange,
@@ -428,7 +441,6 @@ impl Simulator {
             ],
             muscle_torque: DVector::zeros(m),
             settled: vec![0.0; m],
-            frame: Frame::new(m, n),
             index: 0,
         })
     }
@@ -462,67 +474,18 @@ impl Simulator {
         let t0 = Instant::now();
         let kinematics = self.kinematics_and_dynamics(frame, time, q, qd, qdd, loads)?;
         let t1 = Instant::now();
-        self.build_problem(q, qd, self.config.settle)
-            .map_err(|source| SimError::Problem {
-                frame,
-                time,
-                source,
-            })?;
-        self.stage.solve(&mut self.problem, &mut self.solution);
-        // Settling joints that came to rest on a stop within their reach: the frame is solved
-        // again at the settled posture, recomputed there, with every joint held, so that it
-        // balances exactly where the hand is (the first pass used the movement's posture).
-        settle_drift(
-            &self.model,
-            q,
-            &self.problem,
-            &self.solution,
-            &mut self.frame.drift,
-        );
-        self.frame.settle_torque.fill(0.0);
-        if self.frame.drift.iter().any(|d| *d != 0.0) {
-            for ((s, q), d) in self.settled.iter_mut().zip(q).zip(&self.frame.drift) {
-                *s = q + d;
-            }
-            let settled = std::mem::take(&mut self.settled);
-            let resolved = self
-                .kinematics_and_dynamics(frame, time, &settled, qd, qdd, loads)
-                .and_then(|_| {
-                    self.build_problem(&settled, qd, false)
-                        .map_err(|source| SimError::Problem {
-                            frame,
-                            time,
-                            source,
-                        })
-                });
-            // What the drift changed the passive moments by: at the settled posture less at
-            // the movement's (the frame keeps the movement's as its passive moment).
-            self.frame
-                .settle_torque
-                .copy_from_slice(&self.frame.passive_torque);
-            passive_torques(&self.model, q, qd, &mut self.frame.passive_torque);
-            for (st, p) in self
-                .frame
-                .settle_torque
-                .iter_mut()
-                .zip(&self.frame.passive_torque)
-            {
-                *st -= p;
-            }
-            self.settled = settled;
-            resolved?;
-            self.stage.solve(&mut self.problem, &mut self.solution);
-        }
-        let t3 = Instant::now();
+        self.static_forces(frame, time, q, qd, self.config.settle)?;
+        self.settle(frame, time, q, qd, qdd, loads)?;
+        let t2 = Instant::now();
         self.activations_and_strains();
-        let t4 = Instant::now();
+        let t3 = Instant::now();
         self.record_frame(time, q);
         // A settled frame's second pass counts as static optimisation.
         self.frame.times = StageTimes {
             kinematics,
             inverse_dynamics: (t1 - t0).saturating_sub(kinematics),
-            static_optimisation: t3 - t1,
-            activation: t4 - t3,
+            static_optimisation: t2 - t1,
+            activation: t3 - t2,
         };
         self.index += 1;
         Ok(&self.frame)
@@ -564,6 +527,77 @@ impl Simulator {
         Ok(kinematics)
     }
 
+    /// The static stage: the frame's problem at posture `q` ([`Simulator::build_problem`]),
+    /// solved by the configured solver into `self.solution`.
+    fn static_forces(
+        &mut self,
+        frame: usize,
+        time: f64,
+        q: &[f64],
+        qd: &[f64],
+        settle: bool,
+    ) -> Result<(), SimError> {
+        self.build_problem(q, qd, settle)
+            .map_err(|source| SimError::Problem {
+                frame,
+                time,
+                source,
+            })?;
+        self.stage.solve(&self.problem, &mut self.solution);
+        Ok(())
+    }
+
+    /// The settle stage: settling joints that came to rest on a stop within their reach
+    /// ([`settle_drift`]) move there, and the frame is computed again at the settled posture,
+    /// every joint held, so that it balances exactly where the hand is (the static stage
+    /// solved it at the movement's posture). Leaves the frame's passive moments the
+    /// movement's and puts what the drift changed them by into `settle_torque`.
+    fn settle(
+        &mut self,
+        frame: usize,
+        time: f64,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        loads: &[ExternalLoad],
+    ) -> Result<(), SimError> {
+        settle_drift(
+            &self.model,
+            q,
+            &self.problem,
+            &self.solution,
+            &mut self.frame.drift,
+        );
+        self.frame.settle_torque.fill(0.0);
+        if self.frame.drift.iter().all(|d| *d == 0.0) {
+            return Ok(());
+        }
+        let mut settled = std::mem::take(&mut self.settled);
+        for ((s, q), d) in settled.iter_mut().zip(q).zip(&self.frame.drift) {
+            *s = q + d;
+        }
+        let resolved = self
+            .kinematics_and_dynamics(frame, time, &settled, qd, qdd, loads)
+            .and_then(|_| self.static_forces(frame, time, &settled, qd, false));
+        self.settled = settled;
+        resolved?;
+        // The static stage put the settled posture's passive moments into the frame: less the
+        // movement's, which the frame keeps as its passive moment.
+        self.frame
+            .settle_torque
+            .copy_from_slice(&self.frame.passive_torque);
+        passive_torques(&self.model, q, qd, &mut self.frame.passive_torque);
+        for (st, p) in self
+            .frame
+            .settle_torque
+            .iter_mut()
+            .zip(&self.frame.passive_torque)
+        {
+            *st -= p;
+        }
+        Ok(())
+    }
+
     /// The frame's static problem from the kinematics and dynamics just computed: R (and the
     /// columns of the stops `q` rests on, or, with `settle`, a settling joint reaches),
     /// the torques the muscles and stops must make (inverse dynamics less the passive joint
@@ -590,7 +624,7 @@ impl Simulator {
         }
         set_stop_columns(&self.model, settle, q, p);
         let lengths = self.kin.muscle_length();
-        fill_bounds(&self.config, &self.params, lengths, &self.constants, p);
+        fill_bounds(&self.config, &self.params, lengths, p);
         p.validate()
     }
 
@@ -603,7 +637,7 @@ impl Simulator {
             &self.params,
             lengths,
             &s.force.as_slice()[..n],
-            &self.constants,
+            &self.config.muscle_constants,
             &mut self.activations,
         );
         let Some(ln) = self.lagrange.as_mut() else {
@@ -636,7 +670,7 @@ impl Simulator {
             } else {
                 self.problem.reserve_cost
             },
-            constants: &self.constants,
+            constants: &self.config.muscle_constants,
         });
         let same = (0..self.params.len())
             .all(|i| (ln.force[i] - s.force[i]).abs() <= 1e-6 * self.params[i].f_max);
@@ -649,7 +683,8 @@ impl Simulator {
             // The kinematic pairs stand, their strains put inside the Free mode's bounds, the
             // only strains that formulation has (a fibre at 0.5 l0 to rounding, or shorter, is
             // at its lower bound; each muscle's activation status says how its pair stood).
-            let (lo, hi) = (self.constants.strain_min, self.constants.strain_max);
+            let c = &self.config.muscle_constants;
+            let (lo, hi) = (c.strain_min, c.strain_max);
             for x in self.activations.iter_mut() {
                 x.strain = x.strain.clamp(lo, hi);
             }
@@ -673,6 +708,7 @@ impl Simulator {
             out.strain[i] = a.strain;
             out.activation_status[i] = a.status;
         }
+        out.problem.assign(&self.problem);
         out.status = s.status;
         out.iterations = s.iterations;
         out.torque_residual = s.torque_residual;
@@ -722,7 +758,7 @@ fn problem_template(model: &Model, config: &SimConfig) -> StaticProblem {
         0
     };
     let columns = n + n_stops;
-    let f_max = DVector::from_iterator(
+    let scale = DVector::from_iterator(
         columns,
         model
             .muscle_f_max()
@@ -735,8 +771,8 @@ fn problem_template(model: &Model, config: &SimConfig) -> StaticProblem {
         torque: DVector::zeros(m),
         weight: DVector::from_element(columns, 1.0),
         lower: DVector::zeros(columns),
-        upper: f_max.clone(),
-        f_max,
+        upper: scale.clone(),
+        force_scale: scale,
         reserve_cost: config.reserve_cost,
     }
 }
@@ -760,14 +796,13 @@ fn set_stop_columns(model: &Model, settle: bool, q: &[f64], p: &mut StaticProble
     for (k, stop) in model.stops()[..p.n_muscles() - n].iter().enumerate() {
         let (j, c) = (stop.joint.index(), n + k);
         if stop.engaged_within(q, stop_reach(model, settle, j)) {
-            // A joint no muscle crosses, at zero demand, still gets a positive scale.
             let strongest = (0..n)
-                .map(|i| (p.moment_arm[(j, i)] * p.f_max[i]).abs())
+                .map(|i| (p.moment_arm[(j, i)] * p.force_scale[i]).abs())
                 .fold(p.torque[j].abs(), f64::max);
             // A joint no muscle crosses, at zero demand, still gets a positive scale.
             let scale = STOP_PRICE * strongest.max(1e-6);
             p.moment_arm[(j, c)] = stop.direction();
-            p.f_max[c] = scale;
+            p.force_scale[c] = scale;
             p.upper[c] = scale;
         } else {
             p.moment_arm[(j, c)] = 0.0;
@@ -811,9 +846,9 @@ fn fill_bounds(
     config: &SimConfig,
     params: &[MuscleParams],
     lengths: &[f64],
-    constants: &MuscleConstants,
     p: &mut StaticProblem,
 ) {
+    let constants = &config.muscle_constants;
     match (config.strain_mode, config.bounds) {
         (StrainMode::Free, _) => {
             for (i, par) in params.iter().enumerate() {
@@ -834,105 +869,10 @@ fn fill_bounds(
         (StrainMode::Kinematic, BoundsMode::Fmax) => {
             for i in 0..params.len() {
                 p.lower[i] = 0.0;
-                p.upper[i] = p.f_max[i];
+                p.upper[i] = p.force_scale[i];
             }
         }
     }
-}
-
-/// Why one frame needed reserve torques, or was infeasible without them ([`diagnose_reserves`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReserveDiagnosis {
-    /// Index of the frame in its trial.
-    pub frame: usize,
-    /// The distances, the direction and the certified lower bound (see [`manus_optim::reach`]).
-    pub reach: Reach,
-    /// What keeps the muscles from the torques, at [`manus_optim::RESERVE_THRESHOLD`].
-    pub cause: ReachCause,
-    /// |tau - tau_p - tau_s - R F|_2 for the frame's forces and stop reactions [N m]: the
-    /// reserve torque used, or (without reserves) the torque the forces leave unmet. At least
-    /// `reach.certified_bound`, by the certificate.
-    pub shortfall: f64,
-}
-
-/// Most frames [`diagnose_reserves`] diagnoses by default (`manus simulate`): about a second of
-/// conic solves on two cores. Longer movements get evenly spaced frames.
-pub const MAX_DIAGNOSED_FRAMES: usize = 500;
-
-/// Diagnoses the frames of `trial` whose static solve used reserve torques
-/// (`SolvedWithReserves`) or, without reserves, found no forces that make the torques
-/// (`Infeasible`): how far its torques are from what the muscles can make within the
-/// bounds `config` sets, whether the gap is one of geometry (outside the moment arms' cone) or
-/// of capacity, and a certified lower bound on any reserve torque that closes it. Two small
-/// conic problems per frame (clarabel, a few milliseconds; frames in parallel with rayon), so
-/// at most `limit` frames, evenly spaced over those with reserves: every s-th, s the smallest
-/// power of two that leaves at most `limit` (all when there are fewer; the frames a
-/// [`crate::sink::ResultSink`] keeps); frames it cannot solve are left out. In frame order.
-pub fn diagnose_reserves(
-    model: &Model,
-    config: &SimConfig,
-    trial: &Trial,
-    limit: usize,
-) -> Vec<ReserveDiagnosis> {
-    let short: Vec<(usize, &Frame)> = trial
-        .frames
-        .iter()
-        .enumerate()
-        .filter(|(_, f)| f.fell_short())
-        .collect();
-    let mut stride = 1usize;
-    while short.len().div_ceil(stride) > limit.max(1) {
-        stride *= 2;
-    }
-    let chosen: Vec<(usize, &Frame)> = short.into_iter().step_by(stride).collect();
-    diagnose_frames(model, config, &chosen)
-}
-
-/// [`diagnose_reserves`] of the given frames (index in the run, frame), in that order.
-pub fn diagnose_frames(
-    model: &Model,
-    config: &SimConfig,
-    frames: &[(usize, &Frame)],
-) -> Vec<ReserveDiagnosis> {
-    use rayon::prelude::*;
-    let params = crate::muscle_params(model);
-    let constants = MuscleConstants::PAPER;
-    // The simulation's problem shape (stop columns as configured), no reserves.
-    let template = StaticProblem {
-        reserve_cost: None,
-        ..problem_template(model, config)
-    };
-    let n = model.n_muscles();
-    frames
-        .par_iter()
-        .filter_map(|&(k, f)| {
-            let mut p = template.clone();
-            p.moment_arm.columns_mut(0, n).copy_from(&f.moment_arm);
-            // As the frame was last solved: at the settled posture (its moment arms, torques
-            // and passive moments are that posture's), every joint held.
-            let q: Vec<f64> = f.q.iter().zip(&f.drift).map(|(q, d)| q + d).collect();
-            for j in 0..f.torque.len() {
-                p.torque[j] = f.demand(j) - f.settle_torque[j];
-            }
-            set_stop_columns(model, false, &q, &mut p);
-            fill_bounds(config, &params, &f.length, &constants, &mut p);
-            let reach = manus_optim::reach(&p)?;
-            Some(ReserveDiagnosis {
-                frame: k,
-                cause: reach.cause(manus_optim::RESERVE_THRESHOLD),
-                shortfall: (0..f.torque.len())
-                    .map(|j| {
-                        let rf: f64 = (0..f.force.len())
-                            .map(|i| f.moment_arm[(j, i)] * f.force[i])
-                            .sum();
-                        (f.demand(j) - f.stop_torque[j] - f.settle_torque[j] - rf).powi(2)
-                    })
-                    .sum::<f64>()
-                    .sqrt(),
-                reach,
-            })
-        })
-        .collect()
 }
 
 /// Simulates several movements in parallel (rayon), each with its own [`Simulator`]; the

@@ -7,7 +7,7 @@
 //!   (exact for shorter runs);
 //! - keeps the frames that needed reserves for the diagnosis evenly spaced: every s-th of them,
 //!   s the smallest power of two that keeps at most [`MAX_DIAGNOSED_FRAMES`] (all of them when
-//!   there are fewer), the same frames [`crate::simulate::diagnose_reserves`] picks;
+//!   there are fewer), the same frames [`crate::diagnosis::diagnose_reserves`] picks;
 //! - keeps the plotted series decimated: below [`PLOT_BUCKETS`] x 2 frames every frame, beyond
 //!   that buckets of 2^k frames with each bucket's minimum and maximum (drawn as an envelope)
 //!   and mean (the heat map).
@@ -27,15 +27,15 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use crate::anatomy::Model;
+use crate::diagnosis::{ReserveDiagnosis, MAX_DIAGNOSED_FRAMES};
 use crate::error::Error;
 use crate::kinematics::has_passive;
 use crate::output::WriteError;
 use crate::plot::{self, Dash, Line};
 use crate::results::{
-    inverse_status_name, median_p99, status_name, ResultError, ResultOptions, INDEX_FINGER_DOFS,
-    INDEX_FINGER_MUSCLES,
+    median_p99, ResultError, ResultOptions, INDEX_FINGER_DOFS, INDEX_FINGER_MUSCLES,
 };
-use crate::simulate::{Frame, ReserveDiagnosis, SimConfig, MAX_DIAGNOSED_FRAMES};
+use crate::simulate::{Frame, SimConfig};
 use manus_optim::Status;
 
 /// Frames whose stage times the latency figures are taken from, at most (a uniform sample of
@@ -103,7 +103,7 @@ impl RunStats {
         }
         self.frames += 1;
         self.last_time = f.time;
-        *self.statuses.entry(status_name(&f.status)).or_default() += 1;
+        *self.statuses.entry(f.status.name()).or_default() += 1;
         if let Status::SolvedWithReserves { dof, torque } = f.status {
             self.frames_with_reserves += 1;
             let listed = self.reserve_runs.len();
@@ -121,10 +121,7 @@ impl RunStats {
         }
         self.short_frames += usize::from(f.fell_short());
         for s in &f.activation_status {
-            *self
-                .activation_statuses
-                .entry(inverse_status_name(s))
-                .or_default() += 1;
+            *self.activation_statuses.entry(s.name()).or_default() += 1;
         }
         for (big, r) in self.largest_reserve.iter_mut().zip(&f.reserve) {
             if r.abs() > big.abs() {
@@ -661,7 +658,7 @@ impl<'m> ResultSink<'m> {
             ));
         }
         let kept: Vec<(usize, &Frame)> = self.sample.kept.iter().map(|(_, k, f)| (*k, f)).collect();
-        let diagnoses = crate::simulate::diagnose_frames(self.model, &self.config, &kept);
+        let diagnoses = crate::diagnosis::diagnose_frames(&kept);
         let mut extra: Vec<(String, Vec<u8>)> = Vec::new();
         if !diagnoses.is_empty() {
             let time_of: BTreeMap<usize, f64> = kept.iter().map(|(k, f)| (*k, f.time)).collect();
@@ -955,7 +952,14 @@ mod tests {
     #[test]
     fn the_reserve_sample_keeps_every_s_th_frame_that_fell_short() {
         let model = crate::anatomy::default_model();
-        let mut f = Frame::new(model.n_dof(), model.n_muscles());
+        let (m, n) = (model.n_dof(), model.n_muscles());
+        let p = manus_optim::StaticProblem::paper(
+            nalgebra::DMatrix::zeros(m, n),
+            nalgebra::DVector::zeros(m),
+            nalgebra::DVector::from_element(n, 1.0),
+        )
+        .unwrap();
+        let mut f = Frame::new(m, n, p);
         f.status = Status::SolvedWithReserves {
             dof: 0,
             torque: 1.0,

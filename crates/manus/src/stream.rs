@@ -15,7 +15,6 @@ use std::sync::Arc;
 
 use crate::anatomy::Model;
 use crate::posture::PostureSpecError;
-use crate::results::status_name;
 use crate::simulate::{ConfigError, Frame, SimConfig, SimError, Simulator};
 
 /// Per-line parsing and online differentiation state.
@@ -196,7 +195,7 @@ fn write_frame(out: &mut String, number: usize, f: &Frame) {
         out,
         "{number},{:.6},{},{max_reserve:.6e}",
         f.time,
-        status_name(&f.status)
+        f.status.name()
     );
     for x in &f.force {
         let _ = write!(out, ",{x:.6}");

@@ -14,10 +14,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::anatomy::surgery::{self, Operation, SurgeryError, Tension};
 use crate::anatomy::{compile, AnatomySpec, Model};
+use crate::diagnosis::ReserveDiagnosis;
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
+use crate::muscle::MuscleConstants;
 use crate::plot::{styled_time_series_svg, Dash, PlotError, Styled};
 use crate::results::{cause_counts_text, result_files, ResultError, ResultOptions};
-use crate::simulate::{ReserveDiagnosis, SimConfig, SimError, Simulator, Trial};
+use crate::simulate::{SimConfig, SimError, Simulator, Trial};
 use crate::trajectory::Trajectory;
 
 /// (name, RON text) of the built-in procedures.
@@ -522,7 +524,7 @@ pub fn study_files(
             &verdicts,
             !affected.is_empty(),
             &diagnoses,
-            config.gravity,
+            config,
         )
         .map_err(|source| StudyError::Posture { source })?
         .into(),
@@ -537,7 +539,7 @@ const CASCADE_SAME_DEG: f64 = 0.05;
 /// The report's section on the resting cascade: each model's relaxed posture
 /// ([`crate::relaxed`]) of the DoFs with a passive element, in the movement's first posture
 /// (its arm posture), and where the lesion or the transfer moves it.
-fn resting_cascade(s: &mut String, arms: &[Arm], gravity: [f64; 3]) {
+fn resting_cascade(s: &mut String, arms: &[Arm], gravity: [f64; 3], constants: &MuscleConstants) {
     let original = &arms[0].model;
     let dofs = crate::relaxed::passive_dofs(original);
     let Some(start) = arms[0].trial.frames.first().map(|f| f.q.clone()) else {
@@ -558,7 +560,7 @@ fn resting_cascade(s: &mut String, arms: &[Arm], gravity: [f64; 3]) {
     let relaxed: Vec<Result<Vec<f64>, String>> = arms
         .iter()
         .map(|a| {
-            crate::relaxed::relaxed_posture(&a.model, &start, &dofs, gravity)
+            crate::relaxed::relaxed_posture(&a.model, &start, &dofs, gravity, constants)
                 .map(|r| r.q)
                 .map_err(|e| e.to_string())
         })
@@ -621,7 +623,7 @@ fn report(
     verdicts: &[(String, [f64; 3], Verdict)],
     reserve_plot: bool,
     diagnoses: &[Vec<ReserveDiagnosis>],
-    gravity: [f64; 3],
+    config: &SimConfig,
 ) -> Result<String, crate::kinematics::PostureError> {
     let mut s = String::new();
     let original = &arms[0].model;
@@ -741,7 +743,7 @@ fn report(
         }
     }
 
-    resting_cascade(&mut s, arms, gravity);
+    resting_cascade(&mut s, arms, config.gravity, &config.muscle_constants);
 
     // Reserves over the movement.
     let _ = writeln!(

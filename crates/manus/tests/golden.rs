@@ -11,7 +11,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const MOVEMENTS: [&str; 5] = ["open-close", "pinch", "writing", "shaving", "thumb-extension"];
+const MOVEMENTS: [&str; 5] = [
+    "open-close",
+    "pinch",
+    "writing",
+    "shaving",
+    "thumb-extension",
+];
 
 /// FNV-1a, 64 bits: a digest that needs no dependency and changes with any byte.
 fn fnv1a(bytes: &[u8]) -> u64 {

@@ -501,7 +501,8 @@ fn random_edits_within(good: &str, within: std::ops::Range<usize>, n: usize) {
 /// intrinsic hand muscles), and the torque balance holds.
 #[test]
 fn simulate_solves_every_frame_of_the_wrist_model_or_proves_the_reserve() {
-    use manus::simulate::{diagnose_reserves, SimConfig, Simulator};
+    use manus::diagnosis::diagnose_reserves;
+    use manus::simulate::{SimConfig, Simulator};
     let spec = manus::anatomy::osim::import_file(&fixture("wrist.osim"))
         .unwrap()
         .spec;
@@ -564,7 +565,7 @@ fn simulate_solves_every_frame_of_the_wrist_model_or_proves_the_reserve() {
         }
         assert!(f.force.iter().chain(&f.activation).all(|x| x.is_finite()));
     }
-    let diagnosed = diagnose_reserves(&model, &config, &trial, frames);
+    let diagnosed = diagnose_reserves(&trial, frames);
     assert_eq!(diagnosed.len(), trial.frames_with_reserves());
     for d in &diagnosed {
         assert!(

@@ -4,6 +4,7 @@
 
 use manus::anatomy::{compile, default_model, parse, AnatomySpec, PassiveElastic, PassiveSpec};
 use manus::kinematics::DEFAULT_GRAVITY;
+use manus::muscle::MuscleConstants;
 use manus::relaxed::{dofs_named, passive_dofs, relaxed_posture, RelaxedError, RELAXED_TOLERANCE};
 
 /// The one-hinge test model (a 1 kg arm, its centre of mass 0.15 m out along x, a hinge about
@@ -44,7 +45,14 @@ fn a_hinge_on_a_spring_relaxes_where_the_spring_holds_its_weight_in_closed_form(
         }
     }
     let expected = 0.5 * (lo + hi);
-    let r = relaxed_posture(&model, &[0.3], &[0], [0.0, -9.81, 0.0]).unwrap();
+    let r = relaxed_posture(
+        &model,
+        &[0.3],
+        &[0],
+        [0.0, -9.81, 0.0],
+        &MuscleConstants::PAPER,
+    )
+    .unwrap();
     // |g| < 1e-6 N m with dg/dq = -(k - weight sin q), about -4.0 N m/rad: 2.5e-7 rad.
     assert!(
         (r.q[0] - expected).abs() < 3e-7,
@@ -54,10 +62,10 @@ fn a_hinge_on_a_spring_relaxes_where_the_spring_holds_its_weight_in_closed_form(
     assert!(r.residual[0].abs() < RELAXED_TOLERANCE && !r.at_limit[0]);
     assert!(r.iterations > 0);
     // Without gravity it is the spring's rest angle.
-    let r = relaxed_posture(&model, &[0.3], &[0], [0.0; 3]).unwrap();
+    let r = relaxed_posture(&model, &[0.3], &[0], [0.0; 3], &MuscleConstants::PAPER).unwrap();
     assert!((r.q[0] - rest).abs() < 1e-9, "{}", r.q[0]);
     // From the answer, nothing to do.
-    let again = relaxed_posture(&model, &r.q, &[0], [0.0; 3]).unwrap();
+    let again = relaxed_posture(&model, &r.q, &[0], [0.0; 3], &MuscleConstants::PAPER).unwrap();
     assert_eq!(again.iterations, 0);
 }
 
@@ -67,7 +75,14 @@ fn a_hinge_on_a_spring_relaxes_where_the_spring_holds_its_weight_in_closed_form(
 fn a_hinge_pushed_past_its_range_rests_on_the_end_that_carries_it() {
     let (rest, k) = (-0.5, 5.0);
     let model = compile(&hinge_with_a_spring(rest, k)).unwrap();
-    let r = relaxed_posture(&model, &[1.0], &[0], [0.0, -9.81, 0.0]).unwrap();
+    let r = relaxed_posture(
+        &model,
+        &[1.0],
+        &[0],
+        [0.0, -9.81, 0.0],
+        &MuscleConstants::PAPER,
+    )
+    .unwrap();
     assert_eq!(r.q[0], 0.0);
     assert!(r.at_limit[0]);
     let reaction = 1.0 * 9.81 * 0.15 + k * (0.0 - rest);
@@ -87,7 +102,14 @@ fn hand38s_fingers_relax_to_a_slightly_flexed_cascade() {
     let mut start = model.neutral_posture();
     let elbow = model.joint_id("elbow_flexion").unwrap().index();
     start[elbow] = 90f64.to_radians();
-    let r = relaxed_posture(&model, &start, &dofs, DEFAULT_GRAVITY).unwrap();
+    let r = relaxed_posture(
+        &model,
+        &start,
+        &dofs,
+        DEFAULT_GRAVITY,
+        &MuscleConstants::PAPER,
+    )
+    .unwrap();
     assert!(r.iterations <= 10, "{}", r.iterations);
     for (k, &j) in r.dofs.iter().enumerate() {
         let name = &model.joint_name()[j];
@@ -110,7 +132,7 @@ fn hand38s_fingers_relax_to_a_slightly_flexed_cascade() {
     // along Kamper's sweeps (fixtures/models/README.md, "The index MCP's passive moment counted
     // twice"), relax where his curves cross zero: MCP 13.4, PIP 6.7, DIP 7 deg (the fixture
     // README's "Passive joint moments"; the DIP's by the stated 7 deg rest angle).
-    let flat = relaxed_posture(&model, &start, &dofs, [0.0; 3]).unwrap();
+    let flat = relaxed_posture(&model, &start, &dofs, [0.0; 3], &MuscleConstants::PAPER).unwrap();
     for &j in &dofs {
         let name = &model.joint_name()[j];
         let deg = flat.q[j].to_degrees();
@@ -149,7 +171,14 @@ fn the_pinch_fixture_starts_at_hand38s_relaxed_hand() {
             model.joint_name()[j]
         );
     }
-    let r = relaxed_posture(&model, &start, &dofs, DEFAULT_GRAVITY).unwrap();
+    let r = relaxed_posture(
+        &model,
+        &start,
+        &dofs,
+        DEFAULT_GRAVITY,
+        &MuscleConstants::PAPER,
+    )
+    .unwrap();
     for &j in &dofs {
         let moved = (r.q[j] - start[j]).to_degrees().abs();
         assert!(
@@ -169,7 +198,7 @@ fn bad_input_is_a_named_error() {
     assert!(err.to_string().contains("mcp2_flexion"), "{err}");
     let q = model.neutral_posture();
     assert_eq!(
-        relaxed_posture(&model, &q, &[], DEFAULT_GRAVITY).unwrap_err(),
+        relaxed_posture(&model, &q, &[], DEFAULT_GRAVITY, &MuscleConstants::PAPER).unwrap_err(),
         RelaxedError::NoDofs
     );
     let hinge =
@@ -177,11 +206,24 @@ fn bad_input_is_a_named_error() {
             .unwrap();
     assert!(passive_dofs(&hinge).is_empty());
     assert_eq!(
-        relaxed_posture(&hinge, &[0.1, 0.2], &[0], DEFAULT_GRAVITY).unwrap_err(),
+        relaxed_posture(
+            &hinge,
+            &[0.1, 0.2],
+            &[0],
+            DEFAULT_GRAVITY,
+            &MuscleConstants::PAPER
+        )
+        .unwrap_err(),
         RelaxedError::WrongLength { got: 2, want: 1 }
     );
     assert!(matches!(
-        relaxed_posture(&hinge, &[0.1], &[3], DEFAULT_GRAVITY),
+        relaxed_posture(
+            &hinge,
+            &[0.1],
+            &[3],
+            DEFAULT_GRAVITY,
+            &MuscleConstants::PAPER
+        ),
         Err(RelaxedError::UnknownDof { .. })
     ));
     assert_eq!(
@@ -190,7 +232,7 @@ fn bad_input_is_a_named_error() {
     );
     let nan = [f64::NAN];
     assert!(matches!(
-        relaxed_posture(&hinge, &nan, &[0], DEFAULT_GRAVITY),
+        relaxed_posture(&hinge, &nan, &[0], DEFAULT_GRAVITY, &MuscleConstants::PAPER),
         Err(RelaxedError::Posture(_))
     ));
 }
@@ -215,7 +257,14 @@ fn the_unibo_rest_gesture_is_hand38s_relaxed_hand() {
     let mut start = model.neutral_posture();
     start[model.joint_id("elbow_flexion").unwrap().index()] = 90f64.to_radians();
     let dofs = passive_dofs(&model);
-    let r = relaxed_posture(&model, &start, &dofs, DEFAULT_GRAVITY).unwrap();
+    let r = relaxed_posture(
+        &model,
+        &start,
+        &dofs,
+        DEFAULT_GRAVITY,
+        &MuscleConstants::PAPER,
+    )
+    .unwrap();
     for &j in &dofs {
         let name = &model.joint_name()[j];
         let deg = rest.posture[name];

@@ -139,15 +139,15 @@ fn every_frame_meets_the_torques_and_the_bounds() {
 /// open-close).
 #[test]
 fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
+    use manus::diagnosis::diagnose_reserves;
     use manus::optim::ReachCause;
-    use manus::simulate::diagnose_reserves;
     let model = default_model();
     for motion in ["open-close", "pinch"] {
         let config = SimConfig::default();
         let cost = config.reserve_cost.unwrap();
         let mut worst_excess = 0.0f64;
         let trial = trial(&model, motion, config.clone());
-        let diagnoses = diagnose_reserves(&model, &config, &trial, usize::MAX);
+        let diagnoses = diagnose_reserves(&trial, usize::MAX);
         let with_reserves = trial
             .frames
             .iter()
@@ -161,7 +161,7 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
         // With a limit: at most that many frames, every s-th of those with reserves (s the
         // smallest power of two that fits the limit, so more than half the limit), in order,
         // the same answers.
-        let some = diagnose_reserves(&model, &config, &trial, 10);
+        let some = diagnose_reserves(&trial, 10);
         let stride = (0..)
             .map(|k| 1usize << k)
             .find(|s| with_reserves.div_ceil(*s) <= 10)
@@ -251,7 +251,7 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
 /// (the penalised solve's forces are the nearest the bounds allow, to its cost's accuracy).
 #[test]
 fn infeasible_frames_without_reserves_are_diagnosed_too() {
-    use manus::simulate::diagnose_reserves;
+    use manus::diagnosis::diagnose_reserves;
     let model = default_model();
     // Without the joint stops, so that the closed fist cannot be balanced (with them, every
     // frame of open-close can).
@@ -268,7 +268,7 @@ fn infeasible_frames_without_reserves_are_diagnosed_too() {
         .filter(|f| matches!(f.status, Status::Infeasible { .. }))
         .count();
     assert!(infeasible > 0);
-    let diagnoses = diagnose_reserves(&model, &config, &trial, usize::MAX);
+    let diagnoses = diagnose_reserves(&trial, usize::MAX);
     assert_eq!(diagnoses.len(), infeasible);
     for d in &diagnoses {
         assert!(d.reach.certified_bound > 0.0, "{d:?}");
@@ -1371,5 +1371,44 @@ fn run_many_of_a_thousand_short_trials_equals_the_sequential_runs() {
             assert_eq!(a.force, b.force, "{}", p.name);
             assert_eq!(a.activation, b.activation, "{}", p.name);
         }
+    }
+}
+
+/// The diagnosis explains the problem each frame was solved as: that problem's muscle columns
+/// are the frame's moment arms, its bounds hold the frame's forces, and on a frame solved with
+/// reserves, what the diagnosis finds unmet (the problem's torques less the muscles' and stops'
+/// share) is the reserve the solver used (R F + s + r = tau, to the frame's residual).
+#[test]
+fn the_diagnosis_explains_the_problem_each_frame_was_solved_as() {
+    use manus::diagnosis::diagnose_reserves;
+    let model = default_model();
+    // Without joint stops the closed fist needs reserves.
+    let config = SimConfig {
+        joint_stops: false,
+        settle: false,
+        ..SimConfig::default()
+    };
+    let trial = trial(&model, "open-close", config);
+    let n = model.n_muscles();
+    for f in &trial.frames {
+        let p = &f.problem;
+        assert_eq!(p.moment_arm.columns(0, n), f.moment_arm.columns(0, n));
+        for i in 0..n {
+            assert!(p.lower[i] <= f.force[i] && f.force[i] <= p.upper[i], "{i}");
+        }
+    }
+    let diagnoses = diagnose_reserves(&trial, usize::MAX);
+    assert!(!diagnoses.is_empty());
+    for d in &diagnoses {
+        let f = &trial.frames[d.frame];
+        assert!(matches!(f.status, Status::SolvedWithReserves { .. }));
+        let reserve = f.reserve.iter().map(|r| r * r).sum::<f64>().sqrt();
+        let slack = f.torque_residual * (model.n_dof() as f64).sqrt() + 1e-12;
+        assert!(
+            (d.shortfall - reserve).abs() <= slack,
+            "frame {}: shortfall {} against reserve {reserve}",
+            d.frame,
+            d.shortfall
+        );
     }
 }
