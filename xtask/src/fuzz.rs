@@ -374,7 +374,7 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
             last
         }
         "jobs" => outcome(
-            manus::batch::JobFile::from_ron(&text())
+            manus::job::JobFile::from_ron(&text())
                 .map(|_| ())
                 .map_err(|e| e.to_string()),
         ),

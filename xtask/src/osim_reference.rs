@@ -128,7 +128,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let t =
         motions::load("open-close", &model, TableOptions::default()).map_err(|e| e.to_string())?;
     let g = nalgebra::Vector3::from(manus::kinematics::DEFAULT_GRAVITY);
-    let torque = manus::trajectory::joint_torques(&model, &t, &g).map_err(|e| e.to_string())?;
+    let torque = manus::simulate::joint_torques(&model, &t, &g).map_err(|e| e.to_string())?;
     let muscles: Vec<serde_json::Value> = export
         .names
         .iter()

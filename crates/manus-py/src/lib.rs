@@ -1,5 +1,5 @@
 //! `manus._manus`: the Python face of manus. Every function here is a thin call into the
-//! `manus` library (its front door: `ModelSource`, `Simulator`, `results::write_simulation`,
+//! `manus` library (its front door: `ModelSource`, `Simulator`, `sink::write_simulation`,
 //! `surgery`, `recording`), with numpy arrays in and out. Errors become Python exceptions by
 //! their kind: bad input is `ValueError`, an I/O failure `OSError`; nothing panics across the
 //! boundary (shapes and values are checked before they reach the library).
@@ -12,10 +12,11 @@ use manus::kinematics::{forward, muscle_paths, KinematicsData};
 use manus::motions::{self, TableOptions};
 use manus::optim::{Criterion, StrainMode};
 use manus::results::ResultOptions;
+use manus::simulate::joint_torques;
 use manus::simulate::{BoundsMode, Frame as RsFrame, SimConfig, Simulator as RsSimulator};
 use manus::simulate::{SolverKind, Trial};
 use manus::sto::StoTable;
-use manus::trajectory::{joint_torques, Trajectory};
+use manus::trajectory::Trajectory;
 use manus::{Error, ErrorKind, LoadedModel, ModelSource};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -35,7 +36,8 @@ type EmgResult<'py> = (
 type ColumnGroup<'a, 'py> = (&'a str, &'a [String], Bound<'py, PyArray2<f64>>);
 
 /// A manus error as the Python exception of its kind.
-fn py_err(e: Error) -> PyErr {
+fn py_err(e: impl Into<Error>) -> PyErr {
+    let e: Error = e.into();
     match e.kind() {
         ErrorKind::Io => PyOSError::new_err(e.to_string()),
         _ => PyValueError::new_err(e.to_string()),
@@ -172,7 +174,7 @@ fn config_from(settings: Option<&Bound<'_, PyDict>>) -> PyResult<SimConfig> {
             }
         }
     }
-    c.check().map_err(|e| py_err(e.into()))?;
+    c.check().map_err(|e| py_err(e))?;
     Ok(c)
 }
 
@@ -188,9 +190,9 @@ impl Model {
     }
 
     fn with_operations(&self, ops: &[manus::anatomy::surgery::Operation]) -> PyResult<Model> {
-        let spec = manus::surgery::operate(&self.loaded.spec, ops).map_err(|e| py_err(e.into()))?;
+        let spec = manus::surgery::operate(&self.loaded.spec, ops).map_err(|e| py_err(e))?;
         let model = manus::anatomy::compile(&spec).map_err(|source| {
-            py_err(Error::InvalidModel {
+            py_err(manus::source::ModelLoadError::InvalidModel {
                 origin: self.loaded.origin.clone(),
                 source,
             })
@@ -350,8 +352,7 @@ impl Model {
             }
             items.join(",")
         };
-        let q =
-            manus::posture::parse_assignments(self.rs(), &text).map_err(|e| py_err(e.into()))?;
+        let q = manus::posture::parse_assignments(self.rs(), &text).map_err(|e| py_err(e))?;
         Ok(q.into_pyarray(py))
     }
 
@@ -377,7 +378,7 @@ impl Model {
         };
         let dofs = match dofs {
             Some(names) => {
-                manus::relaxed::dofs_named(m, &names.join(",")).map_err(|e| py_err(e.into()))?
+                manus::relaxed::dofs_named(m, &names.join(",")).map_err(|e| py_err(e))?
             }
             None => manus::relaxed::passive_dofs(m),
         };
@@ -388,7 +389,7 @@ impl Model {
             [gravity.0, gravity.1, gravity.2],
             &manus::muscle::MuscleConstants::PAPER,
         )
-        .map_err(|e| py_err(e.into()))?;
+        .map_err(|e| py_err(e))?;
         let d = PyDict::new(py);
         d.set_item("q", r.q.into_pyarray(py))?;
         d.set_item(
@@ -414,7 +415,7 @@ impl Model {
         let m = self.rs();
         let q = vector(&q, m.n_dof(), "q")?;
         let mut data = KinematicsData::new(m);
-        forward(m, &mut data, &q).map_err(|e| py_err(e.into()))?;
+        forward(m, &mut data, &q).map_err(|e| py_err(e))?;
         muscle_paths(m, &mut data);
         let r = data.moment_arm();
         let arms = Array2::from_shape_fn((m.n_dof(), m.n_muscles()), |(j, i)| r[(j, i)]);
@@ -546,7 +547,7 @@ fn trajectory_of(
             csv_in_degrees: false,
             clamp,
         };
-        return motions::load(&name, model, options).map_err(|e| py_err(e.into()));
+        return motions::load(&name, model, options).map_err(|e| py_err(e));
     }
     if let Ok(path) = motion.extract::<PathBuf>() {
         let name = path.to_string_lossy().into_owned();
@@ -554,7 +555,7 @@ fn trajectory_of(
             csv_in_degrees: false,
             clamp,
         };
-        return motions::load(&name, model, options).map_err(|e| py_err(e.into()));
+        return motions::load(&name, model, options).map_err(|e| py_err(e));
     }
     let q: PyReadonlyArray2<'_, f64> = motion.extract().map_err(|_| {
         value_error("motion: give a built-in name, a file path, or joint angles of shape (frames, n_dof) in radians with dt")
@@ -735,7 +736,7 @@ impl SimulationResult {
             model_origin: self.origin.clone(),
         };
         let (model, config, trial) = (&self.model, &self.config, &self.trial);
-        py.detach(|| manus::results::write_simulation(&out, model, config, trial, &options))
+        py.detach(|| manus::sink::write_simulation(&out, model, config, trial, &options))
             .map(|done| done.written)
             .map_err(py_err)
     }
@@ -921,7 +922,7 @@ impl Simulator {
     #[pyo3(signature = (model, config=None))]
     fn new(model: &Model, config: Option<&Bound<'_, PyDict>>) -> PyResult<Simulator> {
         let config = config_from(config)?;
-        let sim = RsSimulator::new(Arc::clone(model.rs()), config).map_err(|e| py_err(e.into()))?;
+        let sim = RsSimulator::new(Arc::clone(model.rs()), config).map_err(|e| py_err(e))?;
         Ok(Simulator {
             sim,
             n_dof: model.rs().n_dof(),
@@ -958,7 +959,7 @@ impl Simulator {
         let sim = &mut self.sim;
         let frame = py
             .detach(|| sim.step(t, &q, &qd, &qdd, &[]).cloned())
-            .map_err(|e| py_err(e.into()))?;
+            .map_err(|e| py_err(e))?;
         Ok(Frame { frame })
     }
 
@@ -1095,7 +1096,12 @@ fn emg_activations<'py>(
         .detach(|| -> Result<_, Error> {
             let file = manus::recording::read(&recording)?;
             let map = manus::recording::read_channel_map(&channel_map)?;
-            manus::recording::activations(&file, &map, rate, "EMG-derived activations")
+            Ok(manus::recording::activations(
+                &file,
+                &map,
+                rate,
+                "EMG-derived activations",
+            )?)
         })
         .map_err(py_err)?;
     let table = result.table;
@@ -1121,9 +1127,9 @@ fn run_job(py: Python<'_>, job_json: &str, out: PathBuf) -> PyResult<(String, bo
             ron::from_str(text).map_err(|e| value_error(format!("job operations: {e}")))?;
         value["operations"] = serde_json::to_value(ops).expect("operations serialise");
     }
-    let job: manus::batch::Job =
+    let job: manus::job::Job =
         serde_json::from_value(value).map_err(|e| value_error(format!("job: {e}")))?;
-    manus::batch::check_names(std::slice::from_ref(&job)).map_err(|e| py_err(e.into()))?;
+    manus::job::check_names(std::slice::from_ref(&job)).map_err(|e| py_err(e))?;
     let (summary, resumed) = py
         .detach(|| manus::batch::run_job_to(&out, &job))
         .map_err(py_err)?;

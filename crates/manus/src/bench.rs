@@ -6,8 +6,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use crate::anatomy::Model;
-use crate::results::median_p99;
 use crate::simulate::{Frame, SimConfig, SimError, Simulator, SolverKind};
+use crate::stats::median_p99;
 use crate::trajectory::Trajectory;
 
 /// The name of the static-optimisation stage in [`BenchReport::stages`].

@@ -560,7 +560,7 @@ impl ModelArgs {
 
     /// Loads the model these options name.
     pub fn load(&self) -> Result<manus::LoadedModel, manus::Error> {
-        self.source().load()
+        Ok(self.source().load()?)
     }
 }
 

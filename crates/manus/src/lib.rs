@@ -16,8 +16,10 @@ pub use manus_optim as optim;
 
 pub mod batch;
 pub mod bench;
+pub mod common_error;
 pub mod diagnosis;
 pub mod error;
+pub mod facts;
 pub mod force_set;
 pub mod moment_arms;
 
@@ -41,6 +43,7 @@ pub fn muscle_params(model: &anatomy::Model) -> Vec<muscle::MuscleParams> {
         .collect()
 }
 
+pub mod job;
 pub mod loads;
 pub mod motion;
 pub mod motions;
@@ -54,9 +57,11 @@ pub mod render;
 pub mod report;
 pub mod results;
 pub mod serve;
+pub mod show;
 pub mod simulate;
 pub mod sink;
 pub mod source;
+pub mod stats;
 pub mod sto;
 pub mod stream;
 pub mod surgery;

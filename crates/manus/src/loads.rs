@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use serde::Deserialize;
 
 use crate::anatomy::Model;
-use crate::error::{read_text, Error};
+use crate::common_error::{read_text, CommonError};
 use crate::kinematics::ExternalLoad;
 use crate::motion::{resolve_load, scaled, LoadSpec};
 use crate::trajectory::Trajectory;
@@ -137,11 +137,8 @@ impl Loads {
 }
 
 /// Reads a RON loads file and resolves it against `model`.
-pub fn read(path: &std::path::Path, model: &Model) -> Result<Loads, Error> {
+pub fn read(path: &std::path::Path, model: &Model) -> Result<Loads, CommonError> {
     LoadsFile::from_ron(&read_text(path)?)
         .and_then(|f| f.resolve(model))
-        .map_err(|e| Error::InvalidFile {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })
+        .map_err(|e| CommonError::invalid_file(path, e))
 }

@@ -13,7 +13,7 @@ use std::sync::Arc;
 use clap::Parser;
 use cli::*;
 use manus::anatomy;
-use manus::error::read_text;
+use manus::common_error::{read_text, CommonError};
 use manus::kinematics::KinematicsData;
 use manus::motion::MotionSpec;
 use manus::motions::{self, TableOptions};
@@ -21,10 +21,11 @@ use manus::muscle::MuscleConstants;
 use manus::output::write_atomic;
 use manus::output::write_set;
 use manus::results::ResultOptions;
+use manus::simulate::joint_torques;
 use manus::simulate::{SimConfig, Simulator};
 use manus::sink::ResultSink;
 use manus::sto::StoTable;
-use manus::trajectory::{joint_torques, Trajectory};
+use manus::trajectory::Trajectory;
 use manus::{moment_arms, plot, posture, render, report, Error};
 use nalgebra::Vector3;
 
@@ -92,7 +93,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             let arms = surgery::run(&models, &t, &config)?;
             let mut files = surgery::study_files(&procedure, &arms, &config, &loaded.origin)?;
             if view {
-                let page = manus::view::transfer_page(&procedure.name, &arms)?;
+                let page = manus::show::transfer_page(&procedure.name, &arms)?;
                 files.push(("view.html".into(), page.into_bytes()));
             }
             let (_, notes) = write_set(&out, &files)?;
@@ -145,7 +146,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             // A progress bar on a terminal for long inputs (more than 10 s of movement at
             // 100 Hz); silent otherwise, and when stderr is a file or a pipe.
             let bar = (n > 1000).then(|| progress_bar(n, "frames")).flatten();
-            source.simulate(&mut sim, loads.as_ref(), |f| {
+            sim.run_source(&mut source, loads.as_ref(), |f| -> Result<(), Error> {
                 sink.push(f)?;
                 if let Some(b) = bar.as_ref().filter(|_| sink.frames() % 500 == 0) {
                     b.set_position(sink.frames() as u64);
@@ -182,7 +183,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 csv_in_degrees: csv_degrees,
                 clamp,
             };
-            let (page, warnings) = manus::view::build(
+            let (page, warnings) = manus::show::build(
                 &model,
                 motion.as_deref(),
                 options,
@@ -212,7 +213,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             Ok(())
         }
         Command::Batch { jobs, out } => {
-            let file = manus::batch::JobFile::read(&jobs)?;
+            let file = manus::job::JobFile::read(&jobs)?;
             let total = file.jobs.len();
             let bar = progress_bar(total, "jobs");
             let outcomes = manus::batch::run_batch(&out, &file.jobs, &|done, _| {
@@ -427,7 +428,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
             print!("{}", report::muscle_paths(&loaded.spec, muscle.as_deref())?);
         }
         ModelCommand::Check { file } => {
-            let (_, model) = anatomy::load(&file)?;
+            let (_, model) = anatomy::load(&file).map_err(manus::source::ModelLoadError::from)?;
             println!("{}: ok: {}", file.display(), report::model_summary(&model));
         }
     }
@@ -452,10 +453,8 @@ fn motion_command(command: MotionCommand) -> Result<(), Error> {
                 }
                 None => {
                     let text = read_text(Path::new(&name))?;
-                    MotionSpec::from_ron(&text).map_err(|e| Error::InvalidFile {
-                        path: name.clone().into(),
-                        reason: e.to_string(),
-                    })?
+                    MotionSpec::from_ron(&text)
+                        .map_err(|e| CommonError::invalid_file(Path::new(&name), e))?
                 }
             };
             print!("{}", report::motion_summary(&spec));
@@ -524,7 +523,7 @@ fn stream_input(
 
 /// The `--config FILE.ron` given, or the default configuration.
 fn config_of(path: Option<&Path>) -> Result<SimConfig, Error> {
-    path.map_or_else(|| Ok(SimConfig::default()), SimConfig::read)
+    Ok(path.map_or_else(|| Ok(SimConfig::default()), SimConfig::read)?)
 }
 
 /// `--q NAME=DEG,...` over the neutral posture, or the neutral posture.

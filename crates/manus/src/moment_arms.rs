@@ -26,7 +26,7 @@ pub fn report(
     };
     let j = model
         .joint_id(dof)
-        .ok_or_else(|| crate::Error::UnknownName {
+        .ok_or_else(|| crate::common_error::CommonError::UnknownName {
             what: "DoF",
             name: dof.clone(),
             known_as: "the model's DoF are",

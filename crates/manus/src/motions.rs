@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use crate::anatomy::Model;
+use crate::common_error::{io_kind, CommonError, ErrorKind};
 use crate::motion::{Motion, MotionFault, MotionSpec};
 use crate::sto::{StoError, StoTable, TableFormat, TableRows};
 use crate::trajectory::Trajectory;
@@ -76,12 +77,31 @@ pub enum MotionLoadError {
     /// A motion too long to hold in memory (`manus simulate` streams it).
     #[error("motion `{name}` has {frames} frames, more than the {MAX_IN_MEMORY_FRAMES} held in memory; run it with `manus simulate`, which streams frames")]
     TooLongForMemory { name: String, frames: usize },
+    /// A file of the movement that cannot be read as it is streamed.
+    #[error(transparent)]
+    Common(#[from] CommonError),
     /// A motion spec that does not fit the model, with a hint where its DoF are unknown.
     #[error("{source}{hint}")]
     Motion {
         source: crate::motion::MotionError,
         hint: &'static str,
     },
+}
+
+impl MotionLoadError {
+    /// Whether this is the input's fault or the machine's: a name that is neither built in nor
+    /// a file is a wrong name; a file that exists but cannot be read is the machine's.
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            MotionLoadError::Read { source, .. }
+                if source.kind() != std::io::ErrorKind::NotFound =>
+            {
+                io_kind(source)
+            }
+            MotionLoadError::Common(e) => e.kind(),
+            _ => ErrorKind::Input,
+        }
+    }
 }
 
 /// Options for tables of angles.
@@ -217,8 +237,8 @@ pub fn open<'m>(
     name_or_file: &str,
     model: &'m Model,
     options: TableOptions,
-) -> Result<FrameSource<'m>, crate::Error> {
-    let motion = |spec: &MotionSpec| -> Result<FrameSource<'m>, crate::Error> {
+) -> Result<FrameSource<'m>, MotionLoadError> {
+    let motion = |spec: &MotionSpec| -> Result<FrameSource<'m>, MotionLoadError> {
         let motion = compile_motion(spec, model)?;
         let sample = motion.new_sample();
         Ok(FrameSource::Motion {
@@ -258,15 +278,13 @@ pub fn open<'m>(
                 name: name_or_file.to_string(),
                 known: BUILTIN.map(|(n, _)| n).join(", "),
                 source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
-            }
-            .into())
+            })
         }
         other => {
             return Err(MotionLoadError::UnknownFormat {
                 path: path.to_path_buf(),
                 extension: other.to_string(),
-            }
-            .into())
+            })
         }
     };
     use crate::trajectory::{TableFrames, TableFramesError};
@@ -276,13 +294,10 @@ pub fn open<'m>(
             name: name_or_file.to_string(),
             known: BUILTIN.map(|(n, _)| n).join(", "),
             source,
-        }
-        .into()),
-        Err(TableFramesError::Table { path, source }) => {
-            Err(MotionLoadError::Sto { path, source }.into())
-        }
+        }),
+        Err(TableFramesError::Table { path, source }) => Err(MotionLoadError::Sto { path, source }),
         Err(TableFramesError::Rows { path, source }) => {
-            Err(MotionLoadError::Table { path, source }.into())
+            Err(MotionLoadError::Table { path, source })
         }
     }
 }
@@ -316,31 +331,10 @@ impl FrameSource<'_> {
         }
     }
 
-    /// Simulates every remaining frame with `sim` (each frame's own loads, plus `loads` by the
-    /// frame's time), handing each computed frame to `each` in order; returns how many.
-    pub fn simulate(
-        &mut self,
-        sim: &mut crate::simulate::Simulator,
-        loads: Option<&crate::loads::Loads>,
-        mut each: impl FnMut(&crate::simulate::Frame) -> Result<(), crate::Error>,
-    ) -> Result<usize, crate::Error> {
-        let mut frame_loads = Vec::new();
-        let mut done = 0;
-        while let Some(frame) = self.next_frame() {
-            let frame = frame?;
-            frame_loads.clear();
-            frame_loads.extend_from_slice(frame.loads);
-            if let Some(l) = loads {
-                l.at(frame.time, &mut frame_loads);
-            }
-            each(sim.step(frame.time, frame.q, frame.qd, frame.qdd, &frame_loads)?)?;
-            done += 1;
-        }
-        Ok(done)
-    }
-
     /// The next frame, None after the last.
-    pub fn next_frame(&mut self) -> Option<Result<crate::trajectory::FrameRef<'_>, crate::Error>> {
+    pub fn next_frame(
+        &mut self,
+    ) -> Option<Result<crate::trajectory::FrameRef<'_>, MotionLoadError>> {
         match self {
             FrameSource::Motion {
                 motion,
@@ -363,13 +357,13 @@ impl FrameSource<'_> {
             FrameSource::Table(t) => t.next_frame().map(|r| {
                 r.map_err(|e| match e {
                     crate::trajectory::TableFramesError::Table { path, source } => {
-                        MotionLoadError::Sto { path, source }.into()
+                        MotionLoadError::Sto { path, source }
                     }
                     crate::trajectory::TableFramesError::Rows { path, source } => {
-                        MotionLoadError::Table { path, source }.into()
+                        MotionLoadError::Table { path, source }
                     }
                     crate::trajectory::TableFramesError::Read { path, source } => {
-                        crate::Error::Read { path, source }
+                        CommonError::Read { path, source }.into()
                     }
                 })
             }),

@@ -324,7 +324,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             Err(why) => notes.push(format!(
                 "passive band `{}` ({}) is not written: {why}; OpenSim's moments at those joints lack it",
                 b.name,
-                crate::report::band_joints(m, b)
+                crate::facts::band_joints(m, b)
             )),
         }
     }
@@ -770,7 +770,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             .map(|s| {
                 let name = &m.joint_name()[s.joint.index()];
                 let when =
-                    crate::report::stop_condition(m, s).map_or(String::new(), |w| format!(" {w}"));
+                    crate::facts::stop_condition(m, s).map_or(String::new(), |w| format!(" {w}"));
                 if s.held {
                     format!("{name} held{when}")
                 } else {
@@ -785,7 +785,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             ends.join(", ")
         ));
     }
-    let settling = crate::report::settling_joints(m);
+    let settling = crate::facts::settling_joints(m);
     if !settling.is_empty() {
         notes.push(format!(
             "settling joints are not written: OpenSim's static optimisation holds every coordinate at the motion's angle, so there the muscles hold a joint that manus lets settle on a stop within its reach: {}",

@@ -3,6 +3,33 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use crate::common_error::CommonError;
+
+/// The marker file every result folder carries, so that a later run knows it may replace it.
+pub const MARKER: &str = ".manus-results";
+
+/// A result set that cannot be put in place: the folder named may not be replaced, or a file
+/// cannot be written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SetError {
+    #[error(transparent)]
+    Refused(#[from] CommonError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+}
+
+impl SetError {
+    /// A folder that may not be replaced is the input's fault; a write that fails, the
+    /// machine's.
+    pub fn kind(&self) -> crate::common_error::ErrorKind {
+        match self {
+            SetError::Refused(e) => e.kind(),
+            SetError::Write(_) => crate::common_error::ErrorKind::Io,
+        }
+    }
+}
+
 /// A file that could not be written.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot write {}: {source}", path.display())]
@@ -107,27 +134,32 @@ pub fn clean_debris(out: &Path) -> Result<Vec<String>, WriteError> {
 /// or is a manus result set (it has the marker file, or - written before the marker -
 /// `summary.json` or `report.md`). Anything else is refused, so that `--out` never deletes a
 /// folder of someone's own files.
-pub fn check_replaceable(out: &Path) -> Result<(), crate::Error> {
+pub fn check_replaceable(out: &Path) -> Result<(), CommonError> {
     if !out.exists() {
         return Ok(());
     }
     if !out.is_dir() {
-        return Err(crate::Error::invalid_value(
+        return Err(CommonError::invalid_value(
             "--out",
             format!("{} is a file, not a folder", out.display()),
         ));
     }
-    let mut entries = std::fs::read_dir(out).map_err(io_error(out))?.peekable();
+    let mut entries = std::fs::read_dir(out)
+        .map_err(|source| CommonError::Read {
+            path: out.to_path_buf(),
+            source,
+        })?
+        .peekable();
     if entries.peek().is_none() {
         return Ok(());
     }
-    let ours = [crate::sink::MARKER, "summary.json", "report.md"]
+    let ours = [MARKER, "summary.json", "report.md"]
         .iter()
         .any(|m| out.join(m).exists());
     if ours {
         Ok(())
     } else {
-        Err(crate::Error::invalid_value(
+        Err(CommonError::invalid_value(
             "--out",
             format!(
                 "{} has files that are not a manus result set; a run replaces its whole folder, so name a new or empty one",
@@ -178,7 +210,7 @@ pub fn put_in_place(tmp: &Path, out: &Path) -> Result<(), WriteError> {
 pub fn write_set(
     out: &Path,
     files: &[(String, Vec<u8>)],
-) -> Result<(Vec<PathBuf>, Vec<String>), crate::Error> {
+) -> Result<(Vec<PathBuf>, Vec<String>), SetError> {
     write_set_with(out, files, &mut |path, bytes| std::fs::write(path, bytes))
 }
 
@@ -187,7 +219,7 @@ pub fn write_set_with(
     out: &Path,
     files: &[(String, Vec<u8>)],
     write: &mut dyn FnMut(&Path, &[u8]) -> std::io::Result<()>,
-) -> Result<(Vec<PathBuf>, Vec<String>), crate::Error> {
+) -> Result<(Vec<PathBuf>, Vec<String>), SetError> {
     let notes = clean_debris(out)?;
     check_replaceable(out)?;
     let tmp = temporary_dir(out)?;
@@ -204,8 +236,7 @@ pub fn write_set_with(
             })?;
             written.push(out.join(name));
         }
-        std::fs::write(tmp.join(crate::sink::MARKER), b"manus result set\n")
-            .map_err(io_error(&tmp))?;
+        std::fs::write(tmp.join(MARKER), b"manus result set\n").map_err(io_error(&tmp))?;
         put_in_place(&tmp, out)?;
         Ok(written)
     })();
@@ -262,10 +293,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&root);
         let out = root.join("results");
         write_set(&out, &set(&["a.sto", "summary.json", "sub/b.sto"])).unwrap();
-        assert_eq!(
-            listing(&out),
-            [crate::sink::MARKER, "a.sto", "sub", "summary.json"]
-        );
+        assert_eq!(listing(&out), [MARKER, "a.sto", "sub", "summary.json"]);
         // A writer that fails after 40 bytes: the old set stays whole, no debris.
         let mut budget = 40usize;
         let mut failing = |path: &Path, bytes: &[u8]| -> std::io::Result<()> {
@@ -280,27 +308,18 @@ mod tests {
             write_set_with(&out, &set(&["c.sto", "d.sto", "e.sto"]), &mut failing).unwrap_err();
         assert_eq!(err.kind(), crate::ErrorKind::Io);
         assert!(err.to_string().contains("disk full (injected)"), "{err}");
-        assert_eq!(
-            listing(&out),
-            [crate::sink::MARKER, "a.sto", "sub", "summary.json"]
-        );
+        assert_eq!(listing(&out), [MARKER, "a.sto", "sub", "summary.json"]);
         assert_eq!(listing(&root), ["results"]);
         // Debris of a run killed before its renames is removed and said so; a set moved aside
         // by a run killed between them is put back.
         std::fs::create_dir_all(root.join(".results.manus-tmp-1-2")).unwrap();
         let (_, notes) = write_set(&out, &set(&["f.sto", "summary.json"])).unwrap();
         assert!(notes.iter().any(|n| n.contains("removed")), "{notes:?}");
-        assert_eq!(
-            listing(&out),
-            [crate::sink::MARKER, "f.sto", "summary.json"]
-        );
+        assert_eq!(listing(&out), [MARKER, "f.sto", "summary.json"]);
         std::fs::rename(&out, root.join(".results.manus-old-7")).unwrap();
         let notes = clean_debris(&out).unwrap();
         assert!(notes[0].contains("put back"), "{notes:?}");
-        assert_eq!(
-            listing(&out),
-            [crate::sink::MARKER, "f.sto", "summary.json"]
-        );
+        assert_eq!(listing(&out), [MARKER, "f.sto", "summary.json"]);
         // A folder of other files is never replaced.
         let mine = root.join("mine");
         std::fs::create_dir_all(&mine).unwrap();

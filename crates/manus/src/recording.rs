@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
+use crate::common_error::{io_kind, read_text, CommonError, ErrorKind};
 use crate::emg::process::{self, ChannelMap, Recording};
-use crate::error::{read_text, Error};
 use crate::sto::StoTable;
 
 /// A recording and, when the file has a `label` column, one class label per sample.
@@ -31,6 +31,23 @@ pub enum RecordingError {
     /// The content is not a recording manus reads, and why.
     #[error("{reason}")]
     Invalid { reason: String },
+    /// A processing setting that cannot be used (the rate asked for).
+    #[error(transparent)]
+    Common(#[from] CommonError),
+    /// The signal processing failed (a filter the sample rate cannot carry, a column missing).
+    #[error(transparent)]
+    Emg(#[from] crate::emg::process::EmgError),
+}
+
+impl RecordingError {
+    /// Whether this is the input's fault or the machine's (a file that cannot be read).
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            RecordingError::Io { source, .. } => io_kind(source),
+            RecordingError::Common(e) => e.kind(),
+            _ => ErrorKind::Input,
+        }
+    }
 }
 
 /// Reads a `.csv` or `.sto`/`.mot` recording.
@@ -170,11 +187,8 @@ fn parse_csv(text: &str) -> Result<EmgFile, String> {
 
 /// Reads a RON channel map (`manus_emg::process::ChannelMap`: which column is which muscle, how
 /// to normalise and process it).
-pub fn read_channel_map(path: &Path) -> Result<ChannelMap, Error> {
-    ChannelMap::from_ron(&read_text(path)?).map_err(|e| Error::InvalidFile {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })
+pub fn read_channel_map(path: &Path) -> Result<ChannelMap, CommonError> {
+    ChannelMap::from_ron(&read_text(path)?).map_err(|e| CommonError::invalid_file(path, e))
 }
 
 /// Activations from a recording, as `manus emg process` writes them.
@@ -194,12 +208,13 @@ pub fn activations(
     map: &ChannelMap,
     rate: f64,
     name: &str,
-) -> Result<EmgActivations, Error> {
+) -> Result<EmgActivations, RecordingError> {
     if !(rate.is_finite() && rate > 0.0) {
-        return Err(Error::invalid_value(
+        return Err(CommonError::invalid_value(
             "--rate",
             format!("{rate} is not a positive frequency"),
-        ));
+        )
+        .into());
     }
     let processed = process::process(&file.recording, map)?;
     let time = &file.recording.time;
@@ -208,7 +223,7 @@ pub fn activations(
         (Some(a), Some(b)) => (a + delay, b + delay),
         _ => {
             let reason = "the recording has no samples".to_string();
-            return Err(RecordingError::Invalid { reason }.into());
+            return Err(RecordingError::Invalid { reason });
         }
     };
     let n = ((end - start) * rate).floor() as usize + 1;

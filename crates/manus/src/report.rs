@@ -3,6 +3,7 @@
 use std::fmt::Write;
 
 use crate::anatomy::Model;
+use crate::facts::{band_joints, directions, settling_joints, stop_condition};
 
 /// One line: the model's name and its counts.
 pub fn model_summary(model: &Model) -> String {
@@ -324,40 +325,6 @@ fn angles(a: &std::collections::BTreeMap<String, f64>) -> String {
         .join(" ")
 }
 
-/// Each joint of `model` that may settle on a stop (`JointSpec::settle`), as "name within X
-/// deg" (model info and the OpenSim export's note).
-pub(crate) fn settling_joints(model: &Model) -> Vec<String> {
-    model
-        .joint_settle()
-        .iter()
-        .zip(model.joint_name())
-        .filter_map(|(w, name)| w.map(|w| format!("{name} within {:.1} deg", w.to_degrees())))
-        .collect()
-}
-
-/// A stop's `when` in words ("while mcp2_flexion >= 70.0 deg"), if it has one.
-pub(crate) fn stop_condition(model: &Model, stop: &crate::anatomy::Stop) -> Option<String> {
-    stop.when.map(|(k, at_least)| {
-        format!(
-            "while {} >= {:.1} deg",
-            model.joint_name()[k.index()],
-            at_least.to_degrees()
-        )
-    })
-}
-
-/// What positive and negative angles of a DoF mean, from its name (docs/conventions.md; the
-/// thumb's MP and IP flex with negative angles in MyoArm).
-pub(crate) fn directions(dof: &str) -> (&'static str, &'static str) {
-    match dof {
-        "mp_flexion" | "ip_flexion" => ("extension", "flexion"),
-        "deviation" => ("radial dev.", "ulnar dev."),
-        "pro_sup" => ("pronation", "supination"),
-        d if d.contains("flexion") => ("flexion", "extension"),
-        _ => ("positive", "negative"),
-    }
-}
-
 /// Published maximal voluntary isometric moments [N m] to set beside a model's capacity:
 /// (DoF, direction sign, value), all from [`PUBLISHED_SOURCE`].
 const PUBLISHED: [(&str, f64, f64); 4] = [
@@ -385,7 +352,7 @@ pub fn muscle_paths(
             .find(|m| m.name == name)
             .ok_or_else(|| {
                 let known: Vec<&str> = spec.muscles.iter().map(|m| m.name.as_str()).collect();
-                crate::Error::UnknownName {
+                crate::common_error::CommonError::UnknownName {
                     what: "muscle",
                     name: name.to_string(),
                     known_as: "the model's muscles are",
@@ -755,17 +722,6 @@ pub fn transfer_presets_text() -> String {
         }
     }
     s
-}
-
-/// A passive band's joints and ratios, as `model info` and the OpenSim export's notes name them
-/// ("md2_flexion x +1.0000, pm2_flexion x -0.6667").
-pub(crate) fn band_joints(model: &Model, band: &crate::anatomy::PassiveBand) -> String {
-    let joints: Vec<String> = band
-        .joints
-        .iter()
-        .map(|&(j, r)| format!("{} x {r:+.4}", model.joint_name()[j]))
-        .collect();
-    joints.join(", ")
 }
 
 #[cfg(test)]

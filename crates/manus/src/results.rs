@@ -5,15 +5,14 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
-use std::time::Duration;
 
 use crate::anatomy::Model;
+use crate::common_error::{CommonError, ErrorKind};
 use crate::diagnosis::ReserveDiagnosis;
 use crate::output::WriteError;
 use crate::plot::PlotError;
-use crate::simulate::{SimConfig, Trial};
-use crate::sink::{Finished, ResultSink, RunStats};
+use crate::simulate::SimConfig;
+use crate::stats::{RunStats, TIMING_SAMPLE};
 
 /// Result files as (name, bytes), in the order they are written.
 pub type Files = Vec<(String, Vec<u8>)>;
@@ -51,51 +50,24 @@ pub enum ResultError {
     Write(#[from] WriteError),
     #[error("no muscle named `{0}` to plot; the model's muscles are: {1}")]
     UnknownMuscle(String, String),
+    /// A folder that may not be replaced, a frame that does not fit the run.
+    #[error(transparent)]
+    Common(#[from] CommonError),
+    /// A frame's posture the 3D page cannot draw.
+    #[error(transparent)]
+    Posture(#[from] crate::kinematics::PostureError),
 }
 
-/// Median and 99th percentile of `durations` [us].
-pub fn median_p99(durations: impl Iterator<Item = Duration>) -> (f64, f64) {
-    let mut v: Vec<f64> = durations.map(|d| d.as_secs_f64() * 1e6).collect();
-    if v.is_empty() {
-        return (0.0, 0.0);
+impl ResultError {
+    /// Whether this is the input's fault (a muscle that is not there, a folder that is not a
+    /// result set) or the machine's (a file that cannot be written).
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            ResultError::Plot(_) | ResultError::Write(_) => ErrorKind::Io,
+            ResultError::Common(e) => e.kind(),
+            ResultError::UnknownMuscle(..) | ResultError::Posture(_) => ErrorKind::Input,
+        }
     }
-    v.sort_by(f64::total_cmp);
-    (v[v.len() / 2], v[((v.len() * 99) / 100).min(v.len() - 1)])
-}
-
-/// The files of `trial` as (file name, bytes) and the diagnosis of its frames that fell short
-/// (at most [`crate::simulate::MAX_DIAGNOSED_FRAMES`], evenly spaced): exactly what [`write_simulation`] writes,
-/// made in memory by the same [`ResultSink`].
-pub fn result_files(
-    model: &Model,
-    config: &SimConfig,
-    trial: &Trial,
-    options: &ResultOptions,
-) -> Result<(Files, Vec<ReserveDiagnosis>), crate::Error> {
-    let mut sink = ResultSink::in_memory(model, config, options, &trial.name, trial.frames.len())?;
-    for f in &trial.frames {
-        sink.push(f)?;
-    }
-    let done = sink.finish()?;
-    Ok((done.files, done.diagnoses))
-}
-
-/// What `manus simulate` writes for a trial held in memory: every result file into folder
-/// `out`, replacing an earlier result set there only once the new one is complete. Returns
-/// the sink's account (files written, diagnoses, statistics, what was cleaned up).
-pub fn write_simulation(
-    out: &Path,
-    model: &Model,
-    config: &SimConfig,
-    trial: &Trial,
-    options: &ResultOptions,
-) -> Result<Finished, crate::Error> {
-    let mut sink =
-        ResultSink::to_dir(out, model, config, options, &trial.name, trial.frames.len())?;
-    for f in &trial.frames {
-        sink.push(f)?;
-    }
-    sink.finish()
 }
 
 /// One line per frame that used reserves (or was infeasible without them): the gap to what the
@@ -259,8 +231,8 @@ pub(crate) fn summary_json(
     if stats.reserve_runs_unlisted > 0 {
         value["reserve_frame_runs_unlisted"] = serde_json::json!(stats.reserve_runs_unlisted);
     }
-    if stats.frames > crate::sink::TIMING_SAMPLE {
-        value["latency"]["sampled_frames"] = serde_json::json!(crate::sink::TIMING_SAMPLE);
+    if stats.frames > TIMING_SAMPLE {
+        value["latency"]["sampled_frames"] = serde_json::json!(TIMING_SAMPLE);
     }
     let mut text = serde_json::to_string_pretty(&value).unwrap_or_default();
     text.push('\n');

@@ -24,11 +24,14 @@ use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::anatomy::Model;
+use crate::common_error::{read_text, CommonError};
 use crate::kinematics::dynamics::DynamicsError;
 use crate::kinematics::{
     forward, inverse_dynamics, muscle_paths, passive_torques, DynamicsData, ExternalLoad,
     KinematicsData, PostureError,
 };
+use crate::loads::Loads;
+use crate::motions::{FrameSource, MotionLoadError};
 use crate::trajectory::Trajectory;
 
 pub use manus_optim::SolverKind;
@@ -119,13 +122,8 @@ impl Default for SimConfig {
 
 impl SimConfig {
     /// Reads a RON config file ([`SimConfig::from_ron`]).
-    pub fn read(path: &std::path::Path) -> Result<SimConfig, crate::Error> {
-        SimConfig::from_ron(&crate::error::read_text(path)?).map_err(|e| {
-            crate::Error::InvalidFile {
-                path: path.to_path_buf(),
-                reason: e.to_string(),
-            }
-        })
+    pub fn read(path: &std::path::Path) -> Result<SimConfig, CommonError> {
+        SimConfig::from_ron(&read_text(path)?).map_err(|e| CommonError::invalid_file(path, e))
     }
 
     /// Parses a RON configuration; missing fields take their defaults.
@@ -714,6 +712,33 @@ impl Simulator {
         out.torque_residual = s.torque_residual;
     }
 
+    /// Simulates every remaining frame of `source` (each frame's own loads, plus `loads` by the
+    /// frame's time), handing each computed frame to `each` in order; returns how many. `E`
+    /// is the caller's error, which the source's and the simulator's go into.
+    pub fn run_source<E>(
+        &mut self,
+        source: &mut FrameSource<'_>,
+        loads: Option<&Loads>,
+        mut each: impl FnMut(&Frame) -> Result<(), E>,
+    ) -> Result<usize, E>
+    where
+        E: From<MotionLoadError> + From<SimError>,
+    {
+        let mut frame_loads = Vec::new();
+        let mut done = 0;
+        while let Some(frame) = source.next_frame() {
+            let frame = frame?;
+            frame_loads.clear();
+            frame_loads.extend_from_slice(frame.loads);
+            if let Some(l) = loads {
+                l.at(frame.time, &mut frame_loads);
+            }
+            each(self.step(frame.time, frame.q, frame.qd, frame.qdd, &frame_loads)?)?;
+            done += 1;
+        }
+        Ok(done)
+    }
+
     /// Simulates every frame of `t` from a cold start.
     pub fn run(&mut self, t: &Trajectory) -> Result<Trial, SimError> {
         self.run_with_progress(t, &mut |_, _| {})
@@ -873,6 +898,53 @@ fn fill_bounds(
             }
         }
     }
+}
+
+/// Joint torques of every frame of `t` by inverse dynamics alone (no muscles) under `gravity`
+/// [m/s^2], with the movement's external loads [frame][dof] (N m): the simulator's first
+/// stage, for `manus torques`.
+pub fn joint_torques(
+    model: &Model,
+    t: &Trajectory,
+    gravity: &Vector3<f64>,
+) -> Result<Vec<Vec<f64>>, SimError> {
+    if !gravity.iter().all(|x| x.is_finite()) {
+        return Err(ConfigError::Invalid {
+            setting: "gravity",
+            reason: format!(
+                "{:?} must be three finite numbers [m/s^2]",
+                gravity.as_slice()
+            ),
+        }
+        .into());
+    }
+    let mut kin = KinematicsData::new(model);
+    let mut dy = DynamicsData::new(model);
+    let mut out = Vec::with_capacity(t.n_frames());
+    for f in 0..t.n_frames() {
+        let (frame, time) = (f, t.time[f]);
+        forward(model, &mut kin, &t.q[f]).map_err(|source| SimError::Posture {
+            frame,
+            time,
+            source,
+        })?;
+        inverse_dynamics(
+            model,
+            &kin,
+            &mut dy,
+            &t.qd[f],
+            &t.qdd[f],
+            gravity,
+            &t.loads[f],
+        )
+        .map_err(|source| SimError::Dynamics {
+            frame,
+            time,
+            source,
+        })?;
+        out.push(dy.torque().to_vec());
+    }
+    Ok(out)
 }
 
 /// Simulates several movements in parallel (rayon), each with its own [`Simulator`]; the

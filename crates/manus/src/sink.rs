@@ -24,169 +24,20 @@ use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 use crate::anatomy::Model;
+use crate::common_error::CommonError;
 use crate::diagnosis::{ReserveDiagnosis, MAX_DIAGNOSED_FRAMES};
-use crate::error::Error;
 use crate::kinematics::has_passive;
-use crate::output::WriteError;
+use crate::output::{WriteError, MARKER};
 use crate::plot::{self, Dash, Line};
-use crate::results::{
-    median_p99, ResultError, ResultOptions, INDEX_FINGER_DOFS, INDEX_FINGER_MUSCLES,
-};
-use crate::simulate::{Frame, SimConfig};
-use manus_optim::Status;
+use crate::results::{Files, ResultError, ResultOptions, INDEX_FINGER_DOFS, INDEX_FINGER_MUSCLES};
+use crate::simulate::{Frame, SimConfig, Trial};
+use crate::stats::RunStats;
 
-/// Frames whose stage times the latency figures are taken from, at most (a uniform sample of
-/// a longer run, seeded: the same run gives the same sample).
-pub const TIMING_SAMPLE: usize = 100_000;
 /// Plot points kept per series: a run of fewer than 2x this many frames keeps every frame;
 /// a longer one buckets of 2, 4, ... frames (between this many and twice this many buckets).
 pub const PLOT_BUCKETS: usize = 2000;
-/// Runs of frames with reserves listed in `summary.json`, at most (the rest are counted).
-pub const MAX_RESERVE_RUNS: usize = 10_000;
-/// The marker file every result folder carries, so that a later run knows it may replace it.
-pub const MARKER: &str = ".manus-results";
-
-/// Running statistics of a run: what `summary.json` and the terminal summary report.
-#[derive(Debug, Clone, Default)]
-pub struct RunStats {
-    pub frames: usize,
-    pub first_time: f64,
-    pub last_time: f64,
-    pub statuses: BTreeMap<&'static str, usize>,
-    pub frames_with_reserves: usize,
-    /// Frames that needed reserves, as [first, last] runs (the first [`MAX_RESERVE_RUNS`]).
-    pub reserve_runs: Vec<[usize; 2]>,
-    /// Runs beyond [`MAX_RESERVE_RUNS`], not listed.
-    pub reserve_runs_unlisted: usize,
-    /// Frames that fell short (reserves used, or infeasible without them).
-    pub short_frames: usize,
-    pub activation_statuses: BTreeMap<&'static str, usize>,
-    /// Per DoF, the reserve largest in magnitude, with its sign [N m].
-    pub largest_reserve: Vec<f64>,
-    /// Per DoF, the passive moment largest in magnitude, with its sign [N m].
-    pub largest_passive: Vec<f64>,
-    /// Per DoF, the stop reaction largest in magnitude, with its sign [N m].
-    pub largest_stop: Vec<f64>,
-    /// Frames in which some stop carries more than [`manus_optim::RESERVE_THRESHOLD`].
-    pub frames_on_stops: usize,
-    /// Per DoF, the drift from the movement's angle largest in magnitude, with its sign [rad].
-    pub largest_drift: Vec<f64>,
-    /// The frame with the largest reserve: (time, DoF, torque).
-    pub worst_reserve: Option<(f64, usize, f64)>,
-    pub worst_residual: f64,
-    pub iterations: usize,
-    /// Stage times (kinematics, inverse dynamics, static optimisation, activation, total) of
-    /// the sampled frames.
-    timing: Vec<[Duration; 5]>,
-    seen_for_timing: u64,
-    rng: u64,
-}
-
-impl RunStats {
-    fn new(n_dof: usize) -> RunStats {
-        RunStats {
-            largest_reserve: vec![0.0; n_dof],
-            largest_passive: vec![0.0; n_dof],
-            largest_stop: vec![0.0; n_dof],
-            largest_drift: vec![0.0; n_dof],
-            rng: 0x9E37_79B9_7F4A_7C15,
-            ..RunStats::default()
-        }
-    }
-
-    fn push(&mut self, k: usize, f: &Frame) {
-        if self.frames == 0 {
-            self.first_time = f.time;
-        }
-        self.frames += 1;
-        self.last_time = f.time;
-        *self.statuses.entry(f.status.name()).or_default() += 1;
-        if let Status::SolvedWithReserves { dof, torque } = f.status {
-            self.frames_with_reserves += 1;
-            let listed = self.reserve_runs.len();
-            match self.reserve_runs.last_mut() {
-                Some(run) if run[1] + 1 == k => run[1] = k,
-                _ if listed < MAX_RESERVE_RUNS => self.reserve_runs.push([k, k]),
-                _ => self.reserve_runs_unlisted += 1,
-            }
-            if self
-                .worst_reserve
-                .is_none_or(|(_, _, t)| torque.abs() > t.abs())
-            {
-                self.worst_reserve = Some((f.time, dof, torque));
-            }
-        }
-        self.short_frames += usize::from(f.fell_short());
-        for s in &f.activation_status {
-            *self.activation_statuses.entry(s.name()).or_default() += 1;
-        }
-        for (big, r) in self.largest_reserve.iter_mut().zip(&f.reserve) {
-            if r.abs() > big.abs() {
-                *big = *r;
-            }
-        }
-        for (big, p) in self.largest_passive.iter_mut().zip(&f.passive_torque) {
-            if p.abs() > big.abs() {
-                *big = *p;
-            }
-        }
-        let mut on_stop = false;
-        for (big, p) in self.largest_stop.iter_mut().zip(&f.stop_torque) {
-            on_stop |= p.abs() > manus_optim::RESERVE_THRESHOLD;
-            if p.abs() > big.abs() {
-                *big = *p;
-            }
-        }
-        self.frames_on_stops += usize::from(on_stop);
-        for (big, d) in self.largest_drift.iter_mut().zip(&f.drift) {
-            if d.abs() > big.abs() {
-                *big = *d;
-            }
-        }
-        self.worst_residual = self.worst_residual.max(f.torque_residual);
-        self.iterations += f.iterations;
-        // Reservoir sampling (Vitter's algorithm R) with a xorshift generator.
-        let t = &f.times;
-        let times = [
-            t.kinematics,
-            t.inverse_dynamics,
-            t.static_optimisation,
-            t.activation,
-            t.total(),
-        ];
-        self.seen_for_timing += 1;
-        if self.timing.len() < TIMING_SAMPLE {
-            self.timing.push(times);
-        } else {
-            self.rng ^= self.rng << 13;
-            self.rng ^= self.rng >> 7;
-            self.rng ^= self.rng << 17;
-            let slot = self.rng % self.seen_for_timing;
-            if (slot as usize) < TIMING_SAMPLE {
-                self.timing[slot as usize] = times;
-            }
-        }
-    }
-
-    /// Median and p99 [us] of stage `k` (0 kinematics, 1 inverse dynamics, 2 static
-    /// optimisation, 3 activation, 4 the whole frame) over the sampled frames.
-    pub fn latency(&self, k: usize) -> (f64, f64) {
-        median_p99(self.timing.iter().map(|t| t[k]))
-    }
-
-    /// The mean time step [s].
-    pub fn dt(&self) -> f64 {
-        if self.frames > 1 {
-            (self.last_time - self.first_time) / (self.frames - 1) as f64
-        } else {
-            0.0
-        }
-    }
-}
-
 /// One file being written.
 #[derive(Debug)]
 enum Out {
@@ -374,7 +225,7 @@ impl<'m> ResultSink<'m> {
         options: &ResultOptions,
         name: &str,
         n_frames: usize,
-    ) -> Result<ResultSink<'m>, Error> {
+    ) -> Result<ResultSink<'m>, ResultError> {
         let notes = crate::output::clean_debris(out)?;
         crate::output::check_replaceable(out)?;
         let tmp = crate::output::temporary_dir(out)?;
@@ -400,7 +251,7 @@ impl<'m> ResultSink<'m> {
         options: &ResultOptions,
         name: &str,
         n_frames: usize,
-    ) -> Result<ResultSink<'m>, Error> {
+    ) -> Result<ResultSink<'m>, ResultError> {
         ResultSink::new(model, config, options, name, n_frames, Store::Memory)
     }
 
@@ -411,7 +262,7 @@ impl<'m> ResultSink<'m> {
         name: &str,
         n_frames: usize,
         store: Store,
-    ) -> Result<ResultSink<'m>, Error> {
+    ) -> Result<ResultSink<'m>, ResultError> {
         let muscles = model.muscle_name();
         let chosen: Vec<String> = if options.muscles.is_empty() {
             INDEX_FINGER_MUSCLES
@@ -535,7 +386,7 @@ impl<'m> ResultSink<'m> {
         Ok(sink)
     }
 
-    fn open(&self, name: &str) -> Result<Out, Error> {
+    fn open(&self, name: &str) -> Result<Out, ResultError> {
         match &self.store {
             Store::Memory => Ok(Out::Memory(Vec::new())),
             Store::Dir { tmp, .. } => {
@@ -549,9 +400,9 @@ impl<'m> ResultSink<'m> {
         }
     }
 
-    fn write(&self, out: &mut Out, name: &str, bytes: &[u8]) -> Result<(), Error> {
+    fn write(&self, out: &mut Out, name: &str, bytes: &[u8]) -> Result<(), ResultError> {
         out.writer().write_all(bytes).map_err(|source| {
-            Error::from(WriteError {
+            ResultError::from(WriteError {
                 path: self.path_of(name),
                 source,
             })
@@ -582,16 +433,17 @@ impl<'m> ResultSink<'m> {
     }
 
     /// Takes the next frame.
-    pub fn push(&mut self, f: &Frame) -> Result<(), Error> {
+    pub fn push(&mut self, f: &Frame) -> Result<(), ResultError> {
         let k = self.stats.frames;
         if k >= self.declared {
-            return Err(Error::invalid_value(
+            return Err(CommonError::invalid_value(
                 "frames",
                 format!(
                     "more frames than the {} the sink was opened for",
                     self.declared
                 ),
-            ));
+            )
+            .into());
         }
         if let Some(v) = &mut self.view {
             v.push(f.into())?;
@@ -647,15 +499,16 @@ impl<'m> ResultSink<'m> {
 
     /// Diagnoses the kept reserve frames, writes the summary, the diagnosis and the plots, and
     /// (a folder sink) puts the folder in place.
-    pub fn finish(mut self) -> Result<Finished, Error> {
+    pub fn finish(mut self) -> Result<Finished, ResultError> {
         if self.stats.frames != self.declared {
-            return Err(Error::invalid_value(
+            return Err(CommonError::invalid_value(
                 "frames",
                 format!(
                     "{} frames pushed, {} declared",
                     self.stats.frames, self.declared
                 ),
-            ));
+            )
+            .into());
         }
         let kept: Vec<(usize, &Frame)> = self.sample.kept.iter().map(|(_, k, f)| (*k, f)).collect();
         let diagnoses = crate::diagnosis::diagnose_frames(&kept);
@@ -749,7 +602,10 @@ impl<'m> ResultSink<'m> {
         })
     }
 
-    fn plots(&self, diagnoses: &[ReserveDiagnosis]) -> Result<Vec<(&'static str, String)>, Error> {
+    fn plots(
+        &self,
+        diagnoses: &[ReserveDiagnosis],
+    ) -> Result<Vec<(&'static str, String)>, ResultError> {
         let (model, name) = (self.model, &self.name);
         let dofs = model.joint_name();
         let muscles = model.muscle_name();
@@ -912,6 +768,41 @@ impl Drop for ResultSink<'_> {
     }
 }
 
+/// The files of `trial` as (file name, bytes) and the diagnosis of its frames that fell short
+/// (at most [`crate::simulate::MAX_DIAGNOSED_FRAMES`], evenly spaced): exactly what [`write_simulation`] writes,
+/// made in memory by the same [`ResultSink`].
+pub fn result_files(
+    model: &Model,
+    config: &SimConfig,
+    trial: &Trial,
+    options: &ResultOptions,
+) -> Result<(Files, Vec<ReserveDiagnosis>), ResultError> {
+    let mut sink = ResultSink::in_memory(model, config, options, &trial.name, trial.frames.len())?;
+    for f in &trial.frames {
+        sink.push(f)?;
+    }
+    let done = sink.finish()?;
+    Ok((done.files, done.diagnoses))
+}
+
+/// What `manus simulate` writes for a trial held in memory: every result file into folder
+/// `out`, replacing an earlier result set there only once the new one is complete. Returns
+/// the sink's account (files written, diagnoses, statistics, what was cleaned up).
+pub fn write_simulation(
+    out: &Path,
+    model: &Model,
+    config: &SimConfig,
+    trial: &Trial,
+    options: &ResultOptions,
+) -> Result<Finished, ResultError> {
+    let mut sink =
+        ResultSink::to_dir(out, model, config, options, &trial.name, trial.frames.len())?;
+    for f in &trial.frames {
+        sink.push(f)?;
+    }
+    sink.finish()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -960,7 +851,7 @@ mod tests {
         )
         .unwrap();
         let mut f = Frame::new(m, n, p);
-        f.status = Status::SolvedWithReserves {
+        f.status = manus_optim::Status::SolvedWithReserves {
             dof: 0,
             torque: 1.0,
         };

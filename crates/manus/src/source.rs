@@ -6,9 +6,40 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::anatomy::mjcf::{import_file, MjcfOptions};
-use crate::anatomy::{self, AnatomySpec, Model};
-use crate::error::Error;
+use crate::anatomy::mjcf::{import_file, MjcfError, MjcfOptions};
+use crate::anatomy::osim::OsimImportError;
+use crate::anatomy::{self, AnatomySpec, LoadError, Model, ModelError};
+use crate::common_error::{io_kind, ErrorKind};
+
+/// A model that cannot be loaded: its file, its import, its compilation, or its name.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ModelLoadError {
+    #[error(transparent)]
+    Model(#[from] LoadError),
+    #[error(transparent)]
+    Mjcf(#[from] MjcfError),
+    #[error(transparent)]
+    OsimImport(#[from] OsimImportError),
+    /// A spec that does not compile (an import's, or one an operation produced).
+    #[error("{origin}: the model is invalid: {source}")]
+    InvalidModel { origin: String, source: ModelError },
+    #[error("no built-in model named `{name}`; the built-in models are: {known}")]
+    UnknownModel { name: String, known: String },
+}
+
+impl ModelLoadError {
+    /// Whether this is the input's fault (the file's content, the name) or the machine's (a
+    /// file that cannot be read).
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            ModelLoadError::Model(LoadError::Io { source, .. })
+            | ModelLoadError::Mjcf(MjcfError::Io { source, .. })
+            | ModelLoadError::OsimImport(OsimImportError::Io { source, .. }) => io_kind(source),
+            _ => ErrorKind::Input,
+        }
+    }
+}
 
 /// A model to load.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -62,7 +93,7 @@ impl ModelSource {
     }
 
     /// Loads and compiles the model.
-    pub fn load(&self) -> Result<LoadedModel, Error> {
+    pub fn load(&self) -> Result<LoadedModel, ModelLoadError> {
         let (spec, model, origin, warnings) = match self {
             ModelSource::Default => (
                 anatomy::default_spec(),
@@ -71,18 +102,20 @@ impl ModelSource {
                 Vec::new(),
             ),
             ModelSource::Builtin(name) => {
-                let spec = anatomy::builtin_spec(name).ok_or_else(|| Error::UnknownModel {
-                    name: name.clone(),
-                    known: anatomy::BUILTIN_MODELS
-                        .iter()
-                        .map(|(n, _, _)| *n)
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                })?;
-                let model = anatomy::compile(&spec).map_err(|source| Error::InvalidModel {
-                    origin: format!("built-in model {name}"),
-                    source,
-                })?;
+                let spec =
+                    anatomy::builtin_spec(name).ok_or_else(|| ModelLoadError::UnknownModel {
+                        name: name.clone(),
+                        known: anatomy::BUILTIN_MODELS
+                            .iter()
+                            .map(|(n, _, _)| *n)
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    })?;
+                let model =
+                    anatomy::compile(&spec).map_err(|source| ModelLoadError::InvalidModel {
+                        origin: format!("built-in model {name}"),
+                        source,
+                    })?;
                 let origin = format!("built-in model {name} (fixtures/models/{name}.ron)");
                 (spec, model, origin, Vec::new())
             }
@@ -133,8 +166,8 @@ fn imported(
     spec: AnatomySpec,
     origin: String,
     warnings: Vec<String>,
-) -> Result<(AnatomySpec, Model, String, Vec<String>), Error> {
-    let model = anatomy::compile(&spec).map_err(|source| Error::InvalidModel {
+) -> Result<(AnatomySpec, Model, String, Vec<String>), ModelLoadError> {
+    let model = anatomy::compile(&spec).map_err(|source| ModelLoadError::InvalidModel {
         origin: origin.clone(),
         source,
     })?;
@@ -144,7 +177,6 @@ fn imported(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::error::ErrorKind;
 
     #[test]
     fn every_builtin_loads_by_name_and_an_unknown_name_lists_them() {

@@ -14,12 +14,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::anatomy::surgery::{self, Operation, SurgeryError, Tension};
 use crate::anatomy::{compile, AnatomySpec, Model};
+use crate::common_error::CommonError;
 use crate::diagnosis::ReserveDiagnosis;
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
 use crate::muscle::MuscleConstants;
 use crate::plot::{styled_time_series_svg, Dash, PlotError, Styled};
-use crate::results::{cause_counts_text, result_files, ResultError, ResultOptions};
+use crate::results::{cause_counts_text, ResultError, ResultOptions};
 use crate::simulate::{SimConfig, SimError, Simulator, Trial};
+use crate::sink::result_files;
 use crate::trajectory::Trajectory;
 
 /// (name, RON text) of the built-in procedures.
@@ -147,11 +149,11 @@ impl Procedure {
 pub fn choose(
     preset: Option<&str>,
     custom: Option<CustomTransfer>,
-) -> Result<Procedure, crate::Error> {
+) -> Result<Procedure, CommonError> {
     match (preset, custom) {
         (Some(name), None) => preset_named(name),
         (None, Some(c)) => Ok(Procedure::custom(c)),
-        _ => Err(crate::Error::invalid_value(
+        _ => Err(CommonError::invalid_value(
             "transfer",
             "say which transfer: a preset (see `manus transfer --list`), or a donor and a recipient",
         )),
@@ -159,8 +161,8 @@ pub fn choose(
 }
 
 /// A built-in procedure by name, or an error listing the built-in ones.
-pub fn preset_named(name: &str) -> Result<Procedure, crate::Error> {
-    preset(name).ok_or_else(|| crate::Error::UnknownName {
+pub fn preset_named(name: &str) -> Result<Procedure, CommonError> {
+    preset(name).ok_or_else(|| CommonError::UnknownName {
         what: "procedure",
         name: name.to_string(),
         known_as: "the built-in ones are",
@@ -397,7 +399,7 @@ pub fn study_files(
     arms: &[Arm],
     config: &SimConfig,
     model_origin: &str,
-) -> Result<Vec<(String, Vec<u8>)>, crate::Error> {
+) -> Result<Vec<(String, Vec<u8>)>, StudyError> {
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let transfers = procedure.transfers();
     let mut focus: Vec<String> = Vec::new();
@@ -721,7 +723,7 @@ fn report(
     );
     for j in 0..original.n_dof() {
         let name = &original.joint_name()[j];
-        let (pos, neg) = crate::report::directions(name);
+        let (pos, neg) = crate::facts::directions(name);
         for (dir, pick) in [(pos, 0usize), (neg, 1usize)] {
             let v: Vec<f64> = cap
                 .iter()

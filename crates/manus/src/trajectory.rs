@@ -544,39 +544,6 @@ impl<'m> TableFrames<'m> {
     }
 }
 
-/// Joint torques of every frame of `t` by inverse dynamics alone (no muscles) under `gravity`
-/// [m/s^2], with the movement's external loads [frame][dof] (N m).
-pub fn joint_torques(
-    model: &Model,
-    t: &Trajectory,
-    gravity: &nalgebra::Vector3<f64>,
-) -> Result<Vec<Vec<f64>>, crate::Error> {
-    use crate::kinematics::{forward, inverse_dynamics, DynamicsData, KinematicsData};
-    if !gravity.iter().all(|x| x.is_finite()) {
-        return Err(crate::Error::invalid_value(
-            "gravity",
-            "must be three finite numbers [m/s^2]",
-        ));
-    }
-    let mut kin = KinematicsData::new(model);
-    let mut dy = DynamicsData::new(model);
-    let mut out = Vec::with_capacity(t.n_frames());
-    for f in 0..t.n_frames() {
-        forward(model, &mut kin, &t.q[f])?;
-        inverse_dynamics(
-            model,
-            &kin,
-            &mut dy,
-            &t.qd[f],
-            &t.qdd[f],
-            gravity,
-            &t.loads[f],
-        )?;
-        out.push(dy.torque().to_vec());
-    }
-    Ok(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -25,6 +25,7 @@ use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::anatomy::{BranchId, Model, PathNode, Shape, SiteId, SurfaceId};
+use crate::common_error::CommonError;
 use crate::kinematics::wrap::{wrap_segment, WrapShape};
 use crate::kinematics::{forward, muscle_paths, KinematicsData, PostureError};
 use crate::simulate::Frame;
@@ -954,80 +955,6 @@ pub fn frame_json(
     s
 }
 
-/// `manus view`: the page of `motion` simulated on `model` with `config`, or of the result
-/// folder `results` (checked against the model, and against `motion`'s frame count when both
-/// are given). Returns the page and the warnings of reading the motion.
-pub fn build(
-    model: &Arc<Model>,
-    motion: Option<&str>,
-    options: crate::motions::TableOptions,
-    results: Option<&Path>,
-    config: crate::simulate::SimConfig,
-) -> Result<(String, Vec<String>), crate::Error> {
-    let mut warnings = Vec::new();
-    let mut source = match motion {
-        Some(m) => {
-            let s = crate::motions::open(m, model, options)?;
-            warnings.extend(s.warnings().iter().cloned());
-            Some(s)
-        }
-        None => None,
-    };
-    let (name, rec) = match (results, source.as_mut()) {
-        (Some(dir), source) => {
-            let name = match &source {
-                Some(s) => s.name().to_string(),
-                None => dir
-                    .file_name()
-                    .map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into()),
-            };
-            let expect = source.map(|s| s.len());
-            let rec = from_results(dir, Arc::clone(model), &name, expect)?;
-            (name, rec)
-        }
-        (None, Some(source)) => {
-            let name = source.name().to_string();
-            let mut rec = Recorder::new(Arc::clone(model), &name, source.len());
-            let mut sim = crate::simulate::Simulator::new(Arc::clone(model), config)?;
-            source.simulate(&mut sim, None, |f| Ok(rec.push(f.into())?))?;
-            (name, rec)
-        }
-        (None, None) => {
-            return Err(crate::Error::invalid_value(
-                "--motion",
-                "give --motion NAME|FILE (simulated here) or --results DIR (a result folder of `manus simulate`)",
-            ))
-        }
-    };
-    let title = format!("manus: {name} on {}", model.name());
-    Ok((page(&title, &[rec]), warnings))
-}
-
-/// The page of a tendon-transfer study: the original, lesioned and transferred hands side by
-/// side, in step.
-pub fn transfer_page(
-    procedure: &str,
-    arms: &[crate::surgery::Arm],
-) -> Result<String, crate::Error> {
-    let mut hands = Vec::new();
-    for arm in arms {
-        let mut rec = Recorder::new(
-            Arc::new(arm.model.clone()),
-            arm.which,
-            arm.trial.frames.len(),
-        );
-        for f in &arm.trial.frames {
-            rec.push(f.into())?;
-        }
-        hands.push(rec);
-    }
-    let name = arms.first().map_or("", |a| a.trial.name.as_str());
-    Ok(page(
-        &format!("manus transfer: {procedure} ({name})"),
-        &hands,
-    ))
-}
-
 /// The tables of a result folder the page reads, and whether each holds a value per muscle
 /// (else per DoF). `passive_torques.sto`, `stop_torques.sto` and `settle_drift.sto` are
 /// optional (result sets of a model without passive moments, stops or settling joints, or from
@@ -1060,25 +987,25 @@ pub fn from_results(
     model: Arc<Model>,
     label: &str,
     expect_frames: Option<usize>,
-) -> Result<Recorder, crate::Error> {
+) -> Result<Recorder, CommonError> {
     use crate::sto::TableRows;
-    let bad = |file: &str, reason: String| crate::Error::InvalidFile {
+    let bad = |file: &str, reason: String| CommonError::InvalidFile {
         path: dir.join(file),
         reason,
     };
     let open =
-        |file: &str| -> Result<Option<TableRows<std::io::BufReader<std::fs::File>>>, crate::Error> {
+        |file: &str| -> Result<Option<TableRows<std::io::BufReader<std::fs::File>>>, CommonError> {
             let path = dir.join(file);
             match std::fs::File::open(&path) {
                 Ok(f) => TableRows::sto(std::io::BufReader::new(f))
                     .map(Some)
                     .map_err(|e| bad(file, format!("not a manus result table: {e}"))),
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-                Err(source) => Err(crate::Error::Read { path, source }),
+                Err(source) => Err(CommonError::Read { path, source }),
             }
         };
     if !dir.is_dir() {
-        return Err(crate::Error::invalid_value(
+        return Err(CommonError::invalid_value(
             "--results",
             format!(
                 "{} is not a folder; give the --out folder of `manus simulate`",
@@ -1221,7 +1148,8 @@ pub fn from_results(
             stop: &values[6],
             reserve: &values[7],
             drift: &values[8],
-        })?;
+        })
+        .map_err(|e| bad("kinematics.sto", format!("frame {}: {e}", k + 1)))?;
     }
     for (file, table, _) in tables.iter_mut() {
         if let Some(t) = table {

@@ -839,7 +839,7 @@ fn a_recording_streamed_from_a_file_gives_the_frames_of_the_table_in_memory() {
         .unwrap()
         .run(&t)
         .unwrap();
-    let (files, _) = manus::results::result_files(
+    let (files, _) = manus::sink::result_files(
         &model,
         &Default::default(),
         &trial,

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use manus::motions::{self, TableOptions};
 use manus::simulate::{SimConfig, Simulator};
-use manus::{Error, ErrorKind, ModelSource};
+use manus::{ErrorKind, ModelSource};
 
 fn hand38() -> Arc<manus::anatomy::Model> {
     ModelSource::Default.load().unwrap().model
@@ -16,7 +16,7 @@ fn joint_torques_are_the_simulators_inverse_dynamics() {
     let model = hand38();
     let t = motions::load("pinch", &model, TableOptions::default()).unwrap();
     let g = manus::nalgebra::Vector3::new(0.0, 0.0, -9.81);
-    let tau = manus::trajectory::joint_torques(&model, &t, &g).unwrap();
+    let tau = manus::simulate::joint_torques(&model, &t, &g).unwrap();
     // Without settling: a frame whose DIP settled reports the settled posture's torques.
     let config = SimConfig {
         settle: false,
@@ -30,8 +30,8 @@ fn joint_torques_are_the_simulators_inverse_dynamics() {
         assert_eq!(tau[k], f.torque, "frame {k}");
     }
     let bad = manus::nalgebra::Vector3::new(0.0, f64::NAN, 0.0);
-    let err = manus::trajectory::joint_torques(&model, &t, &bad).unwrap_err();
-    assert_eq!(err.kind(), ErrorKind::Input);
+    let err = manus::simulate::joint_torques(&model, &t, &bad).unwrap_err();
+    assert_eq!(manus::Error::from(err.clone()).kind(), ErrorKind::Input);
     assert!(err.to_string().contains("gravity"), "{err}");
 }
 
@@ -88,7 +88,7 @@ fn a_procedure_is_a_preset_or_a_custom_transfer_never_both() {
     assert_eq!(p.transfers(), vec![("EIP".to_string(), "EPL".to_string())]);
     assert!(matches!(
         choose(Some("eip-to-epl"), Some(custom)),
-        Err(Error::InvalidValue { .. })
+        Err(manus::common_error::CommonError::InvalidValue { .. })
     ));
     assert!(choose(None, None).is_err());
 }

@@ -8,7 +8,8 @@ use manus::anatomy::{default_model, Model};
 use manus::motions::{self, TableOptions};
 use manus::muscle::{InverseStatus, MuscleConstants};
 use manus::optim::Status;
-use manus::results::{result_files, ResultOptions};
+use manus::results::ResultOptions;
+use manus::sink::result_files;
 use manus::simulate::{BoundsMode, SimConfig, Simulator, SolverKind, Trial};
 use manus::sto::StoTable;
 
