@@ -174,7 +174,7 @@ fn config_from(settings: Option<&Bound<'_, PyDict>>) -> PyResult<SimConfig> {
             }
         }
     }
-    c.check().map_err(|e| py_err(e))?;
+    c.check().map_err(py_err)?;
     Ok(c)
 }
 
@@ -190,7 +190,7 @@ impl Model {
     }
 
     fn with_operations(&self, ops: &[manus::anatomy::surgery::Operation]) -> PyResult<Model> {
-        let spec = manus::surgery::operate(&self.loaded.spec, ops).map_err(|e| py_err(e))?;
+        let spec = manus::surgery::operate(&self.loaded.spec, ops).map_err(py_err)?;
         let model = manus::anatomy::compile(&spec).map_err(|source| {
             py_err(manus::source::ModelLoadError::InvalidModel {
                 origin: self.loaded.origin.clone(),
@@ -352,7 +352,7 @@ impl Model {
             }
             items.join(",")
         };
-        let q = manus::posture::parse_assignments(self.rs(), &text).map_err(|e| py_err(e))?;
+        let q = manus::posture::parse_assignments(self.rs(), &text).map_err(py_err)?;
         Ok(q.into_pyarray(py))
     }
 
@@ -378,7 +378,7 @@ impl Model {
         };
         let dofs = match dofs {
             Some(names) => {
-                manus::relaxed::dofs_named(m, &names.join(",")).map_err(|e| py_err(e))?
+                manus::relaxed::dofs_named(m, &names.join(",")).map_err(py_err)?
             }
             None => manus::relaxed::passive_dofs(m),
         };
@@ -389,7 +389,7 @@ impl Model {
             [gravity.0, gravity.1, gravity.2],
             &manus::muscle::MuscleConstants::PAPER,
         )
-        .map_err(|e| py_err(e))?;
+        .map_err(py_err)?;
         let d = PyDict::new(py);
         d.set_item("q", r.q.into_pyarray(py))?;
         d.set_item(
@@ -415,7 +415,7 @@ impl Model {
         let m = self.rs();
         let q = vector(&q, m.n_dof(), "q")?;
         let mut data = KinematicsData::new(m);
-        forward(m, &mut data, &q).map_err(|e| py_err(e))?;
+        forward(m, &mut data, &q).map_err(py_err)?;
         muscle_paths(m, &mut data);
         let r = data.moment_arm();
         let arms = Array2::from_shape_fn((m.n_dof(), m.n_muscles()), |(j, i)| r[(j, i)]);
@@ -547,7 +547,7 @@ fn trajectory_of(
             csv_in_degrees: false,
             clamp,
         };
-        return motions::load(&name, model, options).map_err(|e| py_err(e));
+        return motions::load(&name, model, options).map_err(py_err);
     }
     if let Ok(path) = motion.extract::<PathBuf>() {
         let name = path.to_string_lossy().into_owned();
@@ -555,7 +555,7 @@ fn trajectory_of(
             csv_in_degrees: false,
             clamp,
         };
-        return motions::load(&name, model, options).map_err(|e| py_err(e));
+        return motions::load(&name, model, options).map_err(py_err);
     }
     let q: PyReadonlyArray2<'_, f64> = motion.extract().map_err(|_| {
         value_error("motion: give a built-in name, a file path, or joint angles of shape (frames, n_dof) in radians with dt")
@@ -922,7 +922,7 @@ impl Simulator {
     #[pyo3(signature = (model, config=None))]
     fn new(model: &Model, config: Option<&Bound<'_, PyDict>>) -> PyResult<Simulator> {
         let config = config_from(config)?;
-        let sim = RsSimulator::new(Arc::clone(model.rs()), config).map_err(|e| py_err(e))?;
+        let sim = RsSimulator::new(Arc::clone(model.rs()), config).map_err(py_err)?;
         Ok(Simulator {
             sim,
             n_dof: model.rs().n_dof(),
@@ -959,7 +959,7 @@ impl Simulator {
         let sim = &mut self.sim;
         let frame = py
             .detach(|| sim.step(t, &q, &qd, &qdd, &[]).cloned())
-            .map_err(|e| py_err(e))?;
+            .map_err(py_err)?;
         Ok(Frame { frame })
     }
 
@@ -1129,7 +1129,7 @@ fn run_job(py: Python<'_>, job_json: &str, out: PathBuf) -> PyResult<(String, bo
     }
     let job: manus::job::Job =
         serde_json::from_value(value).map_err(|e| value_error(format!("job: {e}")))?;
-    manus::job::check_names(std::slice::from_ref(&job)).map_err(|e| py_err(e))?;
+    manus::job::check_names(std::slice::from_ref(&job)).map_err(py_err)?;
     let (summary, resumed) = py
         .detach(|| manus::batch::run_job_to(&out, &job))
         .map_err(py_err)?;
