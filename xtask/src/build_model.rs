@@ -772,7 +772,7 @@ fn recalibrate_fdp(spec: &mut AnatomySpec) -> Result<Vec<FdpRow>> {
     let mut data = KinematicsData::new(&model);
     forward(&model, &mut data, &open_posture(&model)).map_err(|e| e.to_string())?;
     muscle_paths(&model, &mut data);
-    let params = manus::muscle_params(&model);
+    let params = manus::sim::muscle_params(&model);
     let constants = manus::muscle::MuscleConstants::PAPER;
     let index = |name: &str| {
         model

@@ -5,7 +5,7 @@
 //! README.md, "The index at the open hold" and "Why EDC is busier closing than opening").
 
 use manus::anatomy::{compile, default_spec, AnatomySpec, Model, MuscleSpec};
-use manus::motions::{self, TableOptions};
+use manus::input::motions::{self, TableOptions};
 
 type Result<T> = std::result::Result<T, String>;
 

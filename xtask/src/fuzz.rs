@@ -271,9 +271,11 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
         // As `manus simulate` uses a motion: compiled, then sampled frame by frame (here the
         // first, middle and last frames: a long motion is long to simulate, not a hang).
         "motion" => outcome(
-            manus::motion::MotionSpec::from_ron(&text())
+            manus::input::motion::MotionSpec::from_ron(&text())
                 .map_err(|e| e.to_string())
-                .and_then(|s| manus::motion::Motion::compile(&s, model).map_err(|e| e.to_string()))
+                .and_then(|s| {
+                    manus::input::motion::Motion::compile(&s, model).map_err(|e| e.to_string())
+                })
                 .map(|m| {
                     let mut sample = m.new_sample();
                     let n = m.n_frames();
@@ -293,10 +295,10 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
                 }),
         ),
         "sto" => outcome(
-            manus::sto::StoTable::parse(&text())
+            manus::input::sto::StoTable::parse(&text())
                 .map_err(|e| e.to_string())
                 .and_then(|t| {
-                    manus::trajectory::Trajectory::from_table(&t, model, false)
+                    manus::input::trajectory::Trajectory::from_table(&t, model, false)
                         .map(|_| ())
                         .map_err(|e| e.to_string())
                 }),
@@ -305,10 +307,10 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
             let path = scratch.join("fuzz.csv");
             let _ = std::fs::write(&path, input);
             outcome((|| {
-                let mut source = manus::motions::open(
+                let mut source = manus::input::motions::open(
                     path.to_str().unwrap_or_default(),
                     model,
-                    manus::motions::TableOptions::default(),
+                    manus::input::motions::TableOptions::default(),
                 )
                 .map_err(|e| e.to_string())?;
                 while let Some(frame) = source.next_frame() {
@@ -322,12 +324,12 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
             })())
         }
         "loads" => outcome(
-            manus::loads::LoadsFile::from_ron(&text())
+            manus::input::loads::LoadsFile::from_ron(&text())
                 .map_err(|e| e.to_string())
                 .and_then(|f| f.resolve(model).map(|_| ()).map_err(|e| e.to_string())),
         ),
         "config" => outcome(
-            manus::simulate::SimConfig::from_ron(&text())
+            manus::sim::simulate::SimConfig::from_ron(&text())
                 .map(|_| ())
                 .map_err(|e| e.to_string()),
         ),
@@ -340,26 +342,26 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
             let path = scratch.join("fuzz.csv");
             let _ = std::fs::write(&path, input);
             outcome((|| {
-                let file = manus::recording::read(&path).map_err(|e| e.to_string())?;
+                let file = manus::input::recording::read(&path).map_err(|e| e.to_string())?;
                 let map = manus::emg::process::ChannelMap::from_ron(CHANNEL_MAP)
                     .map_err(|e| e.to_string())?;
-                manus::recording::activations(&file, &map, 100.0, "fuzz")
+                manus::input::recording::activations(&file, &map, 100.0, "fuzz")
                     .map(|_| ())
                     .map_err(|e| e.to_string())
             })())
         }
         "transfer" => outcome(
-            manus::surgery::Procedure::from_ron(&text())
+            manus::study::surgery::Procedure::from_ron(&text())
                 .map_err(|e| e.to_string())
                 .and_then(|p| {
-                    manus::surgery::models(&anatomy::default_spec(), &p)
+                    manus::study::surgery::models(&anatomy::default_spec(), &p)
                         .map(|_| ())
                         .map_err(|e| e.to_string())
                 }),
         ),
         "stream" => {
-            let config = manus::simulate::SimConfig::default();
-            let mut stream = match manus::stream::Stream::new(model.clone(), config, 100.0) {
+            let config = manus::sim::simulate::SimConfig::default();
+            let mut stream = match manus::sim::stream::Stream::new(model.clone(), config, 100.0) {
                 Ok(s) => s,
                 Err(e) => return outcome(Err(e.to_string())),
             };
@@ -374,7 +376,7 @@ fn run_one(target: &str, input: &[u8], model: &Model, scratch: &Path) -> String 
             last
         }
         "jobs" => outcome(
-            manus::job::JobFile::from_ron(&text())
+            manus::study::job::JobFile::from_ron(&text())
                 .map(|_| ())
                 .map_err(|e| e.to_string()),
         ),

@@ -12,9 +12,9 @@
 use std::path::Path;
 
 use manus::anatomy::PathNode;
+use manus::input::motions::{self, TableOptions};
 use manus::kinematics::wrap::{wrap_segment, WrapShape};
 use manus::kinematics::{forward, muscle_paths, KinematicsData};
-use manus::motions::{self, TableOptions};
 
 /// Whether any wrap of branch `k` is active at the posture `data` holds.
 fn wrapping(
@@ -76,7 +76,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     );
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let model = manus::anatomy::default_model();
-    let export = manus::osim::export(&model).map_err(|e| e.to_string())?;
+    let export = manus::present::osim::export(&model).map_err(|e| e.to_string())?;
     let write = |name: &str, text: &str| {
         std::fs::write(dir.join(name), text).map_err(|e| format!("{name}: {e}"))
     };
@@ -128,7 +128,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let t =
         motions::load("open-close", &model, TableOptions::default()).map_err(|e| e.to_string())?;
     let g = nalgebra::Vector3::from(manus::kinematics::DEFAULT_GRAVITY);
-    let torque = manus::simulate::joint_torques(&model, &t, &g).map_err(|e| e.to_string())?;
+    let torque = manus::sim::simulate::joint_torques(&model, &t, &g).map_err(|e| e.to_string())?;
     let muscles: Vec<serde_json::Value> = export
         .names
         .iter()
@@ -191,12 +191,12 @@ pub fn run(args: &[String]) -> Result<(), String> {
         &serde_json::json!({"length": fd.muscle_length()[0]}).to_string(),
     )?;
     // The wrist model exported again by manus (couplers, angle functions, conditional points
-    // written by `manus::osim::export`): check_export.py loads it in OpenSim and compares it
+    // written by `manus::present::osim::export`): check_export.py loads it in OpenSim and compares it
     // with the original file.
     let wrist = manus::anatomy::osim::import_str(&fixture("wrist")?, Path::new("wrist.osim"))
         .map_err(|e| e.to_string())?;
     let wrist = manus::anatomy::compile(&wrist.spec).map_err(|e| e.to_string())?;
-    let again = manus::osim::export(&wrist).map_err(|e| e.to_string())?;
+    let again = manus::present::osim::export(&wrist).map_err(|e| e.to_string())?;
     write("wrist_exported.osim", &again.xml)?;
     println!(
         "wrote {}/hand38.osim, hand38.names.csv, reference.json, arm26.osim, arm26.json, arm26_moving.osim, arm26_moving.json, hand38.json, wrist_with_mass.osim, wrist_with_mass.json, wrist_exported.osim, far_side_sphere.json",

@@ -243,7 +243,7 @@ fn sweep_posture(model: &manus_anatomy::Model, j: usize, deg: f64) -> Vec<f64> {
 /// times its moment arm.
 fn muscle_passive_moment(model: &manus_anatomy::Model, j: usize, q: &[f64]) -> Result<f64> {
     use manus_kinematics::{forward, muscle_paths, KinematicsData};
-    let params = manus::muscle_params(model);
+    let params = manus::sim::muscle_params(model);
     let constants = manus::muscle::MuscleConstants::PAPER;
     let mut data = KinematicsData::new(model);
     forward(model, &mut data, q).map_err(|e| e.to_string())?;

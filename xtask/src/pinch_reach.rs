@@ -199,7 +199,7 @@ pub fn report(
     metrics.insert("pinch_pulp_to_pulp_miss_mm".into(), miss * 1e3);
 
     // (a) put into the pinch: the three closing postures scaled toward it, as the fixture's.
-    let mut spec = manus::motions::builtin("pinch").ok_or("no built-in pinch")?;
+    let mut spec = manus::input::motions::builtin("pinch").ok_or("no built-in pinch")?;
     for (posture, share) in [("pinch_1", 0.375), ("pinch_2", 0.75), ("pinch_3_tips", 1.0)] {
         let angles = spec
             .postures
@@ -210,7 +210,7 @@ pub fn report(
             angles.insert(name.to_string(), degrees);
         }
     }
-    let t = manus::motions::compile(&spec, model).map_err(|e| e.to_string())?;
+    let t = manus::input::motions::compile(&spec, model).map_err(|e| e.to_string())?;
     let trial = crate::validate::simulate(model, &t)?;
     let with_reserves = trial
         .frames
@@ -277,7 +277,7 @@ mod tests {
     #[test]
     fn the_search_brings_the_tips_nearer_than_the_fixture_and_reports_both_fits() {
         let model = manus::anatomy::default_model();
-        let pinch = manus::motions::load("pinch", &model, Default::default()).unwrap();
+        let pinch = manus::input::motions::load("pinch", &model, Default::default()).unwrap();
         let frame = pinch.time.iter().position(|&t| t >= 1.0 - 1e-9).unwrap();
         let mut text = String::new();
         let mut metrics = std::collections::BTreeMap::new();

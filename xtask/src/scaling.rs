@@ -13,9 +13,9 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use manus::anatomy::{self, compile, Model};
-use manus::motions;
-use manus::plot::{styled_xy_svg, Dash, Styled};
-use manus::simulate::SimConfig;
+use manus::input::motions;
+use manus::output::plot::{styled_xy_svg, Dash, Styled};
+use manus::sim::simulate::SimConfig;
 
 const MOTION: &str = "open-close";
 
@@ -89,8 +89,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
     for _ in 0..REPEATS {
         for ((_, model), best) in models.iter().zip(best.iter_mut()) {
             let t = motions::load(MOTION, model, Default::default()).map_err(|e| e.to_string())?;
-            let report = manus::bench::run(model, &t, &SimConfig::default(), passes, false)
-                .map_err(|e| e.to_string())?;
+            let report =
+                manus::present::bench::run(model, &t, &SimConfig::default(), passes, false)
+                    .map_err(|e| e.to_string())?;
             for (b, s) in best.iter_mut().zip(&report.stages) {
                 *b = b.min(s.1);
             }

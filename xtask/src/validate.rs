@@ -22,11 +22,11 @@ use std::path::{Path, PathBuf};
 
 use manus::anatomy::{default_model, Model, DEFAULT_MODEL_RON};
 use manus::emg::metrics::{class_means, spearman};
-use manus::motion::{LoadSpec, MotionSpec, PhaseSpec};
-use manus::motions::{self, TableOptions};
-use manus::plot::time_series_svg;
-use manus::results::INDEX_FINGER_MUSCLES;
-use manus::simulate::{SimConfig, Simulator, Trial};
+use manus::input::motion::{LoadSpec, MotionSpec, PhaseSpec};
+use manus::input::motions::{self, TableOptions};
+use manus::output::plot::time_series_svg;
+use manus::output::results::INDEX_FINGER_MUSCLES;
+use manus::sim::simulate::{SimConfig, Simulator, Trial};
 use serde::Deserialize;
 
 type Result<T> = std::result::Result<T, String>;
@@ -79,7 +79,10 @@ fn fnv1a(bytes: &[u8]) -> String {
 }
 
 /// A movement on a model with the default configuration (also for `edc_split`, `pinch_reach`).
-pub(crate) fn simulate(model: &Model, motion: &manus::trajectory::Trajectory) -> Result<Trial> {
+pub(crate) fn simulate(
+    model: &Model,
+    motion: &manus::input::trajectory::Trajectory,
+) -> Result<Trial> {
     let mut sim = Simulator::new(model.clone(), SimConfig::default()).map_err(|e| e.to_string())?;
     sim.run(motion).map_err(|e| e.to_string())
 }
@@ -88,7 +91,7 @@ pub(crate) fn column(
     model: &Model,
     trial: &Trial,
     muscle: &str,
-    get: fn(&manus::simulate::Frame, usize) -> f64,
+    get: fn(&manus::sim::simulate::Frame, usize) -> f64,
 ) -> Result<Vec<f64>> {
     let i = model
         .muscle_id(muscle)
@@ -162,7 +165,7 @@ pub fn run() -> Result<()> {
                 fig_f,
                 "forces",
                 "force [N]",
-                (|f, i| f.force[i]) as fn(&manus::simulate::Frame, usize) -> f64,
+                (|f, i| f.force[i]) as fn(&manus::sim::simulate::Frame, usize) -> f64,
             ),
             (fig_a, "activations", "activation", |f, i| f.activation[i]),
             (fig_s, "fibre strains", "fibre strain", |f, i| f.strain[i]),
@@ -274,7 +277,7 @@ pub fn run() -> Result<()> {
     metrics.insert("pinch_frames_with_reserves".into(), with_reserves(pinch));
 
     // Each reserve frame's certificate (manus_optim::reach): the reserves are proven needed.
-    let diagnoses = manus::diagnosis::diagnose_reserves(oc, usize::MAX);
+    let diagnoses = manus::sim::diagnosis::diagnose_reserves(oc, usize::MAX);
     metrics.insert(
         "open_close_frames_proven_to_need_reserves".into(),
         diagnoses
@@ -543,7 +546,7 @@ fn unibo(
 ) -> Result<()> {
     let bytes = std::fs::read(recording).map_err(|e| format!("{}: {e}", recording.display()))?;
     inputs.push((format!("../shared/data/{RECORDING}"), fnv1a(&bytes)));
-    let file = manus::recording::read(recording).map_err(|e| e.to_string())?;
+    let file = manus::input::recording::read(recording).map_err(|e| e.to_string())?;
     let labels = file
         .labels
         .as_ref()
@@ -678,7 +681,7 @@ fn unibo(
     // The figure: per listed muscle, the model's activation and its channel's envelope over the
     // six gestures, each scaled to its largest class mean (ranks are what is compared).
     {
-        use manus::plot::{styled_xy_svg, Dash};
+        use manus::output::plot::{styled_xy_svg, Dash};
         let scaled = |v: Vec<f64>| {
             let top = v.iter().copied().fold(0.0f64, f64::max);
             v.into_iter()
@@ -703,7 +706,7 @@ fn unibo(
                 ]
             })
             .collect();
-        let styled = manus::plot::styled(&lines);
+        let styled = manus::output::plot::styled(&lines);
         let x: Vec<f64> = classes.iter().map(|&c| c as f64).collect();
         let svg = styled_xy_svg(
             "UniBo-INAIL: model activation and EMG envelope per gesture (each scaled to its largest)",

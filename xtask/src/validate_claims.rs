@@ -10,8 +10,8 @@ use std::fmt::Write as _;
 
 use manus::anatomy::surgery::Operation;
 use manus::anatomy::{compile, default_spec, Model};
-use manus::motions::{self, TableOptions};
-use manus::simulate::{Frame, Trial};
+use manus::input::motions::{self, TableOptions};
+use manus::sim::simulate::{Frame, Trial};
 
 use crate::validate::{column, mean_in, simulate};
 
@@ -37,7 +37,7 @@ fn mean_criterion(model: &Model, trial: &Trial) -> f64 {
 
 /// The default model without `muscle`, and `motion` run on it.
 fn without(muscle: &str, motion: &str) -> Result<(Model, Trial)> {
-    let spec = manus::surgery::operate(
+    let spec = manus::study::surgery::operate(
         &default_spec(),
         &[Operation::Disable {
             muscle: muscle.to_string(),

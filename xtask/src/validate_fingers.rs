@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use manus::anatomy::{builtin_spec, compile, default_model, Model, PassiveElastic};
-use manus::plot::{styled_xy_svg, Dash, Styled};
+use manus::output::plot::{styled_xy_svg, Dash, Styled};
 
 use crate::finger_tables::targets_table;
 
@@ -158,7 +158,7 @@ pub fn section(
     ] {
         q[model.joint_id(name).ok_or("no DoF")?.index()] = f64::to_radians(d);
     }
-    let fs = manus::force_set::force_set(
+    let fs = manus::sim::force_set::force_set(
         &model,
         &q,
         2,
@@ -166,7 +166,7 @@ pub fn section(
         &manus::muscle::MuscleConstants::PAPER,
     )
     .map_err(|e| e.to_string())?;
-    let svg = manus::plot::force_set_svg(
+    let svg = manus::output::plot::force_set_svg(
         "index fingertip force sets, hand38 (MCP 30, PIP 45, DIP 20 deg)",
         &fs.planes,
     )
@@ -198,7 +198,7 @@ pub fn section(
          palmar; {comparison}. A grip is not one finger pushing alone, and the postures differ: \
          an order-of-magnitude check, not a validation. Maximal forces in the other five \
          directions (e.g. Valero-Cuevas et al. 1998) could not be read here.\n",
-        manus::force_set::force_set_text(&model, &fs),
+        manus::sim::force_set::force_set_text(&model, &fs),
         100.0 * GRIP_2002_INDEX_SHARE
     );
     if let Some(p) = palmar {
@@ -217,8 +217,8 @@ pub fn section(
     metrics.insert("hand42_pinch_edc_max".into(), edc_pinch);
 
     // The pinch's contact geometry: the frame at 1.0 s, the tips together.
-    let pinch =
-        manus::motions::load("pinch", &model, Default::default()).map_err(|e| e.to_string())?;
+    let pinch = manus::input::motions::load("pinch", &model, Default::default())
+        .map_err(|e| e.to_string())?;
     let frame = pinch
         .time
         .iter()

@@ -1009,7 +1009,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
 
 /// A `Ligament` as a passive band, where it is one. manus's export writes a band (a moment of
 /// sum ratio q, `crate::PassiveBandSpec`) as a ligament crossing each of the band's joints over
-/// a cylinder centred on that joint's axis (`manus::osim`, its `band` module): path points in
+/// a cylinder centred on that joint's axis (`manus::present::osim`, its `band` module): path points in
 /// pairs, one on the joint's parent and one on its body, both in the plane through the joint
 /// normal to its axis, the pair's segment wrapped over the cylinder, so that the path is
 /// tangents and arcs and its moment arms are the cylinders' radii whatever the posture. This

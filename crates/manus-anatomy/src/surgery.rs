@@ -75,7 +75,7 @@ pub enum SurgeryErrorKind {
 /// Applies `ops` in order to a copy of `spec` and returns the operated model, with `ops`
 /// appended to its [`AnatomySpec::operations`] record and each touched muscle's `source` noting
 /// what was done. `tension` computes a [`Tension`]: given the model as operated so far, it
-/// returns the tendon slack length [m] (the facade `manus::surgery` does it with the kinematics
+/// returns the tendon slack length [m] (the facade `manus::study::surgery` does it with the kinematics
 /// and muscle crates). The result is compiled; a model that does not compile is an error.
 pub fn operate(
     spec: &AnatomySpec,

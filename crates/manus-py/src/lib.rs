@@ -8,15 +8,15 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use manus::anatomy::Model as RsModel;
+use manus::input::motions::{self, TableOptions};
+use manus::input::sto::StoTable;
+use manus::input::trajectory::Trajectory;
 use manus::kinematics::{forward, muscle_paths, KinematicsData};
-use manus::motions::{self, TableOptions};
 use manus::optim::{Criterion, StrainMode};
-use manus::results::ResultOptions;
-use manus::simulate::joint_torques;
-use manus::simulate::{BoundsMode, Frame as RsFrame, SimConfig, Simulator as RsSimulator};
-use manus::simulate::{SolverKind, Trial};
-use manus::sto::StoTable;
-use manus::trajectory::Trajectory;
+use manus::output::results::ResultOptions;
+use manus::sim::simulate::joint_torques;
+use manus::sim::simulate::{BoundsMode, Frame as RsFrame, SimConfig, Simulator as RsSimulator};
+use manus::sim::simulate::{SolverKind, Trial};
 use manus::{Error, ErrorKind, LoadedModel, ModelSource};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -190,9 +190,9 @@ impl Model {
     }
 
     fn with_operations(&self, ops: &[manus::anatomy::surgery::Operation]) -> PyResult<Model> {
-        let spec = manus::surgery::operate(&self.loaded.spec, ops).map_err(py_err)?;
+        let spec = manus::study::surgery::operate(&self.loaded.spec, ops).map_err(py_err)?;
         let model = manus::anatomy::compile(&spec).map_err(|source| {
-            py_err(manus::source::ModelLoadError::InvalidModel {
+            py_err(manus::input::source::ModelLoadError::InvalidModel {
                 origin: self.loaded.origin.clone(),
                 source,
             })
@@ -352,7 +352,7 @@ impl Model {
             }
             items.join(",")
         };
-        let q = manus::posture::parse_assignments(self.rs(), &text).map_err(py_err)?;
+        let q = manus::input::posture::parse_assignments(self.rs(), &text).map_err(py_err)?;
         Ok(q.into_pyarray(py))
     }
 
@@ -377,12 +377,10 @@ impl Model {
             None => m.neutral_posture(),
         };
         let dofs = match dofs {
-            Some(names) => {
-                manus::relaxed::dofs_named(m, &names.join(",")).map_err(py_err)?
-            }
-            None => manus::relaxed::passive_dofs(m),
+            Some(names) => manus::sim::relaxed::dofs_named(m, &names.join(",")).map_err(py_err)?,
+            None => manus::sim::relaxed::passive_dofs(m),
         };
-        let r = manus::relaxed::relaxed_posture(
+        let r = manus::sim::relaxed::relaxed_posture(
             m,
             &start,
             &dofs,
@@ -494,7 +492,9 @@ impl Model {
             warnings: Vec::new(),
         };
         if let Some(path) = loads {
-            manus::loads::read(&path, m).map_err(py_err)?.add_to(&mut t);
+            manus::input::loads::read(&path, m)
+                .map_err(py_err)?
+                .add_to(&mut t);
         }
         let g = manus::nalgebra::Vector3::new(gravity.0, gravity.1, gravity.2);
         let tau = joint_torques(m, &t, &g).map_err(py_err)?;
@@ -736,7 +736,7 @@ impl SimulationResult {
             model_origin: self.origin.clone(),
         };
         let (model, config, trial) = (&self.model, &self.config, &self.trial);
-        py.detach(|| manus::sink::write_simulation(&out, model, config, trial, &options))
+        py.detach(|| manus::output::sink::write_simulation(&out, model, config, trial, &options))
             .map(|done| done.written)
             .map_err(py_err)
     }
@@ -810,7 +810,7 @@ fn simulate(
     let m = Arc::clone(model.rs());
     let mut t = trajectory_of(&m, motion, dt, clamp)?;
     if let Some(path) = loads {
-        manus::loads::read(&path, &m)
+        manus::input::loads::read(&path, &m)
             .map_err(py_err)?
             .add_to(&mut t);
     }
@@ -974,8 +974,8 @@ impl Simulator {
 /// SimulationResult, and the study's report files.
 #[pyclass(module = "manus", frozen)]
 struct TransferStudy {
-    procedure: manus::surgery::Procedure,
-    arms: Vec<manus::surgery::Arm>,
+    procedure: manus::study::surgery::Procedure,
+    arms: Vec<manus::study::surgery::Arm>,
     config: SimConfig,
     origin: String,
 }
@@ -1006,13 +1006,13 @@ impl TransferStudy {
     /// folder `out`; returns their paths.
     fn write(&self, py: Python<'_>, out: PathBuf) -> PyResult<Vec<PathBuf>> {
         py.detach(|| -> Result<Vec<PathBuf>, Error> {
-            let files = manus::surgery::study_files(
+            let files = manus::study::surgery::study_files(
                 &self.procedure,
                 &self.arms,
                 &self.config,
                 &self.origin,
             )?;
-            Ok(manus::output::write_set(&out, &files)?.0)
+            Ok(manus::output::atomic::write_set(&out, &files)?.0)
         })
         .map_err(py_err)
     }
@@ -1040,7 +1040,7 @@ fn transfer(
     motion: Option<String>,
     config: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<TransferStudy> {
-    use manus::surgery;
+    use manus::study::surgery;
     let config = config_from(config)?;
     let custom = match (donor, recipient) {
         (Some(donor), Some(recipient)) => Some(surgery::CustomTransfer {
@@ -1094,9 +1094,9 @@ fn emg_activations<'py>(
 ) -> PyResult<EmgResult<'py>> {
     let result = py
         .detach(|| -> Result<_, Error> {
-            let file = manus::recording::read(&recording)?;
-            let map = manus::recording::read_channel_map(&channel_map)?;
-            Ok(manus::recording::activations(
+            let file = manus::input::recording::read(&recording)?;
+            let map = manus::input::recording::read_channel_map(&channel_map)?;
+            Ok(manus::input::recording::activations(
                 &file,
                 &map,
                 rate,
@@ -1127,11 +1127,11 @@ fn run_job(py: Python<'_>, job_json: &str, out: PathBuf) -> PyResult<(String, bo
             ron::from_str(text).map_err(|e| value_error(format!("job operations: {e}")))?;
         value["operations"] = serde_json::to_value(ops).expect("operations serialise");
     }
-    let job: manus::job::Job =
+    let job: manus::study::job::Job =
         serde_json::from_value(value).map_err(|e| value_error(format!("job: {e}")))?;
-    manus::job::check_names(std::slice::from_ref(&job)).map_err(py_err)?;
+    manus::study::job::check_names(std::slice::from_ref(&job)).map_err(py_err)?;
     let (summary, resumed) = py
-        .detach(|| manus::batch::run_job_to(&out, &job))
+        .detach(|| manus::study::batch::run_job_to(&out, &job))
         .map_err(py_err)?;
     let text = serde_json::to_string(&summary).expect("a summary serialises");
     Ok((text, resumed))
@@ -1155,9 +1155,9 @@ fn builtin_motions() -> Vec<&'static str> {
 /// The built-in tendon-transfer procedures: (name, description).
 #[pyfunction]
 fn transfer_presets() -> Vec<(&'static str, String)> {
-    manus::surgery::PRESETS
+    manus::study::surgery::PRESETS
         .iter()
-        .filter_map(|(n, _)| manus::surgery::preset(n).map(|p| (*n, p.description)))
+        .filter_map(|(n, _)| manus::study::surgery::preset(n).map(|p| (*n, p.description)))
         .collect()
 }
 

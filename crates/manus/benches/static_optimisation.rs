@@ -16,8 +16,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use manus::input::motion::{Motion, MotionSpec};
 use manus::kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
-use manus::motion::{Motion, MotionSpec};
 use manus::muscle::{MuscleConstants, MuscleParams};
 use manus::optim::activation::{activation_strain, MuscleActivation};
 use manus::optim::{

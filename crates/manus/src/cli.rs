@@ -76,7 +76,7 @@ pub enum Command {
         #[command(flatten)]
         solve: SolveOptions,
         /// External loads added to the movement's (RON: loads with their time windows; see
-        /// `manus::loads`).
+        /// `manus::input::loads`).
         #[arg(long, value_name = "FILE.ron")]
         loads: Option<PathBuf>,
         /// Also write moment_arms.csv (time, dof, muscle, r_m).
@@ -137,7 +137,7 @@ pub enum Command {
     },
     /// Run a study of many jobs (a model, operations on it, a movement, a config) on all cores:
     /// one file per job in DIR (`<name>.json`: summary and arrays), a summary.csv of all, and
-    /// jobs already finished in DIR skipped (a re-run resumes). See `manus::batch` for the
+    /// jobs already finished in DIR skipped (a re-run resumes). See `manus::study::batch` for the
     /// job file's format.
     Batch {
         /// The RON job file.
@@ -286,18 +286,18 @@ impl CustomTransferArgs {
     pub fn procedure(
         &self,
         motion: Option<&str>,
-    ) -> Result<Option<manus::surgery::CustomTransfer>, manus::Error> {
+    ) -> Result<Option<manus::study::surgery::CustomTransfer>, manus::Error> {
         let (Some(donor), Some(recipient)) = (&self.donor, &self.recipient) else {
             return Ok(None);
         };
-        Ok(Some(manus::surgery::CustomTransfer {
+        Ok(Some(manus::study::surgery::CustomTransfer {
             donor: donor.clone(),
             recipient: recipient.clone(),
             cut: self.cut.clone(),
             join: self.join.clone(),
             via: self.via.clone(),
             tension_posture: match self.tension_posture.as_deref() {
-                Some(text) => manus::posture::parse_degrees(text)
+                Some(text) => manus::input::posture::parse_degrees(text)
                     .map_err(|e| manus::Error::invalid_value("--tension-posture", e.to_string()))?
                     .into_iter()
                     .collect(),
@@ -601,9 +601,9 @@ pub struct SolveOptions {
 
 /// Applies the `simulate` command's solver options to `config` (a config file's, or the
 /// default).
-pub fn override_config(config: &mut manus::simulate::SimConfig, options: &SolveOptions) {
+pub fn override_config(config: &mut manus::sim::simulate::SimConfig, options: &SolveOptions) {
     use manus::optim::{Criterion, StrainMode};
-    use manus::simulate::{BoundsMode, SolverKind};
+    use manus::sim::simulate::{BoundsMode, SolverKind};
     let SolveOptions {
         solver,
         bounds,

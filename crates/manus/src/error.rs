@@ -5,19 +5,19 @@
 use crate::anatomy::surgery::SurgeryError;
 pub use crate::common_error::{CommonError, ErrorKind};
 use crate::emg::process::EmgError;
-use crate::force_set::ForceSetQueryError;
+use crate::input::motions::MotionLoadError;
+use crate::input::posture::PostureSpecError;
+use crate::input::recording::RecordingError;
+use crate::input::source::ModelLoadError;
 use crate::kinematics::dynamics::DynamicsError;
 use crate::kinematics::PostureError;
-use crate::motions::MotionLoadError;
-use crate::output::{SetError, WriteError};
-use crate::plot::PlotError;
-use crate::posture::PostureSpecError;
-use crate::recording::RecordingError;
-use crate::results::ResultError;
-use crate::simulate::{ConfigError, SimError};
-use crate::source::ModelLoadError;
-use crate::stream::StreamError;
-use crate::surgery::StudyError;
+use crate::output::atomic::{SetError, WriteError};
+use crate::output::plot::PlotError;
+use crate::output::results::ResultError;
+use crate::sim::force_set::ForceSetQueryError;
+use crate::sim::simulate::{ConfigError, SimError};
+use crate::sim::stream::StreamError;
+use crate::study::surgery::StudyError;
 
 /// Anything manus can fail at, naming the item and what to do.
 #[derive(Debug, thiserror::Error)]
@@ -61,11 +61,11 @@ pub enum Error {
     #[error(transparent)]
     ForceSet(#[from] ForceSetQueryError),
     #[error(transparent)]
-    Relaxed(#[from] crate::relaxed::RelaxedError),
+    Relaxed(#[from] crate::sim::relaxed::RelaxedError),
     #[error(transparent)]
-    Jobs(#[from] crate::job::JobError),
+    Jobs(#[from] crate::study::job::JobError),
     #[error(transparent)]
-    Osim(#[from] crate::osim::OsimError),
+    Osim(#[from] crate::present::osim::OsimError),
 }
 
 impl Error {

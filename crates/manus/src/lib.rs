@@ -14,56 +14,16 @@ pub use manus_kinematics as kinematics;
 pub use manus_muscle as muscle;
 pub use manus_optim as optim;
 
-pub mod batch;
-pub mod bench;
 pub mod common_error;
-pub mod diagnosis;
 pub mod error;
 pub mod facts;
-pub mod force_set;
-pub mod moment_arms;
+
+pub mod input;
+pub mod output;
+pub mod present;
+pub mod sim;
+pub mod study;
 
 pub use error::{Error, ErrorKind};
-pub use source::{LoadedModel, ModelSource};
-
-/// Each muscle's Hill-model parameters, as manus-muscle takes them, from a compiled model.
-pub fn muscle_params(model: &anatomy::Model) -> Vec<muscle::MuscleParams> {
-    model
-        .muscle_ids()
-        .map(|m| {
-            let i = m.index();
-            muscle::MuscleParams {
-                f_max: model.muscle_f_max()[i],
-                optimal_fiber_length: model.muscle_optimal_fiber_length()[i],
-                tendon_slack_length: model.muscle_tendon_slack_length()[i],
-                pennation: model.muscle_pennation()[i],
-                ia: model.muscle_ia()[i],
-            }
-        })
-        .collect()
-}
-
-pub mod job;
-pub mod loads;
-pub mod motion;
-pub mod motions;
-pub mod osim;
-pub mod output;
-pub mod plot;
-pub mod posture;
-pub mod recording;
-pub mod relaxed;
-pub mod render;
-pub mod report;
-pub mod results;
-pub mod serve;
-pub mod show;
-pub mod simulate;
-pub mod sink;
-pub mod source;
-pub mod stats;
-pub mod sto;
-pub mod stream;
-pub mod surgery;
-pub mod trajectory;
-pub mod view;
+pub use input::source::{LoadedModel, ModelSource};
+pub use sim::simulate::{Frame, SimConfig, Simulator, Trial};

@@ -14,19 +14,22 @@ use clap::Parser;
 use cli::*;
 use manus::anatomy;
 use manus::common_error::{read_text, CommonError};
+use manus::input::motion::MotionSpec;
+use manus::input::motions::{self, TableOptions};
+use manus::input::posture;
+use manus::input::sto::StoTable;
+use manus::input::trajectory::Trajectory;
 use manus::kinematics::KinematicsData;
-use manus::motion::MotionSpec;
-use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
-use manus::output::write_atomic;
-use manus::output::write_set;
-use manus::results::ResultOptions;
-use manus::simulate::joint_torques;
-use manus::simulate::{SimConfig, Simulator};
-use manus::sink::ResultSink;
-use manus::sto::StoTable;
-use manus::trajectory::Trajectory;
-use manus::{moment_arms, plot, posture, render, report, Error};
+use manus::output::atomic::write_atomic;
+use manus::output::atomic::write_set;
+use manus::output::plot;
+use manus::output::results::ResultOptions;
+use manus::output::sink::ResultSink;
+use manus::present::{moment_arms, render, report};
+use manus::sim::simulate::joint_torques;
+use manus::sim::simulate::{SimConfig, Simulator};
+use manus::Error;
 use nalgebra::Vector3;
 
 fn main() -> ExitCode {
@@ -49,10 +52,10 @@ fn run(cli: Cli) -> Result<(), Error> {
             rate,
             out,
         }) => {
-            let file = manus::recording::read(&recording)?;
-            let map = manus::recording::read_channel_map(&map)?;
+            let file = manus::input::recording::read(&recording)?;
+            let map = manus::input::recording::read_channel_map(&map)?;
             let name = format!("EMG-derived activations ({})", recording.display());
-            let result = manus::recording::activations(&file, &map, rate, &name)?;
+            let result = manus::input::recording::activations(&file, &map, rate, &name)?;
             for (column, share) in &result.clipped {
                 eprintln!(
                     "note: channel `{column}`: {:.1}% of samples above the MVC value were clipped to 1",
@@ -78,7 +81,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             out,
             view,
         } => {
-            use manus::surgery;
+            use manus::study::surgery;
             if list {
                 print!("{}", report::transfer_presets_text());
                 return Ok(());
@@ -93,7 +96,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             let arms = surgery::run(&models, &t, &config)?;
             let mut files = surgery::study_files(&procedure, &arms, &config, &loaded.origin)?;
             if view {
-                let page = manus::show::transfer_page(&procedure.name, &arms)?;
+                let page = manus::present::show::transfer_page(&procedure.name, &arms)?;
                 files.push(("view.html".into(), page.into_bytes()));
             }
             let (_, notes) = write_set(&out, &files)?;
@@ -119,7 +122,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             let mut config = config_of(config.as_deref())?;
             cli::override_config(&mut config, &solve);
             // Frames are read, simulated and written one at a time: memory does not grow with
-            // the length of the movement (manus::sink).
+            // the length of the movement (manus::output::sink).
             let options_in = TableOptions {
                 csv_in_degrees: motion.csv_degrees,
                 clamp: motion.clamp,
@@ -129,7 +132,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 eprintln!("warning: {w}");
             }
             let loads = match &loads {
-                Some(path) => Some(manus::loads::read(path, model)?),
+                Some(path) => Some(manus::input::loads::read(path, model)?),
                 None => None,
             };
             let options = ResultOptions {
@@ -164,7 +167,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             let input_rate = input.rate;
             let (model, config, loads) = stream_input(input)?;
             let (stdin, stdout) = (std::io::stdin().lock(), std::io::stdout().lock());
-            let report = manus::stream::run(model, config, input_rate, loads, stdin, stdout)?;
+            let report = manus::sim::stream::run(model, config, input_rate, loads, stdin, stdout)?;
             eprintln!("{}", report.summary());
             Ok(())
         }
@@ -183,7 +186,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 csv_in_degrees: csv_degrees,
                 clamp,
             };
-            let (page, warnings) = manus::show::build(
+            let (page, warnings) = manus::present::show::build(
                 &model,
                 motion.as_deref(),
                 options,
@@ -202,21 +205,21 @@ fn run(cli: Cli) -> Result<(), Error> {
         Command::Serve { input, port, bind } => {
             let rate = input.rate;
             let (model, config, loads) = stream_input(input)?;
-            let setup = manus::serve::Setup {
+            let setup = manus::present::serve::Setup {
                 bind,
                 port,
                 rate,
                 config,
                 loads,
             };
-            manus::serve::run(model, setup, std::io::stdin().lock())?;
+            manus::present::serve::run(model, setup, std::io::stdin().lock())?;
             Ok(())
         }
         Command::Batch { jobs, out } => {
-            let file = manus::job::JobFile::read(&jobs)?;
+            let file = manus::study::job::JobFile::read(&jobs)?;
             let total = file.jobs.len();
             let bar = progress_bar(total, "jobs");
-            let outcomes = manus::batch::run_batch(&out, &file.jobs, &|done, _| {
+            let outcomes = manus::study::batch::run_batch(&out, &file.jobs, &|done, _| {
                 if let Some(b) = &bar {
                     b.set_position(done as u64);
                 }
@@ -226,9 +229,9 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             write_file(
                 &out.join("summary.csv"),
-                manus::batch::summary_csv(&outcomes).as_bytes(),
+                manus::study::batch::summary_csv(&outcomes).as_bytes(),
             )?;
-            let (counts, errors) = manus::batch::outcome_text(&outcomes);
+            let (counts, errors) = manus::study::batch::outcome_text(&outcomes);
             println!("{counts}");
             eprint!("{errors}");
             let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
@@ -257,11 +260,12 @@ fn run(cli: Cli) -> Result<(), Error> {
             if let Some(trials) = batch {
                 let threads = threads
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-                let report = manus::bench::batch_scaling(&model, &t, &config, trials, threads)?;
+                let report =
+                    manus::present::bench::batch_scaling(&model, &t, &config, trials, threads)?;
                 print!("{}", report.to_text());
                 return Ok(());
             }
-            let report = manus::bench::run(&model, &t, &config, passes, !no_clarabel)?;
+            let report = manus::present::bench::run(&model, &t, &config, passes, !no_clarabel)?;
             print!("{}", report.to_text(&model, &t.name, &config));
             Ok(())
         }
@@ -354,14 +358,14 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
         } => {
             let model = source.load()?.model;
             let q = posture_of(&model, q.as_deref())?;
-            let fs = manus::force_set::force_set(
+            let fs = manus::sim::force_set::force_set(
                 &model,
                 &q,
                 finger,
                 manus::kinematics::DEFAULT_GRAVITY,
                 &MuscleConstants::PAPER,
             )?;
-            print!("{}", manus::force_set::force_set_text(&model, &fs));
+            print!("{}", manus::sim::force_set::force_set_text(&model, &fs));
             if let Some(out) = out {
                 let title = format!(
                     "finger {finger} of {}: feasible fingertip forces",
@@ -380,22 +384,25 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
             let model = source.load()?.model;
             let start = posture_of(&model, q.as_deref())?;
             let dofs = match relax {
-                Some(names) => manus::relaxed::dofs_named(&model, &names)?,
-                None => manus::relaxed::passive_dofs(&model),
+                Some(names) => manus::sim::relaxed::dofs_named(&model, &names)?,
+                None => manus::sim::relaxed::passive_dofs(&model),
             };
             let gravity = if no_gravity {
                 [0.0; 3]
             } else {
                 manus::kinematics::DEFAULT_GRAVITY
             };
-            let relaxed = manus::relaxed::relaxed_posture(
+            let relaxed = manus::sim::relaxed::relaxed_posture(
                 &model,
                 &start,
                 &dofs,
                 gravity,
                 &MuscleConstants::PAPER,
             )?;
-            print!("{}", manus::relaxed::relaxed_text(&model, &start, &relaxed));
+            print!(
+                "{}",
+                manus::sim::relaxed::relaxed_text(&model, &start, &relaxed)
+            );
         }
         ModelCommand::Export {
             source,
@@ -406,7 +413,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
             match format {
                 ExportFormat::Ron => write_file(&out, loaded.spec.to_ron().as_bytes())?,
                 ExportFormat::Osim => {
-                    let export = manus::osim::export(&loaded.model)?;
+                    let export = manus::present::osim::export(&loaded.model)?;
                     write_file(&out, export.xml.as_bytes())?;
                     write_file(
                         &out.with_extension("names.csv"),
@@ -428,7 +435,8 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
             print!("{}", report::muscle_paths(&loaded.spec, muscle.as_deref())?);
         }
         ModelCommand::Check { file } => {
-            let (_, model) = anatomy::load(&file).map_err(manus::source::ModelLoadError::from)?;
+            let (_, model) =
+                anatomy::load(&file).map_err(manus::input::source::ModelLoadError::from)?;
             println!("{}: ok: {}", file.display(), report::model_summary(&model));
         }
     }
@@ -511,12 +519,19 @@ fn load_motion(args: &MotionArgs, model: &anatomy::Model) -> Result<Trajectory, 
 /// A stream's model, configuration and loads (`manus stream`, `manus serve`).
 fn stream_input(
     input: StreamArgs,
-) -> Result<(Arc<anatomy::Model>, SimConfig, Option<manus::loads::Loads>), Error> {
+) -> Result<
+    (
+        Arc<anatomy::Model>,
+        SimConfig,
+        Option<manus::input::loads::Loads>,
+    ),
+    Error,
+> {
     let model = input.source.load()?.model;
     let config = config_of(input.config.as_deref())?;
     let loads = input
         .loads
-        .map(|p| manus::loads::read(&p, &model))
+        .map(|p| manus::input::loads::read(&p, &model))
         .transpose()?;
     Ok((model, config, loads))
 }

@@ -829,21 +829,21 @@ fn a_recording_streamed_from_a_file_gives_the_frames_of_the_table_in_memory() {
         text(&out.stderr)
     );
     let model = manus::anatomy::default_model();
-    let t = manus::motions::load(
+    let t = manus::input::motions::load(
         rec.to_str().unwrap(),
         &model,
-        manus::motions::TableOptions::default(),
+        manus::input::motions::TableOptions::default(),
     )
     .unwrap();
-    let trial = manus::simulate::Simulator::new(model.clone(), Default::default())
+    let trial = manus::sim::simulate::Simulator::new(model.clone(), Default::default())
         .unwrap()
         .run(&t)
         .unwrap();
-    let (files, _) = manus::sink::result_files(
+    let (files, _) = manus::output::sink::result_files(
         &model,
         &Default::default(),
         &trial,
-        &manus::results::ResultOptions {
+        &manus::output::results::ResultOptions {
             model_origin: "embedded default model (hand38, fixtures/models/hand38.ron)".into(),
             ..Default::default()
         },

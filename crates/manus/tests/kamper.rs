@@ -47,7 +47,7 @@ fn model_passive_moment(model: &Model, data: &mut KinematicsData, q: &[f64], j: 
     passive_torques(model, q, &vec![0.0; model.n_dof()], &mut elements);
     forward(model, data, q).unwrap();
     muscle_paths(model, data);
-    let muscles: f64 = manus::muscle_params(model)
+    let muscles: f64 = manus::sim::muscle_params(model)
         .iter()
         .enumerate()
         .map(|(i, p)| {

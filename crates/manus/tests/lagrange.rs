@@ -5,20 +5,20 @@
 //! (inverse dynamics less the passive moments and the stops' reactions).
 
 use manus::anatomy::default_model;
-use manus::motions::{self, TableOptions};
+use manus::input::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::optim::{
     ActivationProblem, DualSolver, LagrangeNewton, StaticProblem, StaticSolution, StrainMode,
     DEFAULT_RESERVE_COST,
 };
-use manus::simulate::{BoundsMode, SimConfig, Simulator};
+use manus::sim::simulate::{BoundsMode, SimConfig, Simulator};
 use nalgebra::DVector;
 
 #[test]
 fn lagrange_newton_reproduces_the_static_forces_in_both_strain_modes() {
     let model = default_model();
     let c = MuscleConstants::PAPER;
-    let params = manus::muscle_params(&model);
+    let params = manus::sim::muscle_params(&model);
     let t = motions::load("open-close", &model, TableOptions::default()).unwrap();
     let mut sim = Simulator::new(
         model.clone(),

@@ -3,8 +3,8 @@
 
 use std::sync::Arc;
 
-use manus::motions::{self, TableOptions};
-use manus::simulate::{SimConfig, Simulator};
+use manus::input::motions::{self, TableOptions};
+use manus::sim::simulate::{SimConfig, Simulator};
 use manus::{ErrorKind, ModelSource};
 
 fn hand38() -> Arc<manus::anatomy::Model> {
@@ -16,7 +16,7 @@ fn joint_torques_are_the_simulators_inverse_dynamics() {
     let model = hand38();
     let t = motions::load("pinch", &model, TableOptions::default()).unwrap();
     let g = manus::nalgebra::Vector3::new(0.0, 0.0, -9.81);
-    let tau = manus::simulate::joint_torques(&model, &t, &g).unwrap();
+    let tau = manus::sim::simulate::joint_torques(&model, &t, &g).unwrap();
     // Without settling: a frame whose DIP settled reports the settled posture's torques.
     let config = SimConfig {
         settle: false,
@@ -30,7 +30,7 @@ fn joint_torques_are_the_simulators_inverse_dynamics() {
         assert_eq!(tau[k], f.torque, "frame {k}");
     }
     let bad = manus::nalgebra::Vector3::new(0.0, f64::NAN, 0.0);
-    let err = manus::simulate::joint_torques(&model, &t, &bad).unwrap_err();
+    let err = manus::sim::simulate::joint_torques(&model, &t, &bad).unwrap_err();
     assert_eq!(manus::Error::from(err.clone()).kind(), ErrorKind::Input);
     assert!(err.to_string().contains("gravity"), "{err}");
 }
@@ -70,7 +70,7 @@ fn trial_statistics_agree_with_the_frames() {
 
 #[test]
 fn a_procedure_is_a_preset_or_a_custom_transfer_never_both() {
-    use manus::surgery::{choose, CustomTransfer};
+    use manus::study::surgery::{choose, CustomTransfer};
     assert_eq!(choose(Some("eip-to-epl"), None).unwrap().name, "eip-to-epl");
     let err = choose(Some("eip-epl"), None).unwrap_err();
     assert!(
@@ -97,10 +97,11 @@ fn a_procedure_is_a_preset_or_a_custom_transfer_never_both() {
 fn moment_arm_reports_name_an_unknown_dof() {
     let model = hand38();
     let q = model.neutral_posture();
-    let err = manus::moment_arms::report(&model, &q, Some(&("pip".into(), 9)), false).unwrap_err();
+    let err = manus::present::moment_arms::report(&model, &q, Some(&("pip".into(), 9)), false)
+        .unwrap_err();
     assert_eq!(err.kind(), ErrorKind::Input);
     assert!(err.to_string().contains("no DoF named `pip`"), "{err}");
-    let csv = manus::moment_arms::report(&model, &q, None, true).unwrap();
+    let csv = manus::present::moment_arms::report(&model, &q, None, true).unwrap();
     assert_eq!(csv.lines().count(), 1 + model.n_muscles());
 }
 
@@ -111,7 +112,7 @@ fn emg_activations_are_resampled_at_the_rate_with_the_delay() {
     // 40 ms delay: the activation at t is the ramp at t - 0.04 over its maximum.
     let time: Vec<f64> = (0..1000).map(|k| k as f64 / 1000.0).collect();
     let ramp: Vec<f64> = time.iter().map(|t| 0.1 + t).collect();
-    let file = manus::recording::EmgFile {
+    let file = manus::input::recording::EmgFile {
         recording: Recording {
             time: time.clone(),
             channels: vec![("ch1".into(), ramp.clone())],
@@ -122,7 +123,7 @@ fn emg_activations_are_resampled_at_the_rate_with_the_delay() {
         r#"(sample_rate: 1000.0, channels: [(column: "ch1", muscle: "EDC", input: Envelope)], processing: (shape: 0.0, delay: 0.04))"#,
     )
     .unwrap();
-    let out = manus::recording::activations(&file, &map, 100.0, "test").unwrap();
+    let out = manus::input::recording::activations(&file, &map, 100.0, "test").unwrap();
     assert_eq!(out.table.columns, vec!["EDC".to_string()]);
     let max = ramp.iter().cloned().fold(0.0, f64::max);
     for (k, t) in out.table.time.iter().enumerate() {
@@ -130,7 +131,7 @@ fn emg_activations_are_resampled_at_the_rate_with_the_delay() {
         let expected = (0.1 + (t - 0.04)) / max;
         assert!((out.table.rows[k][0] - expected).abs() < 1e-9, "t {t}");
     }
-    let err = manus::recording::activations(&file, &map, 0.0, "test").unwrap_err();
+    let err = manus::input::recording::activations(&file, &map, 0.0, "test").unwrap_err();
     assert!(err.to_string().contains("--rate"), "{err}");
 }
 
@@ -149,9 +150,9 @@ fn config_and_loads_files_are_read_with_their_path_in_errors() {
         r#"(loads: {"x": (load: SiteForce(site: "nowhere", force: (0.0, 0.0, 1.0)))})"#,
     )
     .unwrap();
-    let err = manus::loads::read(&loads, &hand38()).unwrap_err();
+    let err = manus::input::loads::read(&loads, &hand38()).unwrap_err();
     assert!(err.to_string().contains("loads.ron"), "{err}");
-    let missing = manus::loads::read(&dir.join("none.ron"), &hand38()).unwrap_err();
+    let missing = manus::input::loads::read(&dir.join("none.ron"), &hand38()).unwrap_err();
     assert_eq!(missing.kind(), ErrorKind::Io);
     std::fs::remove_dir_all(&dir).unwrap();
 }

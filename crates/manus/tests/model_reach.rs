@@ -13,9 +13,9 @@ use nalgebra::{DMatrix, DVector};
 #[test]
 fn every_unreachable_pure_torque_has_a_separating_direction() {
     let model = default_model();
-    let neutral = manus::posture::neutral(&model);
+    let neutral = manus::input::posture::neutral(&model);
     assert_eq!(unreachable_at(&model, &neutral), 0);
-    let closing = manus::posture::parse_assignments(
+    let closing = manus::input::posture::parse_assignments(
         &model,
         "elbow_flexion=90,mcp2_flexion=55,mcp3_flexion=55,mcp4_flexion=55,mcp5_flexion=55,\
          pm2_flexion=65,pm3_flexion=65,pm4_flexion=65,pm5_flexion=65,\
@@ -28,8 +28,8 @@ fn every_unreachable_pure_torque_has_a_separating_direction() {
 /// The number of pure torques out of reach at `q`, each one's proof checked by arithmetic.
 fn unreachable_at(model: &manus::anatomy::Model, q: &[f64]) -> usize {
     let mut data = KinematicsData::new(model);
-    manus::moment_arms::at_posture(model, &mut data, q);
-    let rows = manus::report::pure_torque_reach(model, &data).unwrap();
+    manus::present::moment_arms::at_posture(model, &mut data, q);
+    let rows = manus::present::report::pure_torque_reach(model, &data).unwrap();
     assert_eq!(rows.len(), 2 * model.n_dof());
     let get = |dof: &str, sign: f64| {
         rows.iter()

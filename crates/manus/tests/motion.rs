@@ -6,8 +6,8 @@ use std::process::{Command, Output};
 
 use manus::anatomy::mjcf::{import_file, MjcfOptions};
 use manus::anatomy::{compile, Model};
-use manus::motions::{self, TableOptions};
-use manus::sto::StoTable;
+use manus::input::motions::{self, TableOptions};
+use manus::input::sto::StoTable;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -333,7 +333,7 @@ fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
     };
     use manus::muscle::MuscleConstants;
     let model = manus::anatomy::default_model();
-    let params = manus::muscle_params(&model);
+    let params = manus::sim::muscle_params(&model);
     let c = MuscleConstants::PAPER;
     let mut kin = KinematicsData::new(&model);
     let mut dy = DynamicsData::new(&model);

@@ -5,8 +5,8 @@ use std::path::Path;
 
 use manus::anatomy::mjcf::{import_file, MjcfOptions};
 use manus::anatomy::{compile, Model};
+use manus::input::motion::{Motion, MotionFault, MotionSpec};
 use manus::kinematics::{forward, inverse_dynamics, DynamicsData, ExternalLoad, KinematicsData};
-use manus::motion::{Motion, MotionFault, MotionSpec};
 use nalgebra::Vector3;
 
 const DOFS: [&str; 24] = manus::anatomy::HAND24_DOFS;

@@ -7,9 +7,9 @@
 use std::alloc::System;
 
 use manus::anatomy::default_model;
-use manus::motions::{self, TableOptions};
+use manus::input::motions::{self, TableOptions};
 use manus::optim::{Criterion, Status};
-use manus::simulate::{SimConfig, Simulator};
+use manus::sim::simulate::{SimConfig, Simulator};
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 
 #[global_allocator]
@@ -33,7 +33,7 @@ fn motion_samples_allocate_nothing() {
     let model = default_model();
     for (name, _) in motions::BUILTIN {
         let spec = motions::builtin(name).unwrap();
-        let motion = manus::motion::Motion::compile(&spec, &model).unwrap();
+        let motion = manus::input::motion::Motion::compile(&spec, &model).unwrap();
         let mut sample = motion.new_sample();
         let region = Region::new(GLOBAL);
         for k in 0..motion.n_frames() {

@@ -1,5 +1,5 @@
 //! OpenSim files: hand38 exported and imported back keeps its skeleton, inertias, paths and
-//! muscles (`manus::osim::export`, `anatomy::osim::import_str`); arm26 and wrist (OpenSim's own
+//! muscles (`manus::present::osim::export`, `anatomy::osim::import_str`); arm26 and wrist (OpenSim's own
 //! test models, fixtures/opensim/) import with their wraps, coupled coordinates and conditional
 //! path points, and the wrist model survives its own round trip; bad files are errors naming
 //! the element; random edits of valid files never panic the importer. (OpenSim itself checks
@@ -25,14 +25,14 @@ fn reorder(from: &Model, to: &Model, q: &[f64]) -> Vec<f64> {
 #[test]
 fn hand38_round_trips_through_an_osim_file() {
     let original = manus::anatomy::default_model();
-    let export = manus::osim::export(&original).unwrap();
+    let export = manus::present::osim::export(&original).unwrap();
     let import = import_str(&export.xml, Path::new("hand38.osim")).unwrap();
     let back = compile(&import.spec).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(back.n_dof(), original.n_dof());
     assert_eq!(back.n_muscles(), original.n_branches());
 
     // Inverse dynamics on open-close: the same skeleton and inertias.
-    let t = manus::motions::load("open-close", &original, Default::default()).unwrap();
+    let t = manus::input::motions::load("open-close", &original, Default::default()).unwrap();
     let g = nalgebra::Vector3::new(0.0, 0.0, -9.81);
     let (mut ka, mut kb) = (KinematicsData::new(&original), KinematicsData::new(&back));
     let (mut da, mut db) = (DynamicsData::new(&original), DynamicsData::new(&back));
@@ -196,7 +196,7 @@ fn arm26_imports_its_path_wraps_as_opensim_has_them_and_round_trips() {
     // Exported by manus and imported again: the same path wraps, so the same lengths and
     // moment arms (OpenSim's own numbers on the file: tools/opensim/check_export.py).
     let again = import_str(
-        &manus::osim::export(&model).unwrap().xml,
+        &manus::present::osim::export(&model).unwrap().xml,
         Path::new("arm26_again.osim"),
     )
     .unwrap();
@@ -309,7 +309,7 @@ fn wrist_imports_its_coupled_coordinates_and_conditional_points_and_round_trips(
     assert_eq!(conditional, 54);
 
     // Exported and imported back: the same lengths and moment arms (1e-12 m) at 20 postures.
-    let export = manus::osim::export(&model).unwrap();
+    let export = manus::present::osim::export(&model).unwrap();
     let back = compile(
         &import_str(&export.xml, Path::new("wrist2.osim"))
             .unwrap()
@@ -383,7 +383,7 @@ fn couplers_and_path_points_manus_cannot_take_are_errors_naming_the_element() {
 
 #[test]
 fn bad_files_are_errors_naming_the_element() {
-    let good = manus::osim::export(&manus::anatomy::default_model())
+    let good = manus::present::osim::export(&manus::anatomy::default_model())
         .unwrap()
         .xml;
     // (edits, what the error says; "" = still imports)
@@ -446,7 +446,7 @@ fn random_edits_of_valid_files_never_panic_the_importer() {
         random_edits(&std::fs::read_to_string(fixture(file)).unwrap(), edits);
     }
     // A passive band's ligament, as the export writes it.
-    let xml = manus::osim::export(&manus::anatomy::default_model())
+    let xml = manus::present::osim::export(&manus::anatomy::default_model())
         .unwrap()
         .xml;
     let start = xml.find("<Ligament ").unwrap();
@@ -501,14 +501,14 @@ fn random_edits_within(good: &str, within: std::ops::Range<usize>, n: usize) {
 /// intrinsic hand muscles), and the torque balance holds.
 #[test]
 fn simulate_solves_every_frame_of_the_wrist_model_or_proves_the_reserve() {
-    use manus::diagnosis::diagnose_reserves;
-    use manus::simulate::{SimConfig, Simulator};
+    use manus::sim::diagnosis::diagnose_reserves;
+    use manus::sim::simulate::{SimConfig, Simulator};
     let spec = manus::anatomy::osim::import_file(&fixture("wrist.osim"))
         .unwrap()
         .spec;
     let model = compile(&spec).unwrap();
     let frames = 30;
-    let mut table = manus::sto::StoTable {
+    let mut table = manus::input::sto::StoTable {
         name: "wrist_gentle".into(),
         in_degrees: true,
         columns: [
@@ -539,7 +539,7 @@ fn simulate_solves_every_frame_of_the_wrist_model_or_proves_the_reserve() {
             10.0 * s,
         ]);
     }
-    let t = manus::trajectory::Trajectory::from_table(&table, &model, false).unwrap();
+    let t = manus::input::trajectory::Trajectory::from_table(&table, &model, false).unwrap();
     let config = SimConfig::default();
     let trial = Simulator::new(model.clone(), config.clone())
         .unwrap()
@@ -581,7 +581,7 @@ fn simulate_solves_every_frame_of_the_wrist_model_or_proves_the_reserve() {
 fn paths_wrapped_by_opensims_rules_are_finite_at_every_posture() {
     // arm26 and hand38 read back from its own export (744 of 1,260 muscle-postures wrapped in
     // the OpenSim check): 1,000 seeded postures each, lengths and moment arms all finite.
-    let hand38 = manus::osim::export(&manus::anatomy::default_model())
+    let hand38 = manus::present::osim::export(&manus::anatomy::default_model())
         .unwrap()
         .xml;
     let arm26 = std::fs::read_to_string(fixture("arm26.osim")).unwrap();
@@ -635,7 +635,7 @@ fn moving_path_points_import_move_with_their_coordinate_and_round_trip() {
 
     // Exported and imported again: the same motion, so the same lengths and moment arms.
     let again = import_str(
-        &manus::osim::export(&model).unwrap().xml,
+        &manus::present::osim::export(&model).unwrap().xml,
         Path::new("again.osim"),
     )
     .unwrap();
@@ -733,7 +733,7 @@ fn passive_bands_are_written_as_ligaments_with_the_bands_ratios_as_moment_arms()
     // applies to muscle paths) checks the construction: over a cylinder per joint, the path's
     // moment arms are the same at every posture and in the band's ratios.
     let original = manus::anatomy::default_model();
-    let export = manus::osim::export(&original).unwrap();
+    let export = manus::present::osim::export(&original).unwrap();
     assert_eq!(
         export.xml.matches("<Ligament ").count(),
         original.passive_bands().len()
@@ -792,7 +792,7 @@ fn passive_bands_are_written_as_ligaments_with_the_bands_ratios_as_moment_arms()
             .spec,
     )
     .unwrap();
-    let again = manus::osim::export(&once).unwrap();
+    let again = manus::present::osim::export(&once).unwrap();
     assert!(again.notes.iter().all(|n| !n.contains("passive band")));
     let twice = compile(
         &import_str(&again.xml, Path::new("again.osim"))
@@ -818,7 +818,7 @@ fn passive_bands_are_written_as_ligaments_with_the_bands_ratios_as_moment_arms()
 
 #[test]
 fn a_ligament_not_built_as_a_band_is_left_out_with_the_reason() {
-    let xml = manus::osim::export(&manus::anatomy::default_model())
+    let xml = manus::present::osim::export(&manus::anatomy::default_model())
         .unwrap()
         .xml;
     let start = xml.find("<Ligament name=\"dorsal_apparatus2\"").unwrap();

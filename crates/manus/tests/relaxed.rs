@@ -1,11 +1,13 @@
-//! The relaxed posture (`manus::relaxed`): a closed form on the one-hinge test model, the
+//! The relaxed posture (`manus::sim::relaxed`): a closed form on the one-hinge test model, the
 //! resting end of a range, hand38's fingers (and the pinch fixture's relaxed hand), and bad
 //! input.
 
 use manus::anatomy::{compile, default_model, parse, AnatomySpec, PassiveElastic, PassiveSpec};
 use manus::kinematics::DEFAULT_GRAVITY;
 use manus::muscle::MuscleConstants;
-use manus::relaxed::{dofs_named, passive_dofs, relaxed_posture, RelaxedError, RELAXED_TOLERANCE};
+use manus::sim::relaxed::{
+    dofs_named, passive_dofs, relaxed_posture, RelaxedError, RELAXED_TOLERANCE,
+};
 
 /// The one-hinge test model (a 1 kg arm, its centre of mass 0.15 m out along x, a hinge about
 /// z with range 0..2.6 rad) without its muscle, and a linear passive element k (rest - q).
@@ -158,7 +160,7 @@ fn hand38s_fingers_relax_to_a_slightly_flexed_cascade() {
 #[test]
 fn the_pinch_fixture_starts_at_hand38s_relaxed_hand() {
     let model = default_model();
-    let spec = manus::motions::builtin("pinch").unwrap();
+    let spec = manus::input::motions::builtin("pinch").unwrap();
     let mut start = model.neutral_posture();
     for (name, deg) in &spec.base {
         start[model.joint_id(name).unwrap().index()] = deg.to_radians();

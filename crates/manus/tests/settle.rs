@@ -4,11 +4,11 @@
 //! stop's.)
 
 use manus::anatomy::{builtin_spec, compile, default_model, Model};
+use manus::input::motions::{self, TableOptions};
+use manus::input::trajectory::Trajectory;
 use manus::kinematics::passive::passive_torques;
 use manus::kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
-use manus::motions::{self, TableOptions};
-use manus::simulate::{SimConfig, Simulator, Trial};
-use manus::trajectory::Trajectory;
+use manus::sim::simulate::{SimConfig, Simulator, Trial};
 use nalgebra::Vector3;
 
 /// The movement and its run with the default config.

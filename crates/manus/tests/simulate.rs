@@ -5,13 +5,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use manus::anatomy::{default_model, Model};
-use manus::motions::{self, TableOptions};
+use manus::input::motions::{self, TableOptions};
+use manus::input::sto::StoTable;
 use manus::muscle::{InverseStatus, MuscleConstants};
 use manus::optim::Status;
-use manus::results::ResultOptions;
-use manus::sink::result_files;
-use manus::simulate::{BoundsMode, SimConfig, Simulator, SolverKind, Trial};
-use manus::sto::StoTable;
+use manus::output::results::ResultOptions;
+use manus::output::sink::result_files;
+use manus::sim::simulate::{BoundsMode, SimConfig, Simulator, SolverKind, Trial};
 
 fn trial(model: &Model, motion: &str, config: SimConfig) -> Trial {
     let t = motions::load(motion, model, TableOptions::default()).unwrap();
@@ -48,7 +48,7 @@ const RESERVE_LIMITS: [(&str, f64); 2] = [
 fn every_frame_meets_the_torques_and_the_bounds() {
     let model = default_model();
     let f_max = model.muscle_f_max();
-    let params = manus::muscle_params(&model);
+    let params = manus::sim::muscle_params(&model);
     let c = MuscleConstants::PAPER;
     let (mut consistent, mut checked) = (0usize, 0usize);
     for (motion, reserve_limit) in RESERVE_LIMITS {
@@ -140,8 +140,8 @@ fn every_frame_meets_the_torques_and_the_bounds() {
 /// open-close).
 #[test]
 fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
-    use manus::diagnosis::diagnose_reserves;
     use manus::optim::ReachCause;
+    use manus::sim::diagnosis::diagnose_reserves;
     let model = default_model();
     for motion in ["open-close", "pinch"] {
         let config = SimConfig::default();
@@ -213,7 +213,7 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
         // The certificate, checked here by arithmetic on one frame: w . (tau - tau_passive)
         // exceeds the most the muscles can make along w (each at its lower or upper bound from
         // the muscle model, whichever helps).
-        let params = manus::muscle_params(&model);
+        let params = manus::sim::muscle_params(&model);
         let c = MuscleConstants::PAPER;
         if let Some(d) = diagnoses.iter().find(|d| d.cause != ReachCause::Reachable) {
             let f = &trial.frames[d.frame];
@@ -252,7 +252,7 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
 /// (the penalised solve's forces are the nearest the bounds allow, to its cost's accuracy).
 #[test]
 fn infeasible_frames_without_reserves_are_diagnosed_too() {
-    use manus::diagnosis::diagnose_reserves;
+    use manus::sim::diagnosis::diagnose_reserves;
     let model = default_model();
     // Without the joint stops, so that the closed fist cannot be balanced (with them, every
     // frame of open-close can).
@@ -288,7 +288,7 @@ fn infeasible_frames_without_reserves_are_diagnosed_too() {
 #[test]
 fn activations_reproduce_the_forces_through_the_muscle_model() {
     let model = default_model();
-    let params = manus::muscle_params(&model);
+    let params = manus::sim::muscle_params(&model);
     let c = MuscleConstants::PAPER;
     // With bounds from the muscle model every force has an activation.
     let config = SimConfig {
@@ -344,7 +344,8 @@ fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
             .map(|(x, m)| (x / m).powi(2))
             .sum::<f64>()
     };
-    let largest = |f: &manus::simulate::Frame| f.reserve.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+    let largest =
+        |f: &manus::sim::simulate::Frame| f.reserve.iter().fold(0.0f64, |m, r| m.max(r.abs()));
     // Worst difference on frames solved without reserves, and on frames with reserves; frames
     // beyond the tolerance where the fast answer is provably the better one (below).
     let (mut worst, mut worst_reserves, mut beyond) = (0.0f64, 0.0f64, Vec::new());
@@ -484,7 +485,7 @@ fn joint_stops_react_one_sided_where_the_finger_rests_on_them_and_only_lower_the
          both ways once it is flexed"
     );
     let f_max = model.muscle_f_max();
-    let cost = |f: &manus::simulate::Frame| {
+    let cost = |f: &manus::sim::simulate::Frame| {
         f.force
             .iter()
             .zip(f_max)
@@ -587,7 +588,7 @@ fn a_stop_takes_what_its_direction_allows_in_closed_form() {
     let f = run(-9.81, 0.0);
     assert!((f.torque[0] - tau).abs() < 1e-12, "{}", f.torque[0]);
     let (r, f_max) = (f.moment_arm[(0, 0)], model.muscle_f_max()[0]);
-    let scale = manus::simulate::STOP_PRICE * (r * f_max).abs().max(tau);
+    let scale = manus::sim::simulate::STOP_PRICE * (r * f_max).abs().max(tau);
     let stop = tau * scale * scale / (scale * scale + (r * f_max).powi(2));
     assert!(
         (f.stop_torque[0] - stop).abs() <= 1e-9 * tau,
@@ -937,7 +938,7 @@ fn bench_batch_times_run_many_on_trials_of_a_thousand_frames() {
 fn stream_answers_every_line_and_survives_bad_ones() {
     let model = default_model();
     let n = model.n_dof();
-    let mut q = manus::posture::neutral(&model);
+    let mut q = manus::input::posture::neutral(&model);
     q[0] = 90f64.to_radians();
     let line = |q: &[f64]| {
         q.iter()
@@ -987,7 +988,7 @@ fn run_many_equals_sequential_runs() {
         .collect();
     let config = SimConfig::default();
     let parallel =
-        manus::simulate::run_many(&std::sync::Arc::new(model.clone()), &config, &trajectories);
+        manus::sim::simulate::run_many(&std::sync::Arc::new(model.clone()), &config, &trajectories);
     for (t, p) in trajectories.iter().zip(parallel) {
         let p = p.unwrap();
         let s = Simulator::new(model.clone(), config.clone())
@@ -1066,7 +1067,8 @@ fn cubic_and_minmax_criteria_run_the_movements_and_match_clarabel() {
             // scaled gap).
             // Frames with any reserve (below the reporting threshold too): the trade-off
             // dominates their objective.
-            let any_reserve = |f: &manus::simulate::Frame| f.reserve.iter().any(|r| r.abs() > 1e-6);
+            let any_reserve =
+                |f: &manus::sim::simulate::Frame| f.reserve.iter().any(|r| r.abs() > 1e-6);
             if a.fell_short() || b.fell_short() || any_reserve(a) || any_reserve(b) {
                 // KNOWN SHORTFALL (2026-12-15): on frames whose reserves are small (< 1 mN m)
                 // and where the reserves' cost dominates the objective, the interior-point
@@ -1188,8 +1190,8 @@ fn free_strain_mode_keeps_the_forces_and_moves_only_the_strains_it_must() {
 /// none is added, and the ramp is half way at its midpoint.
 #[test]
 fn loads_files_add_the_loads_a_motion_would() {
-    use manus::loads::LoadsFile;
-    use manus::motion::{LoadSpec, MotionSpec};
+    use manus::input::loads::LoadsFile;
+    use manus::input::motion::{LoadSpec, MotionSpec};
     let model = default_model();
     let text = r#"(loads: {"press": (load: SiteForce(site: "IFtip", force: (0.0, 0.0, -3.0)), ramp: 0.0)})"#;
     let loads = LoadsFile::from_ron(text).unwrap().resolve(&model).unwrap();
@@ -1202,7 +1204,7 @@ fn loads_files_add_the_loads_a_motion_would() {
         LoadSpec::SiteForce {
             site: "IFtip".into(),
             force: [0.0, 0.0, -3.0],
-            frame: manus::motion::FrameSpec::World,
+            frame: manus::input::motion::FrameSpec::World,
         },
     );
     let hold = MotionSpec {
@@ -1272,7 +1274,7 @@ fn loads_files_add_the_loads_a_motion_would() {
     }
 }
 
-fn trial_of(model: &Model, t: &manus::trajectory::Trajectory) -> Trial {
+fn trial_of(model: &Model, t: &manus::input::trajectory::Trajectory) -> Trial {
     Simulator::new(model.clone(), SimConfig::default())
         .unwrap()
         .run(t)
@@ -1284,7 +1286,7 @@ fn trial_of(model: &Model, t: &manus::trajectory::Trajectory) -> Trial {
 #[test]
 fn stream_applies_a_loads_file_by_stream_time() {
     let model = default_model();
-    let mut q = manus::posture::neutral(&model);
+    let mut q = manus::input::posture::neutral(&model);
     q[0] = 90f64.to_radians();
     let line: String = q
         .iter()
@@ -1338,8 +1340,8 @@ fn stream(extra: &[&str], input: &str) -> Output {
 
 #[test]
 fn run_many_of_a_thousand_short_trials_equals_the_sequential_runs() {
-    use manus::sto::StoTable;
-    use manus::trajectory::Trajectory;
+    use manus::input::sto::StoTable;
+    use manus::input::trajectory::Trajectory;
     let model = std::sync::Arc::new(default_model());
     let j = model.joint_id("mcp2_flexion").unwrap().index();
     let trials: Vec<Trajectory> = (0..1000)
@@ -1359,7 +1361,7 @@ fn run_many_of_a_thousand_short_trials_equals_the_sequential_runs() {
         })
         .collect();
     let config = SimConfig::default();
-    let parallel = manus::simulate::run_many(&model, &config, &trials);
+    let parallel = manus::sim::simulate::run_many(&model, &config, &trials);
     for (t, p) in trials.iter().zip(parallel) {
         let p = p.unwrap();
         let s = Simulator::new(std::sync::Arc::clone(&model), config.clone())
@@ -1381,7 +1383,7 @@ fn run_many_of_a_thousand_short_trials_equals_the_sequential_runs() {
 /// share) is the reserve the solver used (R F + s + r = tau, to the frame's residual).
 #[test]
 fn the_diagnosis_explains_the_problem_each_frame_was_solved_as() {
-    use manus::diagnosis::diagnose_reserves;
+    use manus::sim::diagnosis::diagnose_reserves;
     let model = default_model();
     // Without joint stops the closed fist needs reserves.
     let config = SimConfig {

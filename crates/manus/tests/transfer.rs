@@ -5,12 +5,12 @@ use std::collections::BTreeMap;
 
 use manus::anatomy::surgery::{Anchor, Operation, SurgeryErrorKind, Tension, Transfer, Via};
 use manus::anatomy::{compile, default_spec, AnatomySpec, Model};
+use manus::input::motions::{self, TableOptions};
 use manus::kinematics::{forward, muscle_paths, KinematicsData};
-use manus::motions::{self, TableOptions};
 use manus::muscle::MuscleConstants;
 use manus::optim::RESERVE_THRESHOLD;
-use manus::simulate::SimConfig;
-use manus::surgery::{self, preset, Verdict, PRESETS, RESERVE_MARGIN};
+use manus::sim::simulate::SimConfig;
+use manus::study::surgery::{self, preset, Verdict, PRESETS, RESERVE_MARGIN};
 
 /// Seeded postures spread over every DoF's range (splitmix64).
 fn postures(model: &Model, n: usize, seed: u64) -> Vec<Vec<f64>> {
@@ -109,13 +109,13 @@ fn tensioning_puts_the_donor_at_the_requested_strain() {
     let spec = surgery::operate(&original, &ops).unwrap();
     let model = compile(&spec).unwrap();
     let m = model.muscle_id("EIP").unwrap().index();
-    let p = manus::muscle_params(&model)[m];
+    let p = manus::sim::muscle_params(&model)[m];
     let c = MuscleConstants::PAPER;
     let q = surgery::posture(&model, &posture).unwrap();
     let strain = p.state(1.0, geometry(&model, &q).length[m], &c).strain;
     // The slack length is computed from the same path length, so only rounding separates them.
     assert!((strain - 0.1).abs() < 1e-9, "strain {strain}");
-    let q0 = manus::posture::neutral(&model);
+    let q0 = manus::input::posture::neutral(&model);
     let elsewhere = p.state(1.0, geometry(&model, &q0).length[m], &c).strain;
     assert!((elsewhere - 0.1).abs() > 1e-3, "neutral strain {elsewhere}");
 }
@@ -133,7 +133,7 @@ fn epl_rupture_needs_reserve_at_the_thumb_ip_and_the_transfer_removes_it() {
     let ip = original.joint_id("ip_flexion").unwrap().index();
     let mut extension_frames = 0;
     let lesioned_model = compile(&models.lesioned).unwrap();
-    let params = manus::muscle_params(&lesioned_model);
+    let params = manus::sim::muscle_params(&lesioned_model);
     let c = manus::muscle::MuscleConstants::PAPER;
     for (lesioned, transferred) in arms[1].trial.frames.iter().zip(&arms[2].trial.frames) {
         // Nothing in the lesioned model can extend the IP, so every muscle crossing it is at its
@@ -189,7 +189,7 @@ fn every_preset_applies_to_hand38_and_changes_the_muscles_it_names() {
                 assert!(transferred.muscle_id(muscle).is_none(), "{name}: {muscle}");
             }
         }
-        let q0 = manus::posture::neutral(&transferred);
+        let q0 = manus::input::posture::neutral(&transferred);
         let (before, after) = (
             geometry(&compile(&original).unwrap(), &q0),
             geometry(&transferred, &q0),

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::Arc;
 
-use manus::view::Geometry;
+use manus::output::view::Geometry;
 use support::browser::{chromium, Page, SKIP};
 
 fn manus(args: &[&str]) -> Output {

@@ -5,11 +5,11 @@ use plotters::prelude::*;
 
 use crate::anatomy::Model;
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
-use crate::plot::PlotError;
+use crate::output::plot::PlotError;
 
 /// A muscle's colour group, from its name (`view::muscle_group`).
 fn group(name: &str) -> (&'static str, RGBColor) {
-    let g = crate::view::muscle_group(name);
+    let g = crate::output::view::muscle_group(name);
     let colour = match g {
         "forearm flexors" => RGBColor(213, 94, 0),
         "forearm extensors" => RGBColor(0, 114, 178),

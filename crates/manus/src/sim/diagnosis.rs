@@ -6,7 +6,7 @@
 
 use manus_optim::{Reach, ReachCause, StaticProblem};
 
-use crate::simulate::{Frame, Trial};
+use crate::sim::simulate::{Frame, Trial};
 
 /// Why one frame needed reserve torques, or was infeasible without them ([`diagnose_reserves`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -35,7 +35,7 @@ pub const MAX_DIAGNOSED_FRAMES: usize = 500;
 /// conic problems per frame (clarabel, a few milliseconds; frames in parallel with rayon), so
 /// at most `limit` frames, evenly spaced over those with reserves: every s-th, s the smallest
 /// power of two that leaves at most `limit` (all when there are fewer; the frames a
-/// [`crate::sink::ResultSink`] keeps); frames it cannot solve are left out. In frame order.
+/// `ResultSink` of `crate::output::sink` keeps); frames it cannot solve are left out. In frame order.
 pub fn diagnose_reserves(trial: &Trial, limit: usize) -> Vec<ReserveDiagnosis> {
     let short: Vec<(usize, &Frame)> = trial
         .frames

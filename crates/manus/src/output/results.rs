@@ -1,6 +1,6 @@
 //! A simulated trial as files: OpenSim `.sto` tables, `summary.json`, `reserves_explained.csv`,
 //! SVG plots and optionally the moment arms in long format. They are made by a
-//! [`ResultSink`] (`crate::sink`) as frames come, and a folder of them is replaced whole or not
+//! [`ResultSink`] (`crate::output::sink`) as frames come, and a folder of them is replaced whole or not
 //! at all. This module holds what they are made of: names, the summary, the diagnosis table.
 
 use std::collections::BTreeMap;
@@ -8,11 +8,11 @@ use std::fmt::Write as _;
 
 use crate::anatomy::Model;
 use crate::common_error::{CommonError, ErrorKind};
-use crate::diagnosis::ReserveDiagnosis;
-use crate::output::WriteError;
-use crate::plot::PlotError;
-use crate::simulate::SimConfig;
-use crate::stats::{RunStats, TIMING_SAMPLE};
+use crate::output::atomic::WriteError;
+use crate::output::plot::PlotError;
+use crate::output::stats::{RunStats, TIMING_SAMPLE};
+use crate::sim::diagnosis::ReserveDiagnosis;
+use crate::sim::simulate::SimConfig;
 
 /// Result files as (name, bytes), in the order they are written.
 pub type Files = Vec<(String, Vec<u8>)>;

@@ -15,28 +15,28 @@ use serde::{Deserialize, Serialize};
 use crate::anatomy::surgery::{self, Operation, SurgeryError, Tension};
 use crate::anatomy::{compile, AnatomySpec, Model};
 use crate::common_error::CommonError;
-use crate::diagnosis::ReserveDiagnosis;
+use crate::input::trajectory::Trajectory;
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
 use crate::muscle::MuscleConstants;
-use crate::plot::{styled_time_series_svg, Dash, PlotError, Styled};
-use crate::results::{cause_counts_text, ResultError, ResultOptions};
-use crate::simulate::{SimConfig, SimError, Simulator, Trial};
-use crate::sink::result_files;
-use crate::trajectory::Trajectory;
+use crate::output::plot::{styled_time_series_svg, Dash, PlotError, Styled};
+use crate::output::results::{cause_counts_text, ResultError, ResultOptions};
+use crate::output::sink::result_files;
+use crate::sim::diagnosis::ReserveDiagnosis;
+use crate::sim::simulate::{SimConfig, SimError, Simulator, Trial};
 
 /// (name, RON text) of the built-in procedures.
 pub const PRESETS: [(&str, &str); 3] = [
     (
         "eip-to-epl",
-        include_str!("../../../fixtures/transfers/eip-to-epl.ron"),
+        include_str!("../../../../fixtures/transfers/eip-to-epl.ron"),
     ),
     (
         "radial-palsy",
-        include_str!("../../../fixtures/transfers/radial-palsy.ron"),
+        include_str!("../../../../fixtures/transfers/radial-palsy.ron"),
     ),
     (
         "opponensplasty",
-        include_str!("../../../fixtures/transfers/opponensplasty.ron"),
+        include_str!("../../../../fixtures/transfers/opponensplasty.ron"),
     ),
 ];
 
@@ -198,7 +198,7 @@ fn tension_slack_length(spec: &AnatomySpec, t: &Tension) -> Result<f64, String> 
     forward(&model, &mut data, &q).map_err(|e| e.to_string())?;
     muscle_paths(&model, &mut data);
     let l_mt = data.muscle_length()[m.index()];
-    let p = crate::muscle_params(&model)[m.index()];
+    let p = crate::sim::muscle_params(&model)[m.index()];
     p.tendon_slack_for_strain(l_mt, t.strain).ok_or_else(|| {
         format!(
             "`{}` cannot reach strain {} at that posture: its path is {:.1} mm, shorter than the fibre",
@@ -213,9 +213,9 @@ fn tension_slack_length(spec: &AnatomySpec, t: &Tension) -> Result<f64, String> 
 pub fn posture(
     model: &Model,
     degrees: &BTreeMap<String, f64>,
-) -> Result<Vec<f64>, crate::posture::PostureSpecError> {
+) -> Result<Vec<f64>, crate::input::posture::PostureSpecError> {
     let text: Vec<String> = degrees.iter().map(|(k, v)| format!("{k}={v}")).collect();
-    crate::posture::parse_assignments(model, &text.join(","))
+    crate::input::posture::parse_assignments(model, &text.join(","))
 }
 
 /// The three models of a study.
@@ -261,7 +261,7 @@ pub enum StudyError {
     #[error("the {which} model: {source}")]
     Config {
         which: &'static str,
-        source: crate::simulate::ConfigError,
+        source: crate::sim::simulate::ConfigError,
     },
     /// The neutral posture does not fit a model of the study (its report's moment arms).
     #[error("the report's moment arms at the neutral posture: {source}")]
@@ -446,7 +446,7 @@ pub fn study_files(
     // colour per muscle, a dash per model (original solid, lesioned dotted, transferred dashed).
     let time: Vec<f64> = arms[0].trial.frames.iter().map(|f| f.time).collect();
     let dash = |k: usize| [Dash::Solid, Dash::Dotted, Dash::Dashed][k.min(2)];
-    let lines = |get: &dyn Fn(&crate::simulate::Frame, usize) -> f64| {
+    let lines = |get: &dyn Fn(&crate::sim::simulate::Frame, usize) -> f64| {
         let mut out: Vec<(String, Vec<f64>, usize, Dash)> = Vec::new();
         for (colour, m) in focus.iter().enumerate() {
             for (k, arm) in arms.iter().enumerate() {
@@ -539,11 +539,11 @@ pub fn study_files(
 const CASCADE_SAME_DEG: f64 = 0.05;
 
 /// The report's section on the resting cascade: each model's relaxed posture
-/// ([`crate::relaxed`]) of the DoFs with a passive element, in the movement's first posture
+/// ([`crate::sim::relaxed`]) of the DoFs with a passive element, in the movement's first posture
 /// (its arm posture), and where the lesion or the transfer moves it.
 fn resting_cascade(s: &mut String, arms: &[Arm], gravity: [f64; 3], constants: &MuscleConstants) {
     let original = &arms[0].model;
-    let dofs = crate::relaxed::passive_dofs(original);
+    let dofs = crate::sim::relaxed::passive_dofs(original);
     let Some(start) = arms[0].trial.frames.first().map(|f| f.q.clone()) else {
         return;
     };
@@ -562,7 +562,7 @@ fn resting_cascade(s: &mut String, arms: &[Arm], gravity: [f64; 3], constants: &
     let relaxed: Vec<Result<Vec<f64>, String>> = arms
         .iter()
         .map(|a| {
-            crate::relaxed::relaxed_posture(&a.model, &start, &dofs, gravity, constants)
+            crate::sim::relaxed::relaxed_posture(&a.model, &start, &dofs, gravity, constants)
                 .map(|r| r.q)
                 .map_err(|e| e.to_string())
         })
@@ -651,7 +651,7 @@ fn report(
     }
 
     // Moment arms at neutral.
-    let q0 = crate::posture::neutral(original);
+    let q0 = crate::input::posture::neutral(original);
     let r = arms
         .iter()
         .map(|a| moment_arms(&a.model, &q0))

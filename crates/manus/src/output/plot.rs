@@ -3,6 +3,7 @@
 use plotters::prelude::*;
 
 use crate::muscle::{active_force_length, passive_force_length, MuscleConstants};
+use crate::sim::force_set::ForcePlane;
 
 /// A figure that could not be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -386,15 +387,6 @@ fn heat_colour(v: f64) -> RGBColor {
     RGBColor(c(0), c(1), c(2))
 }
 
-/// One plane of a fingertip force set: its name, its two axes (first to the right, second up)
-/// and the largest force [N] along each direction at angle [rad] from the first axis.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ForcePlane {
-    pub name: String,
-    pub axes: [String; 2],
-    pub points: Vec<(f64, f64)>,
-}
-
 /// The feasible fingertip force sets of `manus model force-set`: one panel per plane, the
 /// largest force along each direction drawn as the boundary polygon [N], with the plane's two
 /// axes (positive first axis to the right, positive second axis up).
@@ -454,7 +446,7 @@ pub fn force_set_svg(title: &str, planes: &[ForcePlane]) -> Result<String, PlotE
 /// DoF's joint torque `tau` [frame][dof] (N m), as two SVG documents.
 pub fn motion_figures(
     model: &crate::anatomy::Model,
-    t: &crate::trajectory::Trajectory,
+    t: &crate::input::trajectory::Trajectory,
     tau: &[Vec<f64>],
 ) -> Result<(String, String), PlotError> {
     let moving: Vec<usize> = (0..model.n_dof())

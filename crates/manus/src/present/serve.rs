@@ -1,4 +1,4 @@
-//! `manus serve`: the 3D view (`manus::view`) over HTTP, with each frame pushed to the browser
+//! `manus serve`: the 3D view (`manus::output::view`) over HTTP, with each frame pushed to the browser
 //! as it is computed from postures read in `manus stream`'s format.
 //!
 //! - `GET /` is the page (the model; no frames). `GET /events` is a stream of server-sent
@@ -25,9 +25,9 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 use crate::anatomy::Model;
-use crate::simulate::SimConfig;
-use crate::stream::Stream;
-use crate::view::Geometry;
+use crate::output::view::Geometry;
+use crate::sim::simulate::SimConfig;
+use crate::sim::stream::Stream;
 
 /// Events the server keeps for clients that fall behind or reconnect.
 pub const RING: usize = 1024;
@@ -44,7 +44,7 @@ pub struct Setup {
     /// Frames per second of the input.
     pub rate: f64,
     pub config: SimConfig,
-    pub loads: Option<crate::loads::Loads>,
+    pub loads: Option<crate::input::loads::Loads>,
 }
 
 /// The last events and how to wait for the next.
@@ -117,7 +117,7 @@ pub fn start(model: Arc<Model>, bind: &str, port: u16) -> Result<Server, crate::
         crate::Error::invalid_value("--bind/--port", format!("no local address: {e}"))
     })?;
     let page: Arc<str> =
-        crate::view::live_page(&format!("manus serve: {}", model.name()), model).into();
+        crate::output::view::live_page(&format!("manus serve: {}", model.name()), model).into();
     let hub = Arc::new(Hub::default());
     let clients = Arc::new(AtomicUsize::new(0));
     {
@@ -173,7 +173,7 @@ impl Server {
             bytes.clear();
             let n = input
                 .read_until(b'\n', &mut bytes)
-                .map_err(|e| crate::Error::Stream(crate::stream::StreamError::Io(e)))?;
+                .map_err(|e| crate::Error::Stream(crate::sim::stream::StreamError::Io(e)))?;
             if n == 0 {
                 return Ok(lines);
             }
@@ -194,8 +194,13 @@ impl Server {
                 None => {}
                 Some(Ok(f)) => {
                     let status = f.status.name();
-                    let json =
-                        crate::view::frame_json(&mut geometry, number, status, read_at_ms, f);
+                    let json = crate::output::view::frame_json(
+                        &mut geometry,
+                        number,
+                        status,
+                        read_at_ms,
+                        f,
+                    );
                     self.hub.publish("frame", &json);
                 }
                 Some(Err(message)) => self.hub.publish("badline", &bad(&message)),

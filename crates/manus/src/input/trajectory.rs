@@ -9,9 +9,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::anatomy::Model;
+use crate::input::motion::Motion;
+use crate::input::sto::StoTable;
 use crate::kinematics::ExternalLoad;
-use crate::motion::Motion;
-use crate::sto::StoTable;
 
 /// Frames of a movement, ready for the pipeline.
 #[derive(Debug, Clone, PartialEq)]
@@ -373,7 +373,7 @@ pub struct TableFrames<'m> {
     path: std::path::PathBuf,
     name: String,
     n: usize,
-    rows: crate::sto::TableRows<std::io::BufReader<std::fs::File>>,
+    rows: crate::input::sto::TableRows<std::io::BufReader<std::fs::File>>,
     mapper: RowMapper<'m>,
     weights: Vec<(DVector<f64>, DVector<f64>)>,
     /// The window: (time, posture) of the rows from `base` on.
@@ -392,7 +392,7 @@ pub enum TableFramesError {
     #[error("{}: {source}", path.display())]
     Table {
         path: std::path::PathBuf,
-        source: crate::sto::StoError,
+        source: crate::input::sto::StoError,
     },
     #[error("{}: {source}", path.display())]
     Rows {
@@ -410,7 +410,7 @@ impl<'m> TableFrames<'m> {
     /// Opens the table at `path` (`format`) for `model`, checking every row.
     pub fn open(
         path: &std::path::Path,
-        format: crate::sto::TableFormat,
+        format: crate::input::sto::TableFormat,
         model: &'m Model,
         clamp: bool,
     ) -> Result<TableFrames<'m>, TableFramesError> {
@@ -422,12 +422,13 @@ impl<'m> TableFrames<'m> {
             path: path.to_path_buf(),
             source,
         };
-        let open = || -> Result<crate::sto::TableRows<_>, TableFramesError> {
+        let open = || -> Result<crate::input::sto::TableRows<_>, TableFramesError> {
             let file = std::fs::File::open(path).map_err(|source| TableFramesError::Read {
                 path: path.to_path_buf(),
                 source,
             })?;
-            crate::sto::TableRows::open(std::io::BufReader::new(file), format).map_err(table_err)
+            crate::input::sto::TableRows::open(std::io::BufReader::new(file), format)
+                .map_err(table_err)
         };
         // Pass 1: every row checked and counted.
         let mut rows = open()?;

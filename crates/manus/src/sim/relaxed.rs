@@ -207,7 +207,7 @@ pub fn relaxed_posture(
         model,
         kin: KinematicsData::new(model),
         dynamics: DynamicsData::new(model),
-        params: crate::muscle_params(model),
+        params: crate::sim::muscle_params(model),
         zeros: vec![0.0; model.n_dof()],
         passive: vec![0.0; model.n_dof()],
         lower: vec![0.0; n],

@@ -5,28 +5,31 @@ use std::path::Path;
 
 use crate::anatomy::Model;
 use crate::common_error::{io_kind, CommonError, ErrorKind};
-use crate::motion::{Motion, MotionFault, MotionSpec};
-use crate::sto::{StoError, StoTable, TableFormat, TableRows};
-use crate::trajectory::Trajectory;
+use crate::input::motion::{Motion, MotionFault, MotionSpec};
+use crate::input::sto::{StoError, StoTable, TableFormat, TableRows};
+use crate::input::trajectory::Trajectory;
 
 /// (name, RON text) of the built-in motions.
 pub const BUILTIN: [(&str, &str); 5] = [
     (
         "open-close",
-        include_str!("../../../fixtures/motions/open-close.ron"),
+        include_str!("../../../../fixtures/motions/open-close.ron"),
     ),
-    ("pinch", include_str!("../../../fixtures/motions/pinch.ron")),
+    (
+        "pinch",
+        include_str!("../../../../fixtures/motions/pinch.ron"),
+    ),
     (
         "writing",
-        include_str!("../../../fixtures/motions/writing.ron"),
+        include_str!("../../../../fixtures/motions/writing.ron"),
     ),
     (
         "shaving",
-        include_str!("../../../fixtures/motions/shaving.ron"),
+        include_str!("../../../../fixtures/motions/shaving.ron"),
     ),
     (
         "thumb-extension",
-        include_str!("../../../fixtures/motions/thumb-extension.ron"),
+        include_str!("../../../../fixtures/motions/thumb-extension.ron"),
     ),
 ];
 
@@ -60,7 +63,7 @@ pub enum MotionLoadError {
     #[error("{}: {source}", path.display())]
     Sto {
         path: std::path::PathBuf,
-        source: crate::sto::StoError,
+        source: crate::input::sto::StoError,
     },
     /// A file type manus does not read as a motion.
     #[error("{}: unknown motion file type `.{extension}`; use .ron, .mot, .sto or .csv", path.display())]
@@ -72,7 +75,7 @@ pub enum MotionLoadError {
     #[error("{}: {source}", path.display())]
     Table {
         path: std::path::PathBuf,
-        source: crate::trajectory::TrajectoryError,
+        source: crate::input::trajectory::TrajectoryError,
     },
     /// A motion too long to hold in memory (`manus simulate` streams it).
     #[error("motion `{name}` has {frames} frames, more than the {MAX_IN_MEMORY_FRAMES} held in memory; run it with `manus simulate`, which streams frames")]
@@ -83,7 +86,7 @@ pub enum MotionLoadError {
     /// A motion spec that does not fit the model, with a hint where its DoF are unknown.
     #[error("{source}{hint}")]
     Motion {
-        source: crate::motion::MotionError,
+        source: crate::input::motion::MotionError,
         hint: &'static str,
     },
 }
@@ -179,7 +182,7 @@ pub fn compile(spec: &MotionSpec, model: &Model) -> Result<Trajectory, MotionLoa
 
 /// Frames a movement held in memory ([`load`], [`compile`]) may have: 10^7 (28 hours at
 /// 100 Hz; about 6 GB of angles and derivatives). `manus simulate` streams and has no limit
-/// but [`crate::motion::MAX_FRAMES`].
+/// but [`crate::input::motion::MAX_FRAMES`].
 pub const MAX_IN_MEMORY_FRAMES: usize = 10_000_000;
 
 /// [`Motion::compile`] with a hint where the spec's DoF are not the model's.
@@ -220,16 +223,16 @@ mod tests {
 
 /// A movement given one frame at a time, in memory that does not grow with its length: a
 /// built-in or `.ron` motion sampled analytically, or a `.mot`/`.sto`/`.csv` table read in two
-/// passes ([`crate::trajectory::TableFrames`]). What `manus simulate` runs, however long the
+/// passes ([`crate::input::trajectory::TableFrames`]). What `manus simulate` runs, however long the
 /// recording.
 #[derive(Debug)]
 pub enum FrameSource<'m> {
     Motion {
         motion: Motion,
-        sample: crate::motion::MotionSample,
+        sample: crate::input::motion::MotionSample,
         next: usize,
     },
-    Table(crate::trajectory::TableFrames<'m>),
+    Table(crate::input::trajectory::TableFrames<'m>),
 }
 
 /// [`load`]'s resolution of `name_or_file`, as a [`FrameSource`].
@@ -287,7 +290,7 @@ pub fn open<'m>(
             })
         }
     };
-    use crate::trajectory::{TableFrames, TableFramesError};
+    use crate::input::trajectory::{TableFrames, TableFramesError};
     match TableFrames::open(path, format, model, options.clamp) {
         Ok(t) => Ok(FrameSource::Table(t)),
         Err(TableFramesError::Read { source, .. }) => Err(MotionLoadError::Read {
@@ -334,7 +337,7 @@ impl FrameSource<'_> {
     /// The next frame, None after the last.
     pub fn next_frame(
         &mut self,
-    ) -> Option<Result<crate::trajectory::FrameRef<'_>, MotionLoadError>> {
+    ) -> Option<Result<crate::input::trajectory::FrameRef<'_>, MotionLoadError>> {
         match self {
             FrameSource::Motion {
                 motion,
@@ -346,7 +349,7 @@ impl FrameSource<'_> {
                 }
                 motion.sample_frame(*next, sample);
                 *next += 1;
-                Some(Ok(crate::trajectory::FrameRef {
+                Some(Ok(crate::input::trajectory::FrameRef {
                     time: sample.time,
                     q: &sample.q,
                     qd: &sample.qd,
@@ -356,13 +359,13 @@ impl FrameSource<'_> {
             }
             FrameSource::Table(t) => t.next_frame().map(|r| {
                 r.map_err(|e| match e {
-                    crate::trajectory::TableFramesError::Table { path, source } => {
+                    crate::input::trajectory::TableFramesError::Table { path, source } => {
                         MotionLoadError::Sto { path, source }
                     }
-                    crate::trajectory::TableFramesError::Rows { path, source } => {
+                    crate::input::trajectory::TableFramesError::Rows { path, source } => {
                         MotionLoadError::Table { path, source }
                     }
-                    crate::trajectory::TableFramesError::Read { path, source } => {
+                    crate::input::trajectory::TableFramesError::Read { path, source } => {
                         CommonError::Read { path, source }.into()
                     }
                 })

@@ -28,14 +28,14 @@ use crate::anatomy::{BranchId, Model, PathNode, Shape, SiteId, SurfaceId};
 use crate::common_error::CommonError;
 use crate::kinematics::wrap::{wrap_segment, WrapShape};
 use crate::kinematics::{forward, muscle_paths, KinematicsData, PostureError};
-use crate::simulate::Frame;
+use crate::sim::simulate::Frame;
 
 /// The most frames a page holds; a longer run is decimated to fit (see the module docs).
 pub const MAX_VIEW_FRAMES: usize = 6000;
 
 /// The page's program and layout (written for manus; no third-party code).
-const PAGE_HTML: &str = include_str!("../assets/viewer.html");
-const PAGE_JS: &str = include_str!("../assets/viewer.js");
+const PAGE_HTML: &str = include_str!("../../assets/viewer.html");
+const PAGE_JS: &str = include_str!("../../assets/viewer.js");
 
 /// A muscle's group, for the page's toggles and the rendered figure: from its name (hand38's and
 /// hand42's rosters; other names are "other").
@@ -988,7 +988,7 @@ pub fn from_results(
     label: &str,
     expect_frames: Option<usize>,
 ) -> Result<Recorder, CommonError> {
-    use crate::sto::TableRows;
+    use crate::input::sto::TableRows;
     let bad = |file: &str, reason: String| CommonError::InvalidFile {
         path: dir.join(file),
         reason,

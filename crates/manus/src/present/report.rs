@@ -254,7 +254,7 @@ pub fn csv_field(s: &str) -> String {
 }
 
 /// Phases, postures and loads of a motion spec, for `manus motion show`.
-pub fn motion_summary(spec: &crate::motion::MotionSpec) -> String {
+pub fn motion_summary(spec: &crate::input::motion::MotionSpec) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -420,7 +420,7 @@ pub fn capacity_table(
     data: &crate::kinematics::KinematicsData,
     c: &crate::muscle::MuscleConstants,
 ) -> String {
-    let at_length: Vec<f64> = crate::muscle_params(model)
+    let at_length: Vec<f64> = crate::sim::muscle_params(model)
         .iter()
         .enumerate()
         .map(|(m, p)| p.state(1.0, data.muscle_length()[m], c).force)
@@ -553,11 +553,11 @@ pub fn pure_torque_text(rows: &[PureTorque]) -> String {
 
 /// What a transfer study found, for the terminal.
 pub fn transfer_summary(
-    procedure: &crate::surgery::Procedure,
-    arms: &[crate::surgery::Arm],
+    procedure: &crate::study::surgery::Procedure,
+    arms: &[crate::study::surgery::Arm],
     out: &std::path::Path,
 ) -> String {
-    use crate::surgery::{verdicts, Verdict};
+    use crate::study::surgery::{verdicts, Verdict};
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -587,7 +587,7 @@ pub fn transfer_summary(
         let _ = writeln!(
             s,
             "  the lesion changes no DoF's reserve torque by more than {:.1} mN m on this movement",
-            crate::surgery::RESERVE_MARGIN * 1e3
+            crate::study::surgery::RESERVE_MARGIN * 1e3
         );
     }
     let _ = writeln!(s, "wrote {}", out.join("report.md").display());
@@ -595,7 +595,11 @@ pub fn transfer_summary(
 }
 
 /// What a simulation produced, for the terminal.
-pub fn simulation_summary(model: &Model, name: &str, done: &crate::sink::Finished) -> String {
+pub fn simulation_summary(
+    model: &Model,
+    name: &str,
+    done: &crate::output::sink::Finished,
+) -> String {
     let stats = &done.stats;
     let mut s = String::new();
     for note in &done.notes {
@@ -654,7 +658,7 @@ pub fn simulation_summary(model: &Model, name: &str, done: &crate::sink::Finishe
         let _ = writeln!(
             s,
             "why the muscles fall short (frames): {}; proofs in reserves_explained.csv",
-            crate::results::cause_counts_text(&done.diagnoses)
+            crate::output::results::cause_counts_text(&done.diagnoses)
         );
     }
     let (median, p99) = stats.latency(4);
@@ -700,8 +704,8 @@ pub fn loaded_model_info(loaded: &crate::LoadedModel) -> String {
 /// `manus motion list`: each built-in movement with its duration and description.
 pub fn builtin_motions_text() -> String {
     let mut s = String::new();
-    for (name, _) in crate::motions::BUILTIN {
-        if let Some(spec) = crate::motions::builtin(name) {
+    for (name, _) in crate::input::motions::BUILTIN {
+        if let Some(spec) = crate::input::motions::builtin(name) {
             let _ = writeln!(
                 s,
                 "{name:<12} {:>5.2} s  {}",
@@ -716,8 +720,8 @@ pub fn builtin_motions_text() -> String {
 /// `manus transfer --list`: each built-in procedure with its description.
 pub fn transfer_presets_text() -> String {
     let mut s = String::new();
-    for (name, _) in crate::surgery::PRESETS {
-        if let Some(p) = crate::surgery::preset(name) {
+    for (name, _) in crate::study::surgery::PRESETS {
+        if let Some(p) = crate::study::surgery::preset(name) {
             let _ = writeln!(s, "{name:<16} {}", p.description);
         }
     }

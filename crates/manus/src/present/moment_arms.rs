@@ -5,7 +5,7 @@ use std::fmt::Write;
 
 use crate::anatomy::Model;
 use crate::kinematics::{forward, muscle_paths, KinematicsData};
-use crate::report::width;
+use crate::present::report::width;
 
 /// `manus moment-arms`: at posture `q`, or over `sweep` (a DoF's name and the number of
 /// evenly spaced angles over its range, ends included), as a table or (`csv`) CSV.
@@ -48,8 +48,8 @@ pub fn report(
 
 /// Lengths [m] and moment arms [m] (`n_dof x n_muscles`, column-major by muscle) at `q`.
 pub fn at_posture(model: &Model, data: &mut KinematicsData, q: &[f64]) {
-    // Postures built by `crate::posture` have the model's length and finite angles.
-    forward(model, data, q).expect("a posture from crate::posture fits the model");
+    // Postures built by `crate::input::posture` have the model's length and finite angles.
+    forward(model, data, q).expect("a posture from crate::input::posture fits the model");
     muscle_paths(model, data);
 }
 

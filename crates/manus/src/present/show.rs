@@ -1,12 +1,12 @@
 //! What `manus view` and `manus transfer --view` show: a movement simulated here or a result
 //! folder read back, and a tendon-transfer study's three hands side by side, each as one page
-//! of [`crate::view`].
+//! of [`crate::output::view`].
 
 use std::path::Path;
 use std::sync::Arc;
 
 use crate::anatomy::Model;
-use crate::view::{from_results, page, Recorder};
+use crate::output::view::{from_results, page, Recorder};
 
 /// `manus view`: the page of `motion` simulated on `model` with `config`, or of the result
 /// folder `results` (checked against the model, and against `motion`'s frame count when both
@@ -14,14 +14,14 @@ use crate::view::{from_results, page, Recorder};
 pub fn build(
     model: &Arc<Model>,
     motion: Option<&str>,
-    options: crate::motions::TableOptions,
+    options: crate::input::motions::TableOptions,
     results: Option<&Path>,
-    config: crate::simulate::SimConfig,
+    config: crate::sim::simulate::SimConfig,
 ) -> Result<(String, Vec<String>), crate::Error> {
     let mut warnings = Vec::new();
     let mut source = match motion {
         Some(m) => {
-            let s = crate::motions::open(m, model, options)?;
+            let s = crate::input::motions::open(m, model, options)?;
             warnings.extend(s.warnings().iter().cloned());
             Some(s)
         }
@@ -42,7 +42,7 @@ pub fn build(
         (None, Some(source)) => {
             let name = source.name().to_string();
             let mut rec = Recorder::new(Arc::clone(model), &name, source.len());
-            let mut sim = crate::simulate::Simulator::new(Arc::clone(model), config)?;
+            let mut sim = crate::sim::simulate::Simulator::new(Arc::clone(model), config)?;
             sim.run_source(source, None, |f| -> Result<(), crate::Error> {
                 Ok(rec.push(f.into())?)
             })?;
@@ -63,7 +63,7 @@ pub fn build(
 /// side, in step.
 pub fn transfer_page(
     procedure: &str,
-    arms: &[crate::surgery::Arm],
+    arms: &[crate::study::surgery::Arm],
 ) -> Result<String, crate::Error> {
     let mut hands = Vec::new();
     for arm in arms {

@@ -14,8 +14,8 @@ use std::io::{BufRead, Write};
 use std::sync::Arc;
 
 use crate::anatomy::Model;
-use crate::posture::PostureSpecError;
-use crate::simulate::{ConfigError, Frame, SimConfig, SimError, Simulator};
+use crate::input::posture::PostureSpecError;
+use crate::sim::simulate::{ConfigError, Frame, SimConfig, SimError, Simulator};
 
 /// Per-line parsing and online differentiation state.
 #[derive(Debug)]
@@ -33,7 +33,7 @@ pub struct Stream {
     qdd: Vec<f64>,
     out: String,
     /// External loads from a loads file, by stream time, and the buffer they are put in.
-    loads: Option<crate::loads::Loads>,
+    loads: Option<crate::input::loads::Loads>,
     load_buf: Vec<crate::kinematics::ExternalLoad>,
 }
 
@@ -70,7 +70,7 @@ impl Stream {
     }
 
     /// Adds external loads (`manus stream --loads FILE`), applied by stream time (frame / rate).
-    pub fn with_loads(mut self, loads: crate::loads::Loads) -> Self {
+    pub fn with_loads(mut self, loads: crate::input::loads::Loads) -> Self {
         self.loads = Some(loads);
         self
     }
@@ -210,7 +210,7 @@ pub fn run(
     model: impl Into<Arc<Model>>,
     config: SimConfig,
     rate: f64,
-    loads: Option<crate::loads::Loads>,
+    loads: Option<crate::input::loads::Loads>,
     mut input: impl BufRead,
     mut output: impl Write,
 ) -> Result<StreamReport, StreamError> {

@@ -20,11 +20,11 @@ use std::path::{Path, PathBuf};
 
 use crate::common_error::read_text;
 use crate::error::Error;
-use crate::job::{Job, JobRecord, JobSummary};
-use crate::motions::{self, TableOptions};
-use crate::simulate::{Simulator, Trial};
-use crate::source::ModelLoadError;
-use crate::source::ModelSource;
+use crate::input::motions::{self, TableOptions};
+use crate::input::source::ModelLoadError;
+use crate::input::source::ModelSource;
+use crate::sim::simulate::{Simulator, Trial};
+use crate::study::job::{Job, JobRecord, JobSummary};
 
 /// Runs one job: loads its model, applies its operations, simulates its movement.
 pub fn run_job(job: &Job) -> Result<(JobSummary, Trial, Vec<String>), Error> {
@@ -37,7 +37,7 @@ pub fn run_job(job: &Job) -> Result<(JobSummary, Trial, Vec<String>), Error> {
         let name = loaded.model.name().to_string();
         (loaded.model, name)
     } else {
-        let spec = crate::surgery::operate(&loaded.spec, &job.operations)?;
+        let spec = crate::study::surgery::operate(&loaded.spec, &job.operations)?;
         let model =
             crate::anatomy::compile(&spec).map_err(|source| ModelLoadError::InvalidModel {
                 origin: format!("job `{}` after its operations", job.name),
@@ -141,7 +141,7 @@ pub fn run_job_to(dir: &Path, job: &Job) -> Result<(JobSummary, bool), Error> {
             .collect(),
     };
     let text = serde_json::to_string(&record).expect("a job record serialises");
-    crate::output::write_atomic(&path, text.as_bytes())?;
+    crate::output::atomic::write_atomic(&path, text.as_bytes())?;
     Ok((summary, false))
 }
 
@@ -237,8 +237,8 @@ pub fn summary_csv(outcomes: &[Outcome]) -> String {
 mod tests {
     use super::*;
     use crate::anatomy::surgery::Operation;
-    use crate::job::{check_names, JobError, JobFile};
-    use crate::simulate::SimConfig;
+    use crate::sim::simulate::SimConfig;
+    use crate::study::job::{check_names, JobError, JobFile};
 
     #[test]
     fn names_must_be_file_names_and_unique() {

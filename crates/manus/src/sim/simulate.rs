@@ -25,14 +25,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::anatomy::Model;
 use crate::common_error::{read_text, CommonError};
+use crate::input::loads::Loads;
+use crate::input::motions::{FrameSource, MotionLoadError};
+use crate::input::trajectory::Trajectory;
 use crate::kinematics::dynamics::DynamicsError;
 use crate::kinematics::{
     forward, inverse_dynamics, muscle_paths, passive_torques, DynamicsData, ExternalLoad,
     KinematicsData, PostureError,
 };
-use crate::loads::Loads;
-use crate::motions::{FrameSource, MotionLoadError};
-use crate::trajectory::Trajectory;
 
 pub use manus_optim::SolverKind;
 
@@ -253,7 +253,7 @@ pub struct Frame {
     /// settled; reserves as configured): the muscles' columns (their moment arms and the force
     /// bounds from the muscle model at this frame's lengths), then one column per joint stop
     /// of the model (zero where the posture does not rest on it, its `force_scale` the stop's
-    /// price scale where it does: [`STOP_PRICE`]). What [`crate::diagnosis`] explains.
+    /// price scale where it does: [`STOP_PRICE`]). What [`crate::sim::diagnosis`] explains.
     pub problem: StaticProblem,
     /// The static solve's status, iterations and |R F + r - tau|_inf [N m].
     pub status: Status,
@@ -264,7 +264,7 @@ pub struct Frame {
 
 impl Frame {
     /// Whether the muscles fell short of the torques: the static solve used reserve torques, or
-    /// (without reserves) found no forces that make them. The frames [`crate::diagnosis::diagnose_reserves`]
+    /// (without reserves) found no forces that make them. The frames [`crate::sim::diagnosis::diagnose_reserves`]
     /// explains.
     pub fn fell_short(&self) -> bool {
         matches!(
@@ -418,7 +418,7 @@ impl Simulator {
             .then(|| LagrangeNewton::new(m, n, StrainMode::Free));
         Ok(Simulator {
             stage: StaticStage::new(m, columns, config.solver, config.criterion),
-            params: crate::muscle_params(&model),
+            params: crate::sim::muscle_params(&model),
             kin: KinematicsData::new(&model),
             dynamics: DynamicsData::new(&model),
             model,

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use crate::common_error::{io_kind, read_text, CommonError, ErrorKind};
 use crate::emg::process::{self, ChannelMap, Recording};
-use crate::sto::StoTable;
+use crate::input::sto::StoTable;
 
 /// A recording and, when the file has a `label` column, one class label per sample.
 #[derive(Debug, Clone, PartialEq)]

@@ -20,7 +20,15 @@ use crate::kinematics::{
     forward, inverse_dynamics, muscle_paths, passive_torques, DynamicsData, KinematicsData,
 };
 use crate::muscle::MuscleConstants;
-use crate::plot::ForcePlane;
+
+/// One plane of a fingertip force set: its name, its two axes (first to the right, second up)
+/// and the largest force [N] along each direction at angle [rad] from the first axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForcePlane {
+    pub name: String,
+    pub axes: [String; 2],
+    pub points: Vec<(f64, f64)>,
+}
 
 /// The fingertip site of each finger (MyoArm's names), thumb first.
 pub const TIP_SITES: [&str; 5] = ["THtip", "IFtip", "MFtip", "RFtip", "LFtip"];
@@ -157,7 +165,7 @@ pub fn force_set(
         radial = -radial;
     }
 
-    let params = crate::muscle_params(model);
+    let params = crate::sim::muscle_params(model);
     let n = model.n_muscles();
     let (mut lower, mut upper) = (vec![0.0; n], vec![0.0; n]);
     manus_optim::activation::muscle_bounds(
@@ -294,7 +302,7 @@ mod tests {
     #[test]
     fn the_fingertip_jacobian_is_the_derivative_of_the_tip_position() {
         let model = crate::anatomy::default_model();
-        let mut q = crate::posture::neutral(&model);
+        let mut q = crate::input::posture::neutral(&model);
         for (name, deg) in [
             ("mcp2_flexion", 30.0),
             ("pm2_flexion", 45.0),
@@ -337,7 +345,7 @@ mod tests {
     #[test]
     fn planes_agree_with_the_six_directions_and_bad_fingers_are_named() {
         let model = crate::anatomy::default_model();
-        let q = crate::posture::neutral(&model);
+        let q = crate::input::posture::neutral(&model);
         let fs = force_set(&model, &q, 2, [0.0, 0.0, -9.81], &MuscleConstants::PAPER).unwrap();
         let get = |name: &str| {
             fs.directions

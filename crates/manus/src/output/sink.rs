@@ -7,7 +7,7 @@
 //!   (exact for shorter runs);
 //! - keeps the frames that needed reserves for the diagnosis evenly spaced: every s-th of them,
 //!   s the smallest power of two that keeps at most [`MAX_DIAGNOSED_FRAMES`] (all of them when
-//!   there are fewer), the same frames [`crate::diagnosis::diagnose_reserves`] picks;
+//!   there are fewer), the same frames [`crate::sim::diagnosis::diagnose_reserves`] picks;
 //! - keeps the plotted series decimated: below [`PLOT_BUCKETS`] x 2 frames every frame, beyond
 //!   that buckets of 2^k frames with each bucket's minimum and maximum (drawn as an envelope)
 //!   and mean (the heat map).
@@ -27,13 +27,15 @@ use std::path::{Path, PathBuf};
 
 use crate::anatomy::Model;
 use crate::common_error::CommonError;
-use crate::diagnosis::{ReserveDiagnosis, MAX_DIAGNOSED_FRAMES};
 use crate::kinematics::has_passive;
-use crate::output::{WriteError, MARKER};
-use crate::plot::{self, Dash, Line};
-use crate::results::{Files, ResultError, ResultOptions, INDEX_FINGER_DOFS, INDEX_FINGER_MUSCLES};
-use crate::simulate::{Frame, SimConfig, Trial};
-use crate::stats::RunStats;
+use crate::output::atomic::{WriteError, MARKER};
+use crate::output::plot::{self, Dash, Line};
+use crate::output::results::{
+    Files, ResultError, ResultOptions, INDEX_FINGER_DOFS, INDEX_FINGER_MUSCLES,
+};
+use crate::output::stats::RunStats;
+use crate::sim::diagnosis::{ReserveDiagnosis, MAX_DIAGNOSED_FRAMES};
+use crate::sim::simulate::{Frame, SimConfig, Trial};
 
 /// Plot points kept per series: a run of fewer than 2x this many frames keeps every frame;
 /// a longer one buckets of 2, 4, ... frames (between this many and twice this many buckets).
@@ -211,7 +213,7 @@ pub struct ResultSink<'m> {
     notes: Vec<String>,
     finished: bool,
     /// The 3D page (`view.html`), when asked for.
-    view: Option<Box<crate::view::Recorder>>,
+    view: Option<Box<crate::output::view::Recorder>>,
 }
 
 impl<'m> ResultSink<'m> {
@@ -226,9 +228,9 @@ impl<'m> ResultSink<'m> {
         name: &str,
         n_frames: usize,
     ) -> Result<ResultSink<'m>, ResultError> {
-        let notes = crate::output::clean_debris(out)?;
-        crate::output::check_replaceable(out)?;
-        let tmp = crate::output::temporary_dir(out)?;
+        let notes = crate::output::atomic::clean_debris(out)?;
+        crate::output::atomic::check_replaceable(out)?;
+        let tmp = crate::output::atomic::temporary_dir(out)?;
         let mut sink = ResultSink::new(
             model,
             config,
@@ -340,7 +342,7 @@ impl<'m> ResultSink<'m> {
                 |f| &f.stop_torque,
             ));
         }
-        if crate::simulate::settles(model, config) {
+        if crate::sim::simulate::settles(model, config) {
             specs.push((
                 "settle_drift.sto",
                 "how far each joint settled from the movement's angle [rad] (a joint the model \
@@ -416,10 +418,10 @@ impl<'m> ResultSink<'m> {
         }
     }
 
-    /// Also writes `view.html`, the run in 3D (`manus::view`), made from the same frames.
+    /// Also writes `view.html`, the run in 3D (`manus::output::view`), made from the same frames.
     pub fn with_view(mut self) -> Self {
         let model = std::sync::Arc::new(self.model.clone());
-        self.view = Some(Box::new(crate::view::Recorder::new(
+        self.view = Some(Box::new(crate::output::view::Recorder::new(
             model,
             &self.name,
             self.declared,
@@ -511,13 +513,13 @@ impl<'m> ResultSink<'m> {
             .into());
         }
         let kept: Vec<(usize, &Frame)> = self.sample.kept.iter().map(|(_, k, f)| (*k, f)).collect();
-        let diagnoses = crate::diagnosis::diagnose_frames(&kept);
+        let diagnoses = crate::sim::diagnosis::diagnose_frames(&kept);
         let mut extra: Vec<(String, Vec<u8>)> = Vec::new();
         if !diagnoses.is_empty() {
             let time_of: BTreeMap<usize, f64> = kept.iter().map(|(k, f)| (*k, f.time)).collect();
             extra.push((
                 "reserves_explained.csv".into(),
-                crate::results::reserves_explained_csv(
+                crate::output::results::reserves_explained_csv(
                     self.model.joint_name(),
                     &|k| time_of[&k],
                     &diagnoses,
@@ -527,7 +529,7 @@ impl<'m> ResultSink<'m> {
         }
         extra.push((
             "summary.json".into(),
-            crate::results::summary_json(
+            crate::output::results::summary_json(
                 self.model,
                 &self.config,
                 &self.name,
@@ -542,7 +544,10 @@ impl<'m> ResultSink<'m> {
         }
         if let Some(v) = self.view.take() {
             let title = format!("manus: {} on {}", self.name, self.model.name());
-            extra.push(("view.html".into(), crate::view::page(&title, &[*v]).into()));
+            extra.push((
+                "view.html".into(),
+                crate::output::view::page(&title, &[*v]).into(),
+            ));
         }
         // Close the streamed files.
         let mut files = Vec::new();
@@ -584,7 +589,7 @@ impl<'m> ResultSink<'m> {
                         source,
                     }
                 })?;
-                crate::output::put_in_place(tmp, out)?;
+                crate::output::atomic::put_in_place(tmp, out)?;
             }
         }
         // The order `manus simulate` has always listed its files in.
@@ -704,7 +709,7 @@ impl<'m> ResultSink<'m> {
             .collect();
         let n_reserve_dofs = reserve_dofs.len();
         reserve_dofs.sort_by(|&a, &b| peak(b).total_cmp(&peak(a)));
-        reserve_dofs.truncate(crate::results::RESERVE_PLOT_DOFS);
+        reserve_dofs.truncate(crate::output::results::RESERVE_PLOT_DOFS);
         reserve_dofs.sort_unstable();
         if !reserve_dofs.is_empty() {
             let picked = Series {
@@ -769,7 +774,7 @@ impl Drop for ResultSink<'_> {
 }
 
 /// The files of `trial` as (file name, bytes) and the diagnosis of its frames that fell short
-/// (at most [`crate::simulate::MAX_DIAGNOSED_FRAMES`], evenly spaced): exactly what [`write_simulation`] writes,
+/// (at most [`crate::sim::simulate::MAX_DIAGNOSED_FRAMES`], evenly spaced): exactly what [`write_simulation`] writes,
 /// made in memory by the same [`ResultSink`].
 pub fn result_files(
     model: &Model,

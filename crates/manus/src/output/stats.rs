@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use manus_optim::Status;
 
-use crate::simulate::Frame;
+use crate::sim::simulate::Frame;
 
 /// Frames whose stage times the latency figures are taken from, at most (a uniform sample of
 /// a longer run, seeded: the same run gives the same sample).

@@ -1,5 +1,5 @@
 //! A batch study's jobs: what one job is (a model, operations on it, a movement, a config), a
-//! job file (RON, the format [`crate::batch`] runs), and what a finished job's file holds. The
+//! job file (RON, the format [`crate::study::batch`] runs), and what a finished job's file holds. The
 //! format alone, so that what reads and checks it depends on nothing that runs it.
 
 use std::collections::BTreeMap;
@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::anatomy::surgery::Operation;
 use crate::common_error::{read_text, CommonError};
-use crate::simulate::SimConfig;
+use crate::sim::simulate::SimConfig;
 
 /// One job of a study.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

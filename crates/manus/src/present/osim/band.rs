@@ -296,7 +296,7 @@ mod tests {
         ];
         spec.passive_bands.push(mcp);
         let model = compile(&spec).unwrap();
-        let export = crate::osim::export(&model).unwrap();
+        let export = crate::present::osim::export(&model).unwrap();
         let note = |what: &str| export.notes.iter().any(|n| n.contains(what));
         assert!(note("passive band `across_the_mcp`") && note("`mcp3_flexion` shares its body"));
         assert!(note("its damping (0.002 N m s/rad) is not written"));

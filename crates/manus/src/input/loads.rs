@@ -14,9 +14,9 @@ use serde::Deserialize;
 
 use crate::anatomy::Model;
 use crate::common_error::{read_text, CommonError};
+use crate::input::motion::{resolve_load, scaled, LoadSpec};
+use crate::input::trajectory::Trajectory;
 use crate::kinematics::ExternalLoad;
-use crate::motion::{resolve_load, scaled, LoadSpec};
-use crate::trajectory::Trajectory;
 
 /// The file: loads by name.
 #[derive(Debug, Clone, PartialEq, Deserialize)]

@@ -6,9 +6,9 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use crate::anatomy::Model;
-use crate::simulate::{Frame, SimConfig, SimError, Simulator, SolverKind};
-use crate::stats::median_p99;
-use crate::trajectory::Trajectory;
+use crate::input::trajectory::Trajectory;
+use crate::output::stats::median_p99;
+use crate::sim::simulate::{Frame, SimConfig, SimError, Simulator, SolverKind};
 
 /// The name of the static-optimisation stage in [`BenchReport::stages`].
 const STATIC_STAGE: &str = "static optimisation";
@@ -136,7 +136,7 @@ pub fn run(
     })
 }
 
-/// Frame rates of [`crate::simulate::run_many`] on one core and on `threads` cores, from one
+/// Frame rates of [`crate::sim::simulate::run_many`] on one core and on `threads` cores, from one
 /// measurement of each.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BatchScaling {
@@ -201,7 +201,7 @@ pub fn repeated(t: &Trajectory, repeats: usize) -> Trajectory {
 pub const BATCH_TRIAL_FRAMES: usize = 1000;
 
 /// Runs `trials` copies of `t`, repeated to at least [`BATCH_TRIAL_FRAMES`] frames, through
-/// [`crate::simulate::run_many`] in a rayon pool of one thread and in one of `threads`, after a
+/// [`crate::sim::simulate::run_many`] in a rayon pool of one thread and in one of `threads`, after a
 /// warm-up, and reports both frame rates. No trials or threads, or more than
 /// [`MAX_BATCH_FRAMES`] frames in all, is an error naming `--batch` / `--threads`.
 pub fn batch_scaling(
@@ -235,7 +235,7 @@ pub fn batch_scaling(
             .num_threads(n)
             .build()
             .map_err(|e| crate::Error::invalid_value("--batch", e.to_string()))?;
-        let run = || pool.install(|| crate::simulate::run_many(model, config, &jobs));
+        let run = || pool.install(|| crate::sim::simulate::run_many(model, config, &jobs));
         // Warm-up (page faults, caches), then the timed run.
         for r in run() {
             r?;
@@ -262,7 +262,7 @@ mod tests {
     #[test]
     fn a_repeated_movement_continues_in_time_and_repeats_its_postures() {
         let model = crate::anatomy::default_model();
-        let t = crate::motions::load("pinch", &model, Default::default()).unwrap();
+        let t = crate::input::motions::load("pinch", &model, Default::default()).unwrap();
         let r = repeated(&t, 3);
         let n = t.n_frames();
         assert_eq!(r.n_frames(), 3 * n);
