@@ -19,7 +19,7 @@ use manus_anatomy::mjcf::{import_file, MjcfOptions};
 use manus_anatomy::{
     compile, AnatomySpec, Inertial, Model, MuscleSpec, PathElement, SiteSpec, SlipSpec, SurfaceSpec,
 };
-use manus_kinematics::{forward, muscle_paths, KinematicsData};
+use manus_kinematics::{forward, kinematics_at, KinematicsData};
 
 use crate::{hood, passive};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -770,8 +770,7 @@ pub(crate) fn open_posture(model: &Model) -> Vec<f64> {
 fn recalibrate_fdp(spec: &mut AnatomySpec) -> Result<Vec<FdpRow>> {
     let model = compile(spec).map_err(|e| e.to_string())?;
     let mut data = KinematicsData::new(&model);
-    forward(&model, &mut data, &open_posture(&model)).map_err(|e| e.to_string())?;
-    muscle_paths(&model, &mut data);
+    kinematics_at(&model, &mut data, &open_posture(&model)).map_err(|e| e.to_string())?;
     let params = manus::sim::muscle_params(&model);
     let constants = manus::muscle::MuscleConstants::PAPER;
     let index = |name: &str| {
@@ -850,8 +849,7 @@ fn used_names(spec: &AnatomySpec) -> (HashSet<String>, HashSet<String>) {
 fn neutral_lengths(spec: &AnatomySpec) -> Result<HashMap<String, f64>> {
     let model = compile(spec).map_err(|e| e.to_string())?;
     let mut data = KinematicsData::new(&model);
-    forward(&model, &mut data, &neutral(&model)).map_err(|e| e.to_string())?;
-    muscle_paths(&model, &mut data);
+    kinematics_at(&model, &mut data, &neutral(&model)).map_err(|e| e.to_string())?;
     Ok(model
         .muscle_name()
         .iter()
@@ -870,8 +868,7 @@ fn length_extremes(model: &Model) -> (Vec<f64>, Vec<Vec<(f64, f64)>>) {
     let mut data = KinematicsData::new(model);
     let q0 = neutral(model);
     let lengths = |data: &mut KinematicsData, q: &[f64]| {
-        forward(model, data, q).expect("posture in range");
-        muscle_paths(model, data);
+        kinematics_at(model, data, q).expect("posture in range");
         data.muscle_length().to_vec()
     };
     let l0 = lengths(&mut data, &q0);
@@ -909,8 +906,7 @@ fn intrinsic_moment_arms(model: &Model, ms: &AnatomySpec) -> Result<Vec<ArmRow>>
     let ms_model = compile(ms).map_err(|e| format!("MS-Human-700: {e}"))?;
     let arms = |m: &Model| {
         let mut data = KinematicsData::new(m);
-        forward(m, &mut data, &neutral(m)).map_err(|e| e.to_string())?;
-        muscle_paths(m, &mut data);
+        kinematics_at(m, &mut data, &neutral(m)).map_err(|e| e.to_string())?;
         Ok::<_, String>(data.moment_arm().clone())
     };
     let (ours, theirs) = (arms(model)?, arms(&ms_model)?);
@@ -1016,8 +1012,7 @@ fn sweep_report(model: &Model) -> (Vec<Vec<String>>, Vec<StrainRow>) {
         for k in 0..9 {
             let mut q = q0.clone();
             q[j] = lo + (hi - lo) * k as f64 / 8.0;
-            forward(model, &mut data, &q).expect("in range");
-            muscle_paths(model, &mut data);
+            kinematics_at(model, &mut data, &q).expect("in range");
             for m in 0..n {
                 if data.moment_arm()[(j, m)].abs() > 1e-9 {
                     spanned[m] = true;

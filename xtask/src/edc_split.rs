@@ -95,7 +95,7 @@ pub fn run() -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use manus::kinematics::{forward, muscle_paths, KinematicsData};
+    use manus::kinematics::{kinematics_at, KinematicsData};
 
     #[test]
     fn the_four_edcs_at_full_force_turn_every_joint_as_the_one_edc_does() {
@@ -108,8 +108,7 @@ mod tests {
         for _ in 0..10 {
             let q = one.seeded_posture(&mut seed);
             for (m, d) in [(&one, &mut a), (&four, &mut b)] {
-                forward(m, d, &q).unwrap();
-                muscle_paths(m, d);
+                kinematics_at(m, d, &q).unwrap();
             }
             let (ra, rb) = (a.moment_arm(), b.moment_arm());
             let e = one.muscle_id("EDC").unwrap().index();

@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 
 use manus_anatomy::Model;
-use manus_kinematics::{forward, muscle_paths, KinematicsData};
+use manus_kinematics::{kinematics_at, KinematicsData};
 
 use crate::build_model::{neutral, Assembled};
 use crate::hood::{Fractions, HOOD_ARMS, LONG_EXTENSOR, LUMBRICAL};
@@ -81,8 +81,7 @@ fn branches_arm(model: &Model, branches: &[usize], j: usize, q: &[f64]) -> Optio
     let mut length = |dq: f64| {
         let mut q = q.to_vec();
         q[j] += dq;
-        forward(model, &mut data, &q).ok()?;
-        muscle_paths(model, &mut data);
+        kinematics_at(model, &mut data, &q).ok()?;
         Some(
             branches
                 .iter()

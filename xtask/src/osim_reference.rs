@@ -14,7 +14,7 @@ use std::path::Path;
 use manus::anatomy::PathNode;
 use manus::input::motions::{self, TableOptions};
 use manus::kinematics::wrap::{wrap_segment, WrapShape};
-use manus::kinematics::{forward, muscle_paths, KinematicsData};
+use manus::kinematics::{forward, kinematics_at, KinematicsData};
 
 /// Whether any wrap of branch `k` is active at the posture `data` holds.
 fn wrapping(
@@ -85,8 +85,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
 
     let mut data = KinematicsData::new(&model);
     let lengths = |data: &mut KinematicsData, q: &[f64]| -> Result<Vec<f64>, String> {
-        forward(&model, data, q).map_err(|e| e.to_string())?;
-        muscle_paths(&model, data);
+        kinematics_at(&model, data, q).map_err(|e| e.to_string())?;
         Ok(data.branch_length().to_vec())
     };
     let mut seed = 0x5eed_u64;
@@ -184,8 +183,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     let far = manus::anatomy::compile(&far.spec).map_err(|e| e.to_string())?;
     let mut fd = KinematicsData::new(&far);
-    forward(&far, &mut fd, &vec![0.0; far.n_dof()]).map_err(|e| e.to_string())?;
-    muscle_paths(&far, &mut fd);
+    kinematics_at(&far, &mut fd, &vec![0.0; far.n_dof()]).map_err(|e| e.to_string())?;
     write(
         "far_side_sphere.json",
         &serde_json::json!({"length": fd.muscle_length()[0]}).to_string(),
@@ -255,8 +253,7 @@ fn imported_reference(dir: &Path, name: &str, xml: &str, seed: &mut u64) -> Resu
     let mut postures = Vec::new();
     for _ in 0..20 {
         let q = m.seeded_posture(seed);
-        forward(&m, &mut data, &q).map_err(|e| e.to_string())?;
-        muscle_paths(&m, &mut data);
+        kinematics_at(&m, &mut data, &q).map_err(|e| e.to_string())?;
         let length = data.muscle_length().to_vec();
         let r = data.moment_arm();
         let arm_rows: Vec<Vec<f64>> = (0..m.n_dof())

@@ -242,12 +242,11 @@ fn sweep_posture(model: &manus_anatomy::Model, j: usize, deg: f64) -> Vec<f64> {
 /// The model's passive muscle moment at DoF `j` [N m]: every muscle's passive force at a = 0
 /// times its moment arm.
 fn muscle_passive_moment(model: &manus_anatomy::Model, j: usize, q: &[f64]) -> Result<f64> {
-    use manus_kinematics::{forward, muscle_paths, KinematicsData};
+    use manus_kinematics::{kinematics_at, KinematicsData};
     let params = manus::sim::muscle_params(model);
     let constants = manus::muscle::MuscleConstants::PAPER;
     let mut data = KinematicsData::new(model);
-    forward(model, &mut data, q).map_err(|e| e.to_string())?;
-    muscle_paths(model, &mut data);
+    kinematics_at(model, &mut data, q).map_err(|e| e.to_string())?;
     Ok(params
         .iter()
         .enumerate()

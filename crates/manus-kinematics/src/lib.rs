@@ -8,6 +8,10 @@
 //! - [`inverse_dynamics`]: joint torques by recursive Newton-Euler, with gravity, damping and
 //!   external loads.
 //! - [`passive_torques`]: the joints' passive moments (ligaments, capsule) at a posture.
+//! - [`site_jacobian`]: dp/dq of a site's world position (coupled joints and moving sites
+//!   included).
+//! - [`kinematics_at`]: [`forward`] and [`muscle_paths`] at a posture, the pair most callers
+//!   want.
 //!
 //! Neither allocates: all storage is made once by [`KinematicsData::new`].
 //! This crate knows nothing about muscle mechanics, solvers or files.
@@ -17,6 +21,7 @@
 pub use nalgebra;
 
 pub mod dynamics;
+mod jacobian;
 pub mod osim_wrap;
 pub mod passive;
 mod path;
@@ -26,6 +31,7 @@ use manus_anatomy::Model;
 use nalgebra::{DMatrix, Matrix3, Rotation3, Unit, Vector3};
 
 pub use dynamics::{inverse_dynamics, DynamicsData, ExternalLoad, LoadFrame, DEFAULT_GRAVITY};
+pub use jacobian::site_jacobian;
 pub use passive::{has_passive, passive_torques};
 pub use path::muscle_paths;
 
@@ -266,6 +272,19 @@ impl KinematicsData {
             &self.path_point_arc[range],
         )
     }
+}
+
+/// Forward kinematics and the muscle paths at posture `q` [rad]: body, site and surface poses,
+/// then every musculotendon length and the moment-arm matrix (what [`forward`] and
+/// [`muscle_paths`] compute in turn). Allocates nothing.
+pub fn kinematics_at(
+    model: &Model,
+    data: &mut KinematicsData,
+    q: &[f64],
+) -> Result<(), PostureError> {
+    forward(model, data, q)?;
+    muscle_paths(model, data);
+    Ok(())
 }
 
 /// Forward kinematics: world poses of bodies, joint axes and anchors, sites and surfaces at

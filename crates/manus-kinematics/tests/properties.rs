@@ -3,7 +3,8 @@
 mod support;
 
 use manus_anatomy::{compile, PathNode};
-use manus_kinematics::{forward, muscle_paths, KinematicsData};
+use manus_kinematics::{forward, muscle_paths, site_jacobian, KinematicsData};
+use nalgebra::Vector3;
 use proptest::prelude::*;
 use support::{
     dof_moves, lengths, one_sided_slopes, random_model, random_posture, random_spec, Rng,
@@ -55,6 +56,50 @@ proptest! {
             }
         }
         prop_assert!(skipped * 10 <= compared + skipped, "{skipped} of {} skipped", compared + skipped);
+    }
+
+    /// The site Jacobian J = dp/dq against central differences of the site's world position,
+    /// for every site of random trees with coupled joints, angle functions and moving sites;
+    /// its column is zero for a DoF that does not move the site's body or the site.
+    #[test]
+    fn site_jacobians_equal_central_differences_of_site_positions(seed in any::<u64>()) {
+        let model = random_model(seed);
+        let mut data = KinematicsData::new(&model);
+        let mut rng = Rng::new(seed ^ 0x1ac0b1);
+        let mut jac = vec![Vector3::zeros(); model.n_dof()];
+        let h = 1e-6;
+        let q = random_posture(&model, &mut rng);
+        forward(&model, &mut data, &q).unwrap();
+        let mut analytic = Vec::new();
+        for s in model.site_ids() {
+            site_jacobian(&model, &data, s, &mut jac);
+            analytic.push(jac.clone());
+        }
+        for dof in model.joint_ids() {
+            let j = dof.index();
+            let mut at = |d: f64| {
+                let mut qj = q.clone();
+                qj[j] += d;
+                forward(&model, &mut data, &qj).unwrap();
+                data.site_xpos().to_vec()
+            };
+            let (plus, minus) = (at(h), at(-h));
+            for s in model.site_ids() {
+                let i = s.index();
+                let central = (plus[i] - minus[i]) / (2.0 * h);
+                // Positions of ~0.1 m with smooth hinges and splines: truncation O(h^2 p''')
+                // ~ 1e-13, rounding O(eps p / h) ~ 1e-11.
+                prop_assert!(
+                    (analytic[i][j] - central).norm() < 1e-8,
+                    "site {i} dof {j}: analytic {:?} vs central {:?}", analytic[i][j], central
+                );
+                let body = model.site_body()[i];
+                let own = model.site_motion()[i].as_ref().map(|m| m.joint.index());
+                if !dof_moves(&model, dof, body) && own != Some(j) {
+                    prop_assert!(analytic[i][j] == Vector3::zeros(), "site {i} dof {j}");
+                }
+            }
+        }
     }
 
     /// A DoF that does not lie between the bodies a path touches cannot move it.

@@ -11,7 +11,7 @@ use manus::anatomy::Model as RsModel;
 use manus::input::motions::{self, TableOptions};
 use manus::input::sto::StoTable;
 use manus::input::trajectory::Trajectory;
-use manus::kinematics::{forward, muscle_paths, KinematicsData};
+use manus::kinematics::{kinematics_at, KinematicsData};
 use manus::optim::{Criterion, StrainMode};
 use manus::output::results::ResultOptions;
 use manus::sim::simulate::joint_torques;
@@ -413,8 +413,7 @@ impl Model {
         let m = self.rs();
         let q = vector(&q, m.n_dof(), "q")?;
         let mut data = KinematicsData::new(m);
-        forward(m, &mut data, &q).map_err(py_err)?;
-        muscle_paths(m, &mut data);
+        kinematics_at(m, &mut data, &q).map_err(py_err)?;
         let r = data.moment_arm();
         let arms = Array2::from_shape_fn((m.n_dof(), m.n_muscles()), |(j, i)| r[(j, i)]);
         Ok((
@@ -994,7 +993,7 @@ impl TransferStudy {
         self.arms
             .iter()
             .map(|a| SimulationResult {
-                model: Arc::new(a.model.clone()),
+                model: Arc::clone(&a.model),
                 origin: format!("{} ({})", self.origin, a.which),
                 config: self.config.clone(),
                 trial: a.trial.clone(),

@@ -17,7 +17,7 @@ use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use manus::input::motion::{Motion, MotionSpec};
-use manus::kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
+use manus::kinematics::{inverse_dynamics, kinematics_at, DynamicsData, KinematicsData};
 use manus::muscle::{MuscleConstants, MuscleParams};
 use manus::optim::activation::{activation_strain, MuscleActivation};
 use manus::optim::{
@@ -50,8 +50,7 @@ fn open_close() -> Trajectory {
     let (mut frames, mut lengths) = (Vec::new(), Vec::new());
     for k in 0..motion.n_frames() {
         motion.sample_frame(k, &mut s);
-        forward(&model, &mut kin, &s.q).expect("in range");
-        muscle_paths(&model, &mut kin);
+        kinematics_at(&model, &mut kin, &s.q).expect("in range");
         inverse_dynamics(&model, &kin, &mut dy, &s.qd, &s.qdd, &g, &s.loads).expect("fits");
         let p = StaticProblem::paper(
             kin.moment_arm().clone(),

@@ -340,7 +340,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
             let model = source.load()?.model;
             let q = posture_of(&model, q.as_deref())?;
             let mut data = KinematicsData::new(&model);
-            moment_arms::at_posture(&model, &mut data, &q);
+            manus::kinematics::kinematics_at(&model, &mut data, &q)?;
             print!(
                 "{}",
                 report::capacity_table(&model, &data, &MuscleConstants::PAPER)

@@ -840,7 +840,7 @@ fn a_recording_streamed_from_a_file_gives_the_frames_of_the_table_in_memory() {
         .run(&t)
         .unwrap();
     let (files, _) = manus::output::sink::result_files(
-        &model,
+        &std::sync::Arc::new(model),
         &Default::default(),
         &trial,
         &manus::output::results::ResultOptions {

@@ -12,7 +12,7 @@
 
 use manus::anatomy::{builtin_spec, compile, Model};
 use manus::kinematics::passive::passive_torques;
-use manus::kinematics::{forward, muscle_paths, KinematicsData};
+use manus::kinematics::{kinematics_at, KinematicsData};
 use manus::muscle::MuscleConstants;
 
 /// Kamper et al. 2002 table 2, index: c0..c3 [N m, q in rad, + flexion].
@@ -45,8 +45,7 @@ fn dip() -> [f64; 4] {
 fn model_passive_moment(model: &Model, data: &mut KinematicsData, q: &[f64], j: usize) -> f64 {
     let mut elements = vec![0.0; model.n_dof()];
     passive_torques(model, q, &vec![0.0; model.n_dof()], &mut elements);
-    forward(model, data, q).unwrap();
-    muscle_paths(model, data);
+    kinematics_at(model, data, q).unwrap();
     let muscles: f64 = manus::sim::muscle_params(model)
         .iter()
         .enumerate()

@@ -28,7 +28,7 @@ fn every_unreachable_pure_torque_has_a_separating_direction() {
 /// The number of pure torques out of reach at `q`, each one's proof checked by arithmetic.
 fn unreachable_at(model: &manus::anatomy::Model, q: &[f64]) -> usize {
     let mut data = KinematicsData::new(model);
-    manus::present::moment_arms::at_posture(model, &mut data, q);
+    manus::kinematics::kinematics_at(model, &mut data, q).unwrap();
     let rows = manus::present::report::pure_torque_reach(model, &data).unwrap();
     assert_eq!(rows.len(), 2 * model.n_dof());
     let get = |dof: &str, sign: f64| {

@@ -328,9 +328,7 @@ fn motion_list_show_and_plot() {
 /// DoF can be served at once is the static optimisation's question, issue 6.)
 #[test]
 fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
-    use manus::kinematics::{
-        forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData,
-    };
+    use manus::kinematics::{inverse_dynamics, kinematics_at, DynamicsData, KinematicsData};
     use manus::muscle::MuscleConstants;
     let model = manus::anatomy::default_model();
     let params = manus::sim::muscle_params(&model);
@@ -343,8 +341,7 @@ fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
         let mut worst = 0.0f64;
         let mut worst_at = String::new();
         for f in 0..t.n_frames() {
-            forward(&model, &mut kin, &t.q[f]).unwrap();
-            muscle_paths(&model, &mut kin);
+            kinematics_at(&model, &mut kin, &t.q[f]).unwrap();
             inverse_dynamics(&model, &kin, &mut dy, &t.qd[f], &t.qdd[f], &g, &t.loads[f]).unwrap();
             for j in 0..model.n_dof() {
                 let tau = dy.torque()[j];

@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use manus::anatomy::{compile, osim::import_str, Model};
-use manus::kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
+use manus::kinematics::{forward, inverse_dynamics, kinematics_at, DynamicsData, KinematicsData};
 
 fn seeded_postures(model: &Model, n: usize, mut seed: u64) -> Vec<Vec<f64>> {
     (0..n).map(|_| model.seeded_posture(&mut seed)).collect()
@@ -68,10 +68,8 @@ fn hand38_round_trips_through_an_osim_file() {
     let mut worst = 0.0f64;
     let mut compared = 0;
     for q in seeded_postures(&original, 30, 99) {
-        forward(&original, &mut ka, &q).unwrap();
-        muscle_paths(&original, &mut ka);
-        forward(&back, &mut kb, &reorder(&original, &back, &q)).unwrap();
-        muscle_paths(&back, &mut kb);
+        kinematics_at(&original, &mut ka, &q).unwrap();
+        kinematics_at(&back, &mut kb, &reorder(&original, &back, &q)).unwrap();
         for (k, &m) in branch_of.iter().enumerate() {
             let k = branches[k];
             let sided = original
@@ -207,10 +205,8 @@ fn arm26_imports_its_path_wraps_as_opensim_has_them_and_round_trips() {
     let (mut ka, mut kb) = (KinematicsData::new(&model), KinematicsData::new(&back));
     let (mut worst, mut wrapped) = (0.0f64, 0);
     for q in seeded_postures(&model, 40, 3) {
-        forward(&model, &mut ka, &q).unwrap();
-        muscle_paths(&model, &mut ka);
-        forward(&back, &mut kb, &reorder(&model, &back, &q)).unwrap();
-        muscle_paths(&back, &mut kb);
+        kinematics_at(&model, &mut ka, &q).unwrap();
+        kinematics_at(&back, &mut kb, &reorder(&model, &back, &q)).unwrap();
         for m in model.muscle_ids() {
             let mb = back.muscle_id(&model.muscle_name()[m.index()]).unwrap();
             worst =
@@ -235,8 +231,7 @@ fn a_far_side_sphere_wrap_has_a_positive_length_where_opensim_gives_a_negative_o
     let import = manus::anatomy::osim::import_file(&fixture("far_side_sphere.osim")).unwrap();
     let model = compile(&import.spec).unwrap();
     let mut data = KinematicsData::new(&model);
-    forward(&model, &mut data, &[0.0]).unwrap();
-    muscle_paths(&model, &mut data);
+    kinematics_at(&model, &mut data, &[0.0]).unwrap();
     let k = model
         .muscle_branches(model.muscle_ids().next().unwrap())
         .next()
@@ -320,10 +315,8 @@ fn wrist_imports_its_coupled_coordinates_and_conditional_points_and_round_trips(
     let (mut ka, mut kb) = (KinematicsData::new(&model), KinematicsData::new(&back));
     let mut worst = 0.0f64;
     for q in seeded_postures(&model, 20, 7) {
-        forward(&model, &mut ka, &q).unwrap();
-        muscle_paths(&model, &mut ka);
-        forward(&back, &mut kb, &reorder(&model, &back, &q)).unwrap();
-        muscle_paths(&back, &mut kb);
+        kinematics_at(&model, &mut ka, &q).unwrap();
+        kinematics_at(&back, &mut kb, &reorder(&model, &back, &q)).unwrap();
         for m in 0..model.n_muscles() {
             let mb = back.muscle_id(&model.muscle_name()[m]).unwrap().index();
             worst = worst.max((ka.muscle_length()[m] - kb.muscle_length()[mb]).abs());
@@ -589,8 +582,7 @@ fn paths_wrapped_by_opensims_rules_are_finite_at_every_posture() {
         let model = compile(&import_str(&xml, Path::new(name)).unwrap().spec).unwrap();
         let mut data = KinematicsData::new(&model);
         for q in seeded_postures(&model, 1000, 41) {
-            forward(&model, &mut data, &q).unwrap();
-            muscle_paths(&model, &mut data);
+            kinematics_at(&model, &mut data, &q).unwrap();
             assert!(
                 data.muscle_length()
                     .iter()
@@ -652,10 +644,8 @@ fn moving_path_points_import_move_with_their_coordinate_and_round_trip() {
     let mut kb = KinematicsData::new(&back);
     let mut worst = 0.0f64;
     for q in seeded_postures(&model, 30, 8) {
-        forward(&model, &mut data, &q).unwrap();
-        muscle_paths(&model, &mut data);
-        forward(&back, &mut kb, &reorder(&model, &back, &q)).unwrap();
-        muscle_paths(&back, &mut kb);
+        kinematics_at(&model, &mut data, &q).unwrap();
+        kinematics_at(&back, &mut kb, &reorder(&model, &back, &q)).unwrap();
         for m in model.muscle_ids() {
             let mb = back
                 .muscle_id(&model.muscle_name()[m.index()])
@@ -748,8 +738,7 @@ fn passive_bands_are_written_as_ligaments_with_the_bands_ratios_as_moment_arms()
     let back = compile(&import.spec).unwrap_or_else(|e| panic!("{e}"));
     let mut data = KinematicsData::new(&back);
     let mut length = |q: &[f64], m: usize| {
-        forward(&back, &mut data, q).unwrap();
-        muscle_paths(&back, &mut data);
+        kinematics_at(&back, &mut data, q).unwrap();
         data.muscle_length()[m]
     };
     let h = 1e-6;

@@ -7,7 +7,7 @@ use manus::anatomy::{builtin_spec, compile, default_model, Model};
 use manus::input::motions::{self, TableOptions};
 use manus::input::trajectory::Trajectory;
 use manus::kinematics::passive::passive_torques;
-use manus::kinematics::{forward, inverse_dynamics, muscle_paths, DynamicsData, KinematicsData};
+use manus::kinematics::{inverse_dynamics, kinematics_at, DynamicsData, KinematicsData};
 use manus::sim::simulate::{SimConfig, Simulator, Trial};
 use nalgebra::Vector3;
 
@@ -167,8 +167,7 @@ fn the_settled_posture_balances_when_recomputed_there() {
         let (t, trial) = run(&model, motion);
         for (k, f) in trial.frames.iter().enumerate() {
             let q: Vec<f64> = f.q.iter().zip(&f.drift).map(|(q, d)| q + d).collect();
-            forward(&model, &mut kin, &q).unwrap();
-            muscle_paths(&model, &mut kin);
+            kinematics_at(&model, &mut kin, &q).unwrap();
             inverse_dynamics(
                 &model,
                 &kin,

@@ -680,7 +680,13 @@ fn result_files_read_back_with_the_right_columns() {
         moment_arms: true,
         ..ResultOptions::default()
     };
-    let (files, _) = result_files(&model, &config, &trial, &options).unwrap();
+    let (files, _) = result_files(
+        &std::sync::Arc::new(model.clone()),
+        &config,
+        &trial,
+        &options,
+    )
+    .unwrap();
     let get = |name: &str| -> String {
         let (_, bytes) = files.iter().find(|(n, _)| n == name).unwrap();
         String::from_utf8(bytes.clone()).unwrap()

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use manus::anatomy::surgery::{Anchor, Operation, SurgeryErrorKind, Tension, Transfer, Via};
 use manus::anatomy::{compile, default_spec, AnatomySpec, Model};
 use manus::input::motions::{self, TableOptions};
-use manus::kinematics::{forward, muscle_paths, KinematicsData};
+use manus::kinematics::{kinematics_at, KinematicsData};
 use manus::muscle::MuscleConstants;
 use manus::optim::RESERVE_THRESHOLD;
 use manus::sim::simulate::SimConfig;
@@ -40,8 +40,7 @@ struct Geometry {
 
 fn geometry(model: &Model, q: &[f64]) -> Geometry {
     let mut data = KinematicsData::new(model);
-    forward(model, &mut data, q).expect("posture in range");
-    muscle_paths(model, &mut data);
+    kinematics_at(model, &mut data, q).expect("posture in range");
     Geometry {
         r: data.moment_arm().clone(),
         length: data.muscle_length().to_vec(),

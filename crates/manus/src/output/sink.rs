@@ -24,6 +24,7 @@ use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use crate::anatomy::Model;
 use crate::common_error::CommonError;
@@ -193,8 +194,8 @@ pub struct Finished {
 
 /// Writes a run's results as its frames come (see the module docs).
 #[derive(Debug)]
-pub struct ResultSink<'m> {
-    model: &'m Model,
+pub struct ResultSink {
+    model: Arc<Model>,
     config: SimConfig,
     options: ResultOptions,
     name: String,
@@ -216,18 +217,18 @@ pub struct ResultSink<'m> {
     view: Option<Box<crate::output::view::Recorder>>,
 }
 
-impl<'m> ResultSink<'m> {
+impl ResultSink {
     /// A sink that writes into folder `out` (replacing a previous result set there only when
     /// the run is complete). `n_frames`: how many frames will be pushed (the tables' headers
     /// say it). A folder that exists and is neither empty nor a manus result set is refused.
     pub fn to_dir(
         out: &Path,
-        model: &'m Model,
+        model: &Arc<Model>,
         config: &SimConfig,
         options: &ResultOptions,
         name: &str,
         n_frames: usize,
-    ) -> Result<ResultSink<'m>, ResultError> {
+    ) -> Result<ResultSink, ResultError> {
         let notes = crate::output::atomic::clean_debris(out)?;
         crate::output::atomic::check_replaceable(out)?;
         let tmp = crate::output::atomic::temporary_dir(out)?;
@@ -248,23 +249,23 @@ impl<'m> ResultSink<'m> {
 
     /// A sink that keeps its files in memory ([`Finished::files`]).
     pub fn in_memory(
-        model: &'m Model,
+        model: &Arc<Model>,
         config: &SimConfig,
         options: &ResultOptions,
         name: &str,
         n_frames: usize,
-    ) -> Result<ResultSink<'m>, ResultError> {
+    ) -> Result<ResultSink, ResultError> {
         ResultSink::new(model, config, options, name, n_frames, Store::Memory)
     }
 
     fn new(
-        model: &'m Model,
+        model: &Arc<Model>,
         config: &SimConfig,
         options: &ResultOptions,
         name: &str,
         n_frames: usize,
         store: Store,
-    ) -> Result<ResultSink<'m>, ResultError> {
+    ) -> Result<ResultSink, ResultError> {
         let muscles = model.muscle_name();
         let chosen: Vec<String> = if options.muscles.is_empty() {
             INDEX_FINGER_MUSCLES
@@ -295,7 +296,7 @@ impl<'m> ResultSink<'m> {
             }
         };
         let mut sink = ResultSink {
-            model,
+            model: Arc::clone(model),
             config: config.clone(),
             options: options.clone(),
             name: name.to_string(),
@@ -420,7 +421,7 @@ impl<'m> ResultSink<'m> {
 
     /// Also writes `view.html`, the run in 3D (`manus::output::view`), made from the same frames.
     pub fn with_view(mut self) -> Self {
-        let model = std::sync::Arc::new(self.model.clone());
+        let model = Arc::clone(&self.model);
         self.view = Some(Box::new(crate::output::view::Recorder::new(
             model,
             &self.name,
@@ -530,7 +531,7 @@ impl<'m> ResultSink<'m> {
         extra.push((
             "summary.json".into(),
             crate::output::results::summary_json(
-                self.model,
+                &self.model,
                 &self.config,
                 &self.name,
                 &self.stats,
@@ -611,7 +612,7 @@ impl<'m> ResultSink<'m> {
         &self,
         diagnoses: &[ReserveDiagnosis],
     ) -> Result<Vec<(&'static str, String)>, ResultError> {
-        let (model, name) = (self.model, &self.name);
+        let (model, name) = (&*self.model, &self.name);
         let dofs = model.joint_name();
         let muscles = model.muscle_name();
         let [angles, torques, forces, activations, heat, reserves] = &self.series;
@@ -763,7 +764,7 @@ impl<'m> ResultSink<'m> {
     }
 }
 
-impl Drop for ResultSink<'_> {
+impl Drop for ResultSink {
     fn drop(&mut self) {
         if !self.finished {
             if let Store::Dir { tmp, .. } = &self.store {
@@ -774,10 +775,10 @@ impl Drop for ResultSink<'_> {
 }
 
 /// The files of `trial` as (file name, bytes) and the diagnosis of its frames that fell short
-/// (at most [`crate::sim::simulate::MAX_DIAGNOSED_FRAMES`], evenly spaced): exactly what [`write_simulation`] writes,
+/// (at most [`crate::sim::diagnosis::MAX_DIAGNOSED_FRAMES`], evenly spaced): exactly what [`write_simulation`] writes,
 /// made in memory by the same [`ResultSink`].
 pub fn result_files(
-    model: &Model,
+    model: &Arc<Model>,
     config: &SimConfig,
     trial: &Trial,
     options: &ResultOptions,
@@ -795,7 +796,7 @@ pub fn result_files(
 /// the sink's account (files written, diagnoses, statistics, what was cleaned up).
 pub fn write_simulation(
     out: &Path,
-    model: &Model,
+    model: &Arc<Model>,
     config: &SimConfig,
     trial: &Trial,
     options: &ResultOptions,

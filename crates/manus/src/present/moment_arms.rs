@@ -4,7 +4,7 @@
 use std::fmt::Write;
 
 use crate::anatomy::Model;
-use crate::kinematics::{forward, muscle_paths, KinematicsData};
+use crate::kinematics::{kinematics_at, KinematicsData, PostureError};
 use crate::present::report::width;
 
 /// `manus moment-arms`: at posture `q`, or over `sweep` (a DoF's name and the number of
@@ -17,7 +17,7 @@ pub fn report(
 ) -> Result<String, crate::Error> {
     let mut data = KinematicsData::new(model);
     let Some((dof, points)) = sweep else {
-        at_posture(model, &mut data, q);
+        kinematics_at(model, &mut data, q)?;
         return Ok(if csv {
             posture_csv(model, &data)
         } else {
@@ -40,17 +40,10 @@ pub fn report(
         ));
     }
     Ok(if csv {
-        sweep_csv(model, &mut data, q, j, *points)
+        sweep_csv(model, &mut data, q, j, *points)?
     } else {
-        sweep_table(model, &mut data, q, j, *points)
+        sweep_table(model, &mut data, q, j, *points)?
     })
-}
-
-/// Lengths [m] and moment arms [m] (`n_dof x n_muscles`, column-major by muscle) at `q`.
-pub fn at_posture(model: &Model, data: &mut KinematicsData, q: &[f64]) {
-    // Postures built by `crate::input::posture` have the model's length and finite angles.
-    forward(model, data, q).expect("a posture from crate::input::posture fits the model");
-    muscle_paths(model, data);
 }
 
 /// CSV `muscle,length_m,<dof>...` at one posture.
@@ -138,12 +131,12 @@ pub fn sweep_csv(
     base: &[f64],
     j: usize,
     points: usize,
-) -> String {
+) -> Result<String, PostureError> {
     let mut out = String::from("dof,angle_rad,muscle,length_m,moment_arm_m\n");
     let mut q = base.to_vec();
     for angle in sweep_angles(model, j, points) {
         q[j] = angle;
-        at_posture(model, data, &q);
+        kinematics_at(model, data, &q)?;
         for m in model.muscle_ids() {
             let i = m.index();
             let _ = writeln!(
@@ -157,7 +150,7 @@ pub fn sweep_csv(
             );
         }
     }
-    out
+    Ok(out)
 }
 
 /// A table of a sweep: one row per muscle that spans DoF `j`, one column per angle [mm].
@@ -167,13 +160,13 @@ pub fn sweep_table(
     base: &[f64],
     j: usize,
     points: usize,
-) -> String {
+) -> Result<String, PostureError> {
     let angles = sweep_angles(model, j, points);
     let mut arms = vec![vec![0.0; angles.len()]; model.n_muscles()];
     let mut q = base.to_vec();
     for (k, &angle) in angles.iter().enumerate() {
         q[j] = angle;
-        at_posture(model, data, &q);
+        kinematics_at(model, data, &q)?;
         for (m, row) in arms.iter_mut().enumerate() {
             row[k] = data.moment_arm()[(j, m)];
         }
@@ -198,5 +191,5 @@ pub fn sweep_table(
         }
         out.push('\n');
     }
-    out
+    Ok(out)
 }

@@ -4,7 +4,7 @@
 use plotters::prelude::*;
 
 use crate::anatomy::Model;
-use crate::kinematics::{forward, muscle_paths, KinematicsData};
+use crate::kinematics::{kinematics_at, KinematicsData};
 use crate::output::plot::PlotError;
 
 /// A muscle's colour group, from its name (`view::muscle_group`).
@@ -30,8 +30,7 @@ pub fn render_svg(model: &Model, q: &[f64]) -> Result<String, PlotError> {
         message: e,
     };
     let mut data = KinematicsData::new(model);
-    forward(model, &mut data, q).map_err(|e| err(e.to_string()))?;
-    muscle_paths(model, &mut data);
+    kinematics_at(model, &mut data, q).map_err(|e| err(e.to_string()))?;
 
     // View axes: for a hand model (bodies lunate, proxph2, proxph5), the forearm-hand long axis
     // and the line across the MCP joints, so the first view looks at the palm; otherwise the

@@ -67,11 +67,7 @@ pub fn transfer_page(
 ) -> Result<String, crate::Error> {
     let mut hands = Vec::new();
     for arm in arms {
-        let mut rec = Recorder::new(
-            Arc::new(arm.model.clone()),
-            arm.which,
-            arm.trial.frames.len(),
-        );
+        let mut rec = Recorder::new(Arc::clone(&arm.model), arm.which, arm.trial.frames.len());
         for f in &arm.trial.frames {
             rec.push(f.into())?;
         }

@@ -17,7 +17,7 @@ use nalgebra::{DMatrix, DVector, Vector3};
 
 use crate::anatomy::Model;
 use crate::kinematics::{
-    forward, inverse_dynamics, muscle_paths, passive_torques, DynamicsData, KinematicsData,
+    inverse_dynamics, kinematics_at, passive_torques, site_jacobian, DynamicsData, KinematicsData,
 };
 use crate::muscle::MuscleConstants;
 
@@ -76,31 +76,6 @@ pub struct ForceSet {
     pub planes: Vec<ForcePlane>,
 }
 
-/// The columns d p / d q_j of site `site`'s world position for hinge DoFs `dofs` at the posture
-/// `kin` holds: a_j x (p - anchor_j) (times d theta / dq for a joint with an angle function),
-/// for joints the site moves with (the caller's choice; coupled joints are not included), plus a
-/// moving site's own motion with its joint.
-pub fn site_jacobian(
-    model: &Model,
-    kin: &KinematicsData,
-    site: usize,
-    dofs: &[usize],
-) -> Vec<Vector3<f64>> {
-    let p = kin.site_xpos()[site];
-    let own = model.site_motion()[site].as_ref().map(|m| m.joint.index());
-    dofs.iter()
-        .map(|&j| {
-            let moving = if own == Some(j) {
-                kin.site_xslope()[site]
-            } else {
-                Vector3::zeros()
-            };
-            kin.joint_slope()[j] * kin.joint_xaxis()[j].cross(&(p - kin.joint_xanchor()[j]))
-                + moving
-        })
-        .collect()
-}
-
 /// The force set of finger `finger` (2-5) of `model` at posture `q` with gravity `gravity`.
 pub fn force_set(
     model: &Model,
@@ -129,8 +104,7 @@ pub fn force_set(
         dof(format!("md{finger}_flexion"))?,
     ];
     let mut kin = KinematicsData::new(model);
-    forward(model, &mut kin, q).map_err(ForceSetQueryError::Posture)?;
-    muscle_paths(model, &mut kin);
+    kinematics_at(model, &mut kin, q).map_err(ForceSetQueryError::Posture)?;
     let zeros = vec![0.0; model.n_dof()];
     let mut dynamics = DynamicsData::new(model);
     inverse_dynamics(
@@ -147,7 +121,9 @@ pub fn force_set(
     passive_torques(model, q, &zeros, &mut passive);
 
     let p = kin.site_xpos()[tip.index()];
-    let jac = site_jacobian(model, &kin, tip.index(), &dofs);
+    let mut columns = vec![Vector3::zeros(); model.n_dof()];
+    site_jacobian(model, &kin, tip, &mut columns);
+    let jac: Vec<Vector3<f64>> = dofs.iter().map(|&j| columns[j]).collect();
     let g_of = |d: &Vector3<f64>| DVector::from_iterator(4, jac.iter().map(|c| c.dot(d)));
 
     // The finger's frame: distal from the DIP axis to the tip; palmar perpendicular to it and
@@ -296,6 +272,7 @@ pub fn force_set_text(model: &Model, fs: &ForceSet) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::forward;
 
     /// The fingertip Jacobian against central differences of the tip position, at a flexed
     /// posture (h = 1e-6 rad: truncation ~h^2 |p''| ~ 1e-13 m, rounding ~1e-16 / h ~ 1e-10 m).
@@ -310,7 +287,7 @@ mod tests {
         ] {
             q[model.joint_id(name).unwrap().index()] = f64::to_radians(deg);
         }
-        let tip = model.site_id("IFtip").unwrap().index();
+        let tip = model.site_id("IFtip").unwrap();
         let dofs: Vec<usize> = [
             "mcp2_flexion",
             "mcp2_abduction",
@@ -322,13 +299,15 @@ mod tests {
         .collect();
         let mut kin = KinematicsData::new(&model);
         forward(&model, &mut kin, &q).unwrap();
-        let jac = site_jacobian(&model, &kin, tip, &dofs);
-        for (c, &j) in jac.iter().zip(&dofs) {
+        let mut jac = vec![Vector3::zeros(); model.n_dof()];
+        site_jacobian(&model, &kin, tip, &mut jac);
+        for &j in &dofs {
+            let c = jac[j];
             let mut at = |dq: f64| {
                 let mut qq = q.clone();
                 qq[j] += dq;
                 forward(&model, &mut kin, &qq).unwrap();
-                kin.site_xpos()[tip]
+                kin.site_xpos()[tip.index()]
             };
             let h = 1e-6;
             let fd = (at(h) - at(-h)) / (2.0 * h);

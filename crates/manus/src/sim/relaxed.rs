@@ -23,8 +23,7 @@ use nalgebra::{DMatrix, DVector, Vector3};
 use crate::anatomy::Model;
 use crate::kinematics::dynamics::DynamicsError;
 use crate::kinematics::{
-    forward, inverse_dynamics, muscle_paths, passive_torques, DynamicsData, KinematicsData,
-    PostureError,
+    inverse_dynamics, kinematics_at, passive_torques, DynamicsData, KinematicsData, PostureError,
 };
 use crate::muscle::MuscleConstants;
 
@@ -139,8 +138,7 @@ impl Workspace<'_> {
     /// g(q) at every DoF [N m].
     fn residual(&mut self, q: &[f64]) -> Result<Vec<f64>, RelaxedError> {
         let model = self.model;
-        forward(model, &mut self.kin, q)?;
-        muscle_paths(model, &mut self.kin);
+        kinematics_at(model, &mut self.kin, q)?;
         inverse_dynamics(
             model,
             &self.kin,

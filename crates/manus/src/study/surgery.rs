@@ -9,6 +9,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -16,7 +17,7 @@ use crate::anatomy::surgery::{self, Operation, SurgeryError, Tension};
 use crate::anatomy::{compile, AnatomySpec, Model};
 use crate::common_error::CommonError;
 use crate::input::trajectory::Trajectory;
-use crate::kinematics::{forward, muscle_paths, KinematicsData};
+use crate::kinematics::{kinematics_at, KinematicsData};
 use crate::muscle::MuscleConstants;
 use crate::output::plot::{styled_time_series_svg, Dash, PlotError, Styled};
 use crate::output::results::{cause_counts_text, ResultError, ResultOptions};
@@ -195,8 +196,7 @@ fn tension_slack_length(spec: &AnatomySpec, t: &Tension) -> Result<f64, String> 
         .ok_or_else(|| format!("no muscle `{}`", t.muscle))?;
     let q = posture(&model, &t.posture).map_err(|e| e.to_string())?;
     let mut data = KinematicsData::new(&model);
-    forward(&model, &mut data, &q).map_err(|e| e.to_string())?;
-    muscle_paths(&model, &mut data);
+    kinematics_at(&model, &mut data, &q).map_err(|e| e.to_string())?;
     let l_mt = data.muscle_length()[m.index()];
     let p = crate::sim::muscle_params(&model)[m.index()];
     p.tendon_slack_for_strain(l_mt, t.strain).ok_or_else(|| {
@@ -284,7 +284,7 @@ pub enum StudyError {
 pub struct Arm {
     pub which: &'static str,
     pub spec: AnatomySpec,
-    pub model: Model,
+    pub model: Arc<Model>,
     pub trial: Trial,
 }
 
@@ -308,8 +308,8 @@ pub fn run(
         ("lesioned", &models.lesioned),
         ("transferred", &models.transferred),
     ] {
-        let model = compile(spec).map_err(|source| StudyError::Model { which, source })?;
-        let mut sim = Simulator::new(model.clone(), config.clone())
+        let model = Arc::new(compile(spec).map_err(|source| StudyError::Model { which, source })?);
+        let mut sim = Simulator::new(Arc::clone(&model), config.clone())
             .map_err(|source| StudyError::Config { which, source })?;
         let trial = sim
             .run(motion)
@@ -373,8 +373,7 @@ fn moment_arms(
     q: &[f64],
 ) -> Result<nalgebra::DMatrix<f64>, crate::kinematics::PostureError> {
     let mut data = KinematicsData::new(model);
-    forward(model, &mut data, q)?;
-    muscle_paths(model, &mut data);
+    kinematics_at(model, &mut data, q)?;
     Ok(data.moment_arm().clone())
 }
 
