@@ -52,6 +52,46 @@ pub enum ExternalLoad {
     },
 }
 
+impl ExternalLoad {
+    /// The load with its forces and moments multiplied by `k` (a load ramped in or out).
+    pub fn scaled(&self, k: f64) -> ExternalLoad {
+        match *self {
+            ExternalLoad::SiteForce { site, force, frame } => ExternalLoad::SiteForce {
+                site,
+                force: force * k,
+                frame,
+            },
+            ExternalLoad::PointForce {
+                body,
+                point,
+                force,
+                frame,
+            } => ExternalLoad::PointForce {
+                body,
+                point,
+                force: force * k,
+                frame,
+            },
+            ExternalLoad::Wrench {
+                body,
+                moment,
+                force,
+                frame,
+            } => ExternalLoad::Wrench {
+                body,
+                moment: moment * k,
+                force: force * k,
+                frame,
+            },
+            ExternalLoad::Contact { a, b, force } => ExternalLoad::Contact {
+                a,
+                b,
+                force: force * k,
+            },
+        }
+    }
+}
+
 /// The coordinates a load's vectors are given in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoadFrame {

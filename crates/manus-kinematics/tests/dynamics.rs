@@ -4,8 +4,8 @@ mod support;
 
 use manus_anatomy::{compile, AnatomySpec, BodySpec, Inertial, JointSpec, Model};
 use manus_kinematics::{
-    dynamics::energy, forward, inverse_dynamics, DynamicsData, ExternalLoad, KinematicsData,
-    LoadFrame,
+    dynamics::energy, forward, inverse_dynamics, site_jacobian, DynamicsData, ExternalLoad,
+    KinematicsData, LoadFrame,
 };
 use nalgebra::{DMatrix, Vector3};
 use proptest::prelude::*;
@@ -252,8 +252,9 @@ proptest! {
     }
 
     /// A force f on a site at rest without gravity needs tau = -J^T f, with J the site's
-    /// Jacobian (columns s_j x (p - anchor_j), plus a moving site's dP/dq on its own joint);
-    /// loads given in the body frame are rotated.
+    /// Jacobian ([`site_jacobian`]: columns s_j x (p - anchor_j), coupled joints into their
+    /// driver's column, plus a moving site's dP/dq on its own joint); loads given in the body
+    /// frame are rotated, and a load scaled by k makes k times the torques.
     #[test]
     fn external_force_maps_through_the_jacobian_transpose(seed in any::<u64>()) {
         let model = random_model(seed);
@@ -266,17 +267,17 @@ proptest! {
         let tau = torques(&model, &q, &zero, &zero, Vector3::zeros(), &[load]);
         let mut kin = KinematicsData::new(&model);
         forward(&model, &mut kin, &q).unwrap();
-        let p = kin.site_xpos()[site.index()];
-        let sb = model.site_body()[site.index()];
-        let own = model.site_motion()[site.index()].as_ref().map(|m| m.joint);
-        for j in model.joint_ids() {
-            // A moving site also moves with its own joint on its body.
-            let mut col = point_velocity(&model, &kin, j, sb, &p);
-            if own == Some(j) {
-                col += kin.site_xslope()[site.index()];
-            }
-            prop_assert!((tau[j.index()] + col.dot(&f)).abs() < 1e-12);
+        let mut jac = vec![Vector3::zeros(); model.n_dof()];
+        site_jacobian(&model, &kin, site, &mut jac);
+        for j in 0..model.n_dof() {
+            prop_assert!((tau[j] + jac[j].dot(&f)).abs() < 1e-12);
         }
+        let k = rng.uniform(-2.0, 2.0);
+        let tau_k = torques(&model, &q, &zero, &zero, Vector3::zeros(), &[load.scaled(k)]);
+        for (a, b) in tau.iter().zip(&tau_k) {
+            prop_assert!((k * a - b).abs() < 1e-12);
+        }
+        let sb = model.site_body()[site.index()];
         // The same force in the body's frame.
         let rot = kin.body_xrot()[sb.index()];
         let local = ExternalLoad::SiteForce { site, force: rot.transpose() * f, frame: LoadFrame::Body };

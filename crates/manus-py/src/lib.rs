@@ -12,11 +12,10 @@ use manus::input::motions::{self, TableOptions};
 use manus::input::sto::StoTable;
 use manus::input::trajectory::Trajectory;
 use manus::kinematics::{kinematics_at, KinematicsData};
-use manus::optim::{Criterion, StrainMode};
 use manus::output::results::ResultOptions;
 use manus::sim::simulate::joint_torques;
-use manus::sim::simulate::{BoundsMode, Frame as RsFrame, SimConfig, Simulator as RsSimulator};
-use manus::sim::simulate::{SolverKind, Trial};
+use manus::sim::simulate::Trial;
+use manus::sim::simulate::{Frame as RsFrame, SimConfig, Simulator as RsSimulator};
 use manus::{Error, ErrorKind, LoadedModel, ModelSource};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -102,6 +101,15 @@ fn rows(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> PyResult<Vec<Vec
     Ok(out)
 }
 
+/// A settings enum from its option name (`FromStr`: the names the command line takes).
+fn option<T>(key: &str, text: &str) -> PyResult<T>
+where
+    T: std::str::FromStr<Err = manus::optim::UnknownOption>,
+{
+    text.parse()
+        .map_err(|e| value_error(format!("config `{key}`: {e}")))
+}
+
 /// A simulation config from keyword settings (None: the defaults).
 fn config_from(settings: Option<&Bound<'_, PyDict>>) -> PyResult<SimConfig> {
     let mut c = SimConfig::default();
@@ -123,35 +131,10 @@ fn config_from(settings: Option<&Bound<'_, PyDict>>) -> PyResult<SimConfig> {
                 c.gravity = <[f64; 3]>::try_from(g.as_slice())
                     .map_err(|_| value_error("config `gravity` takes three numbers [m/s^2]"))?;
             }
-            "solver" => {
-                c.solver = match text()?.as_str() {
-                    "fast" => SolverKind::Fast,
-                    "clarabel" => SolverKind::Clarabel,
-                    other => return Err(value_error(format!("config `solver`: `{other}` is not fast or clarabel"))),
-                }
-            }
-            "bounds" => {
-                c.bounds = match text()?.as_str() {
-                    "muscle" => BoundsMode::Muscle,
-                    "fmax" => BoundsMode::Fmax,
-                    other => return Err(value_error(format!("config `bounds`: `{other}` is not muscle or fmax"))),
-                }
-            }
-            "criterion" => {
-                c.criterion = match text()?.as_str() {
-                    "quadratic" => Criterion::Quadratic,
-                    "cubic" => Criterion::Cubic,
-                    "minmax" => Criterion::MinMax,
-                    other => return Err(value_error(format!("config `criterion`: `{other}` is not quadratic, cubic or minmax"))),
-                }
-            }
-            "strain_mode" => {
-                c.strain_mode = match text()?.as_str() {
-                    "kinematic" => StrainMode::Kinematic,
-                    "free" => StrainMode::Free,
-                    other => return Err(value_error(format!("config `strain_mode`: `{other}` is not kinematic or free"))),
-                }
-            }
+            "solver" => c.solver = option(&key, &text()?)?,
+            "bounds" => c.bounds = option(&key, &text()?)?,
+            "criterion" => c.criterion = option(&key, &text()?)?,
+            "strain_mode" => c.strain_mode = option(&key, &text()?)?,
             "reserve_cost" => {
                 c.reserve_cost = value
                     .extract::<Option<f64>>()

@@ -5,6 +5,15 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+/// A clap parser of a settings enum by its option names (`NAMES`, `FromStr`): the help lists
+/// them, and a value that is not one is refused with them.
+macro_rules! option_parser {
+    ($ty:ty) => {{
+        use clap::builder::TypedValueParser;
+        clap::builder::PossibleValuesParser::new(<$ty>::NAMES).try_map(|s| s.parse::<$ty>())
+    }};
+}
+
 #[derive(Debug, Parser)]
 #[command(
     name = "manus",
@@ -505,31 +514,6 @@ pub enum ExportFormat {
     Ron,
 }
 
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum SolverArg {
-    Fast,
-    Clarabel,
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum StrainModeArg {
-    Kinematic,
-    Free,
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum CriterionArg {
-    Quadratic,
-    Cubic,
-    Minmax,
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum BoundsArg {
-    Muscle,
-    Fmax,
-}
-
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Format {
     Table,
@@ -568,19 +552,19 @@ impl ModelArgs {
 #[derive(Debug, Args)]
 pub struct SolveOptions {
     /// Static-optimisation solver.
-    #[arg(long, value_enum)]
-    pub solver: Option<SolverArg>,
+    #[arg(long, value_parser = option_parser!(manus::sim::simulate::SolverKind))]
+    pub solver: Option<manus::sim::simulate::SolverKind>,
     /// Force bounds: from the muscle model at each frame's lengths (default: every force the Hill model's) or 0..Fmax (the paper's eq. 2 as written).
-    #[arg(long, value_enum)]
-    pub bounds: Option<BoundsArg>,
+    #[arg(long, value_parser = option_parser!(manus::sim::simulate::BoundsMode))]
+    pub bounds: Option<manus::sim::simulate::BoundsMode>,
     /// What the static optimisation minimises: sum (F/Fmax)^2 (the paper, default),
     /// sum (F/Fmax)^3, or the largest F/Fmax.
-    #[arg(long, value_enum)]
-    pub criterion: Option<CriterionArg>,
+    #[arg(long, value_parser = option_parser!(manus::optim::Criterion))]
+    pub criterion: Option<manus::optim::Criterion>,
     /// Activations and strains: strain from the posture (default), or free in [-0.5, 0.5]
     /// as in the paper (the pair nearest the kinematic strain).
-    #[arg(long, value_enum)]
-    pub strain_mode: Option<StrainModeArg>,
+    #[arg(long, value_parser = option_parser!(manus::optim::StrainMode))]
+    pub strain_mode: Option<manus::optim::StrainMode>,
     /// No reserve torque generators: infeasible frames are reported with their residual.
     #[arg(long, conflicts_with = "reserve_cost")]
     pub no_reserves: bool,
@@ -602,8 +586,6 @@ pub struct SolveOptions {
 /// Applies the `simulate` command's solver options to `config` (a config file's, or the
 /// default).
 pub fn override_config(config: &mut manus::sim::simulate::SimConfig, options: &SolveOptions) {
-    use manus::optim::{Criterion, StrainMode};
-    use manus::sim::simulate::{BoundsMode, SolverKind};
     let SolveOptions {
         solver,
         bounds,
@@ -615,29 +597,16 @@ pub fn override_config(config: &mut manus::sim::simulate::SimConfig, options: &S
         no_settle,
     } = *options;
     if let Some(s) = solver {
-        config.solver = match s {
-            SolverArg::Fast => SolverKind::Fast,
-            SolverArg::Clarabel => SolverKind::Clarabel,
-        };
+        config.solver = s;
     }
     if let Some(b) = bounds {
-        config.bounds = match b {
-            BoundsArg::Muscle => BoundsMode::Muscle,
-            BoundsArg::Fmax => BoundsMode::Fmax,
-        };
+        config.bounds = b;
     }
     if let Some(m) = strain_mode {
-        config.strain_mode = match m {
-            StrainModeArg::Kinematic => StrainMode::Kinematic,
-            StrainModeArg::Free => StrainMode::Free,
-        };
+        config.strain_mode = m;
     }
     if let Some(c) = criterion {
-        config.criterion = match c {
-            CriterionArg::Quadratic => Criterion::Quadratic,
-            CriterionArg::Cubic => Criterion::Cubic,
-            CriterionArg::Minmax => Criterion::MinMax,
-        };
+        config.criterion = c;
     }
     if no_reserves {
         config.reserve_cost = None;

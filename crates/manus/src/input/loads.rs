@@ -14,7 +14,7 @@ use serde::Deserialize;
 
 use crate::anatomy::Model;
 use crate::common_error::{read_text, CommonError};
-use crate::input::motion::{resolve_load, scaled, LoadSpec};
+use crate::input::motion::{resolve_load, LoadSpec};
 use crate::input::trajectory::Trajectory;
 use crate::kinematics::ExternalLoad;
 
@@ -119,7 +119,7 @@ impl Loads {
                 smooth((time - start) / ramp).min(smooth((end - time) / ramp))
             };
             if k > 0.0 {
-                out.push(scaled(load, k));
+                out.push(load.scaled(k));
             }
         }
     }

@@ -574,7 +574,7 @@ impl Motion {
         }
         for (k, load) in out.loads.iter_mut().enumerate() {
             let (a, b) = (self.load_scale[p][k], self.load_scale[p + 1][k]);
-            *load = scaled(&self.load[k], a + (b - a) * s);
+            *load = self.load[k].scaled(a + (b - a) * s);
         }
         out.time = t;
         out.phase = p;
@@ -801,44 +801,6 @@ pub fn resolve_load(
         }
     }
     load
-}
-
-/// `load` with its forces and moments multiplied by `k`.
-pub fn scaled(load: &ExternalLoad, k: f64) -> ExternalLoad {
-    match *load {
-        ExternalLoad::SiteForce { site, force, frame } => ExternalLoad::SiteForce {
-            site,
-            force: force * k,
-            frame,
-        },
-        ExternalLoad::PointForce {
-            body,
-            point,
-            force,
-            frame,
-        } => ExternalLoad::PointForce {
-            body,
-            point,
-            force: force * k,
-            frame,
-        },
-        ExternalLoad::Wrench {
-            body,
-            moment,
-            force,
-            frame,
-        } => ExternalLoad::Wrench {
-            body,
-            moment: moment * k,
-            force: force * k,
-            frame,
-        },
-        ExternalLoad::Contact { a, b, force } => ExternalLoad::Contact {
-            a,
-            b,
-            force: force * k,
-        },
-    }
 }
 
 #[cfg(test)]

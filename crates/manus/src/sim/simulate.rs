@@ -53,6 +53,8 @@ pub enum BoundsMode {
     Muscle,
 }
 
+manus_optim::option_names!(BoundsMode, "bounds mode", { Muscle => "muscle", Fmax => "fmax" });
+
 /// Everything that configures a simulation; RON-loadable (`manus simulate --config FILE`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
