@@ -7,7 +7,7 @@
 //!   `fixtures/models/README.md` from the vendored MyoArm MJCF and `../shared/data`.
 //! - `edc-split`: open-close with EDC split into one muscle per finger, beside hand38's EDC.
 //! - `osim-reference DIR`: hand38 as OpenSim and manus's numbers for OpenSim to be checked
-//!   against (`tools/opensim/check_export.py`).
+//!   against (`tools/peers/check_export.py`).
 //! - `scaling`: time per frame and stage against the number of muscles (docs/performance.md).
 //! - `validate`: the paper's figures and expectations and the EMG comparison, in
 //!   `target/validate/`, checked against `fixtures/validation/thresholds.ron`.
@@ -75,7 +75,7 @@ fn main() -> ExitCode {
         },
         Some("help") | Some("--help") | None => {
             println!(
-                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  edc-split    open-close with EDC split per finger beside hand38's one EDC (fixtures/models/README.md)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)\n  osim-reference DIR  hand38 as .osim and manus's numbers for tools/opensim/check_export.py\n  scaling      [--passes N] [--out FILE.svg]: time per frame against model size (docs/performance.md)"
+                "usage: cargo xtask <task>\n\ntasks:\n  ci           fmt check, clippy -D warnings, cargo test --workspace, validate\n  build-model  regenerate fixtures/models/hand38.ron and hand42.ron (needs ../shared/data)\n  edc-split    open-close with EDC split per finger beside hand38's one EDC (fixtures/models/README.md)\n  validate     paper figures, expectations and the EMG comparison in target/validate/\n  fuzz T|all   [--runs N] [--seed S] [--keep-corpus]: mutation fuzzing of a parser (see xtask/src/fuzz.rs)\n  osim-reference DIR  hand38 as .osim and manus's numbers for tools/peers/check_export.py\n  scaling      [--passes N] [--out FILE.svg]: time per frame against model size (docs/performance.md)"
             );
             ExitCode::SUCCESS
         }

@@ -1,6 +1,6 @@
 //! `cargo xtask osim-reference DIR`: hand38 exported as OpenSim (`DIR/hand38.osim`, with its
 //! name map) and manus's own numbers for OpenSim to be checked against
-//! (`DIR/reference.json`), which `tools/opensim/check_export.py DIR` compares with what OpenSim
+//! (`DIR/reference.json`), which `tools/peers/check_export.py DIR` compares with what OpenSim
 //! 4.6 computes on the exported file:
 //! - 30 seeded postures (uniform in each DoF's range): per branch (= OpenSim muscle) its length,
 //!   its moment arms -dL_k/dq (central differences of the analytic length, h = 1e-6 rad: error
@@ -160,7 +160,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))
     };
     imported_reference(dir, "arm26", &fixture("arm26")?, &mut seed)?;
-    // arm26 with two MovingPathPoints (tools/opensim/moving_points.py wrote it with OpenSim).
+    // arm26 with two MovingPathPoints (tools/fixtures/moving_points.py wrote it with OpenSim).
     imported_reference(dir, "arm26_moving", &fixture("arm26_moving")?, &mut seed)?;
     // hand38's own export read back by manus: its wraps are then OpenSim's (quadrants, the
     // rules of `manus_kinematics::osim_wrap`), so every path must be OpenSim's on the file.
@@ -174,7 +174,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         &with_masses(&fixture("wrist")?),
         &mut seed,
     )?;
-    // OpenSim's far-side sphere arc (tools/opensim/far_side_sphere.py wrote the file): manus's
+    // OpenSim's far-side sphere arc (tools/fixtures/far_side_sphere.py wrote the file): manus's
     // length at q = 0, which check_export.py sets beside OpenSim's.
     let far = manus::anatomy::osim::import_str(
         &fixture("far_side_sphere")?,

@@ -53,7 +53,7 @@
 //!   identified there). The DIP can be pushed further (to 20 deg in some tables), which the
 //!   model's range leaves out: its stop stands in for those last degrees, where the palmar
 //!   plate balances what the terminal tendon pulls beyond the joint's need
-//!   (tools/reference/open_hold_dip_angle.py: the same balance at 6 deg of hyperextension).
+//!   (tools/studies/open_hold_dip_angle.py: the same balance at 6 deg of hyperextension).
 //!   The MCP's range end is not a stop: real MCPs hyperextend (30 deg in orthonet.on.ca's
 //!   table, 30 deg or more in loose-jointed people and 70-80 deg passively at the index: the
 //!   examination text), so a hand held with its MCPs at 0 holds them there with its muscles.
@@ -404,7 +404,7 @@ pub fn add_stops(spec: &mut AnatomySpec) -> Result<()> {
                 format!("md{n}_flexion"),
                 "the palmar plate at MyoArm's range end (0 deg): the DIP can be pushed a few degrees \
                  further (to 20 deg in some tables, orthonet.on.ca), which the range leaves out; the \
-                 stop stands in for them (an assumption; tools/reference/open_hold_dip_angle.py)",
+                 stop stands in for them (an assumption; tools/studies/open_hold_dip_angle.py)",
             ),
         ] {
             let j = joint_mut(spec, &joint)?;

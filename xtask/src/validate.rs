@@ -100,17 +100,6 @@ pub(crate) fn column(
     Ok(trial.frames.iter().map(|f| get(f, i)).collect())
 }
 
-/// Mean of `v` over frames whose time is in [t0, t1).
-pub(crate) fn mean_in(trial: &Trial, v: &[f64], t0: f64, t1: f64) -> f64 {
-    let (s, n) = trial
-        .frames
-        .iter()
-        .zip(v)
-        .filter(|(f, _)| f.time >= t0 - 1e-9 && f.time < t1 - 1e-9)
-        .fold((0.0, 0usize), |(s, n), (_, x)| (s + x, n + 1));
-    s / n.max(1) as f64
-}
-
 /// [start, end) of the phases whose names start with `prefix`.
 fn phase_window(spec: &MotionSpec, prefix: &str) -> (f64, f64) {
     let mut t = 0.0;
@@ -216,11 +205,11 @@ pub fn run() -> Result<()> {
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
     metrics.insert(
         "open_close_edc_mean_opening".into(),
-        mean_in(oc, &oc_edc, open0, open1),
+        oc.mean_over(&oc_edc, open0, open1),
     );
     metrics.insert(
         "open_close_edc_mean_closing".into(),
-        mean_in(oc, &oc_edc, close0, close1),
+        oc.mean_over(&oc_edc, close0, close1),
     );
     metrics.insert("open_close_eip_max".into(), max(&oc_eip));
     // The open holds: the movement's first and last phases (0-0.3 s and 1.7-2.0 s).
@@ -230,7 +219,7 @@ pub fn run() -> Result<()> {
         oc_spec.phases.last().map_or(0.0, |p| p.duration),
     );
     let open_hold = |trial: &Trial, v: &[f64]| {
-        (mean_in(trial, v, 0.0, first) + mean_in(trial, v, total - last, total + 1.0)) / 2.0
+        (trial.mean_over(v, 0.0, first) + trial.mean_over(v, total - last, total + 1.0)) / 2.0
     };
     metrics.insert("open_close_eip_open_hold".into(), open_hold(oc, &oc_eip));
     // The same without the joint stops (the paper's formulation), for the report's text.
@@ -434,8 +423,8 @@ pub fn run() -> Result<()> {
         let (edc, eip) = (a(&oc, "EDC")?, a(&oc, "EIP")?);
         let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
         Ok([
-            mean_in(&oc, &edc, open0, open1),
-            mean_in(&oc, &edc, close0, close1),
+            oc.mean_over(&edc, open0, open1),
+            oc.mean_over(&edc, close0, close1),
             max(&eip),
             max(&a(&pi, "EIP")?),
             max(&a(&pi, "EDC")?),
@@ -606,7 +595,7 @@ fn unibo(
         let mut row = [0.0; 4];
         for (k, m) in LISTED.iter().enumerate() {
             let v = column(model, &trial, m, |f, i| f.activation[i])?;
-            row[k] = mean_in(&trial, &v, 0.5, 1.01);
+            row[k] = trial.mean_over(&v, 0.5, 1.01);
         }
         predicted.push(row);
         let mut top = (f64::NEG_INFINITY, String::new());
@@ -621,7 +610,7 @@ fn unibo(
                 continue;
             }
             let v = column(model, &trial, m, |f, i| f.activation[i])?;
-            let a = mean_in(&trial, &v, 0.5, 1.01);
+            let a = trial.mean_over(&v, 0.5, 1.01);
             if a > top.0 {
                 top = (a, m.clone());
             }

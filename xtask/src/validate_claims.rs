@@ -13,27 +13,9 @@ use manus::anatomy::{compile, default_spec, Model};
 use manus::input::motions::{self, TableOptions};
 use manus::sim::simulate::{Frame, Trial};
 
-use crate::validate::{column, mean_in, simulate};
+use crate::validate::{column, simulate};
 
 type Result<T> = std::result::Result<T, String>;
-
-/// The static optimisation's criterion of a frame, sum (F / Fmax)^2 over the muscles.
-fn criterion(model: &Model, f: &Frame) -> f64 {
-    f.force
-        .iter()
-        .zip(model.muscle_f_max())
-        .map(|(force, f_max)| (force / f_max).powi(2))
-        .sum()
-}
-
-fn mean_criterion(model: &Model, trial: &Trial) -> f64 {
-    trial
-        .frames
-        .iter()
-        .map(|f| criterion(model, f))
-        .sum::<f64>()
-        / trial.frames.len().max(1) as f64
-}
 
 /// The default model without `muscle`, and `motion` run on it.
 fn without(muscle: &str, motion: &str) -> Result<(Model, Trial)> {
@@ -81,12 +63,11 @@ fn reserve_dofs(model: &Model, frames: &[&Frame]) -> String {
 /// Mean activation of `muscle` over the frames with time in [t0, t1).
 fn mean_activation(model: &Model, trial: &Trial, muscle: &str, t0: f64, t1: f64) -> Result<f64> {
     let a = column(model, trial, muscle, |f, i| f.activation[i])?;
-    Ok(mean_in(trial, &a, t0, t1))
+    Ok(trial.mean_over(&a, t0, t1))
 }
 
 /// One claim's lesion run: the movement without `muscle`, and what it says (markdown).
 fn lesion(
-    model: &Model,
     intact: &Trial,
     muscle: &str,
     motion: &str,
@@ -103,10 +84,7 @@ fn lesion(
         short.len() as f64,
     );
     let text = if short.is_empty() {
-        let (c0, c1) = (
-            mean_criterion(model, intact),
-            mean_criterion(&lesioned, &trial),
-        );
+        let (c0, c1) = (intact.mean_criterion(), trial.mean_criterion());
         metrics.insert(
             format!("{metric}_without_{}_criterion_ratio", muscle.to_lowercase()),
             c1 / c0,
@@ -134,10 +112,7 @@ fn lesion(
 /// Time [s] and value of the largest activation of `muscle` in `trial`.
 fn peak(model: &Model, trial: &Trial, muscle: &str) -> Result<(f64, f64)> {
     let a = column(model, trial, muscle, |f, i| f.activation[i])?;
-    Ok(trial.frames.iter().zip(a).map(|(f, a)| (f.time, a)).fold(
-        (0.0, f64::NEG_INFINITY),
-        |m, b| if b.1 > m.1 { b } else { m },
-    ))
+    trial.peak(&a).ok_or("an empty trial".into())
 }
 
 /// The activation of `muscle` in `trial` at the frame nearest time `at` [s].
@@ -172,7 +147,7 @@ pub fn section(
     );
 
     // EI silent in open-close.
-    let (m_eip, oc_eip, text) = lesion(model, oc, "EIP", "open-close", "open_close", metrics)?;
+    let (m_eip, oc_eip, text) = lesion(oc, "EIP", "open-close", "open_close", metrics)?;
     let edc = |m: &Model, t: &Trial, (a, b): (f64, f64)| mean_activation(m, t, "EDC", a, b);
     let (edc_open, eip_open) = (
         edc(model, oc, opening)?,
@@ -202,7 +177,7 @@ pub fn section(
     );
 
     // EDC barely active in the pinch.
-    let (_, _, text) = lesion(model, pinch, "EDC", "pinch", "pinch", metrics)?;
+    let (_, _, text) = lesion(pinch, "EDC", "pinch", "pinch", metrics)?;
     let pinch_edc = |a: f64, b: f64| mean_activation(model, pinch, "EDC", a, b);
     let held = (pinch_edc(0.0, pinch_holds.0)? + pinch_edc(pinch_holds.1, f64::INFINITY)?) / 2.0;
     let between = pinch_edc(pinch_holds.0, pinch_holds.1)?;

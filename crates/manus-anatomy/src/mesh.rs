@@ -6,7 +6,7 @@
 //! area-weighted centroid of the faces is the apex of one pyramid per face, whose signed
 //! volumes give the volume and centre of mass, and the inertia follows from the faces'
 //! second moments about that centre. The asset's `inertia` attribute picks the variant:
-//! - `legacy` (MuJoCo 4.0.1's default, checked with MuJoCo itself: tools/reference/
+//! - `legacy` (MuJoCo 4.0.1's default, checked with MuJoCo itself: tools/fixtures/
 //!   mesh_inertia.py): each pyramid's volume taken as positive, which overcounts a non-convex
 //!   mesh;
 //! - `exact`: signed volumes, exact for a closed, outward-oriented mesh;

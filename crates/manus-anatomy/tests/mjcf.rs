@@ -250,7 +250,7 @@ fn myoarm_imports_with_every_omission_listed() {
 /// non-convex mesh in MuJoCo's four inertia variants, the convex hull's from qhull in MuJoCo, scaled and moved, with a geom mass or density,
 /// an unnamed asset, beside a box) imported and compiled equals MuJoCo 4.0.1's body_mass,
 /// body_ipos and inertia tensor (body_iquat x body_inertia) from meshes_mujoco.json
-/// (tools/reference/mesh_inertia.py). Both read the same f32 vertices: masses and centres
+/// (tools/fixtures/mesh_inertia.py). Both read the same f32 vertices: masses and centres
 /// agree to rounding (1e-9 relative, 1e-12 m); the tensors to 1e-7 of their norm, what
 /// MuJoCo's iterative eigen-decomposition (mjuu_eig3) leaves in body_iquat (measured 3.9e-9).
 #[test]

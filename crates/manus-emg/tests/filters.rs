@@ -1,5 +1,5 @@
 //! Butterworth design and zero-phase filtering against scipy's numbers for the same designs
-//! (tests/reference/scipy_butter.json, from tools/reference/emg_filters.py) and against the
+//! (tests/reference/scipy_butter.json, from tools/fixtures/emg_filters.py) and against the
 //! defining properties of the response.
 
 use manus_emg::filter::{butterworth, Band, DesignError};

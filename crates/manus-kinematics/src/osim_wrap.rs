@@ -1,7 +1,7 @@
 //! OpenSim's wrapping, so that an imported .osim model's wrapped paths are the ones OpenSim
 //! computes (OpenSim 4.6: `GeometryPath::applyWrapObjects` and the `wrapLine` of `WrapSphere`,
 //! `WrapCylinder` and `WrapEllipsoid`). Written here from reading that source; the check is
-//! OpenSim itself (`tools/opensim/check_export.py` compares lengths and moment arms of arm26,
+//! OpenSim itself (`tools/peers/check_export.py` compares lengths and moment arms of arm26,
 //! whose paths wrap over cylinders and ellipsoids, and of exported hand38).
 //!
 //! These are not MuJoCo's rules ([`crate::wrap`]), and not shortest paths:
@@ -25,7 +25,7 @@
 //!   on the surface summed over chords of about 1 mm (at most 499).
 //!
 //! Where OpenSim 4.6 is wrong, this follows its algorithm but not its defect
-//! (`tools/opensim/check_export.py` shows each on OpenSim itself):
+//! (`tools/peers/check_export.py` shows each on OpenSim itself):
 //! - Where a quadrant sends a path the long way round a sphere, OpenSim gives the arc a negative
 //!   length (`angle = -(2 pi - angle)` in `WrapSphere::wrapLine`; `far_side_sphere.osim`'s
 //!   muscle has length -0.016 m): here the long way's arc, positive.

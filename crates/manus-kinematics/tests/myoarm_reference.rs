@@ -1,5 +1,5 @@
 //! MyoArm imported from MJCF reproduces MuJoCo's musculotendon lengths and moment arms
-//! (fixtures/reference/, made by tools/reference/myoarm_reference.py with MuJoCo 4.0.1) within
+//! (fixtures/reference/, made by tools/fixtures/myoarm_reference.py with MuJoCo 4.0.1) within
 //! 0.1 mm, for every muscle x DoF at the neutral posture, in the 24 single-DoF sweeps, and at
 //! 50 seeded random postures.
 
@@ -318,7 +318,7 @@ fn locking_and_subtree_import_preserve_geometry() {
 }
 
 /// Imported MyoArm's inverse dynamics equals MuJoCo's `mj_inverse` on a dynamic trajectory
-/// (fixtures/reference/myoarm_inverse.csv, tools/reference/myoarm_inverse.py: all 24 DoF
+/// (fixtures/reference/myoarm_inverse.csv, tools/fixtures/myoarm_inverse.py: all 24 DoF
 /// moving, joint damping, springs and constraints off there) within 1e-6 of each frame's largest
 /// torque, on every DoF: bodies without <inertial> get MuJoCo's geom-derived mass and inertia,
 /// and the joints' armature is in the torque.

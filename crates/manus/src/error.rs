@@ -65,6 +65,8 @@ pub enum Error {
     #[error(transparent)]
     Jobs(#[from] crate::study::job::JobError),
     #[error(transparent)]
+    Batch(#[from] crate::study::batch::BatchError),
+    #[error(transparent)]
     Osim(#[from] crate::present::osim::OsimError),
 }
 
@@ -84,6 +86,7 @@ impl Error {
             Error::Motion(e) => e.kind(),
             Error::Results(e) => e.kind(),
             Error::Set(e) => e.kind(),
+            Error::Batch(e) => e.kind(),
             Error::Study(e) => match e.as_ref() {
                 StudyError::Results(e) => e.kind(),
                 StudyError::Plot(_) => Io,

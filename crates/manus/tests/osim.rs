@@ -3,7 +3,7 @@
 //! test models, fixtures/opensim/) import with their wraps, coupled coordinates and conditional
 //! path points, and the wrist model survives its own round trip; bad files are errors naming
 //! the element; random edits of valid files never panic the importer. (OpenSim itself checks
-//! the imports in tools/opensim/check_export.py, which .ci/run runs.)
+//! the imports in tools/peers/check_export.py, which .ci/run runs.)
 
 use std::path::Path;
 
@@ -192,7 +192,7 @@ fn arm26_imports_its_path_wraps_as_opensim_has_them_and_round_trips() {
     );
 
     // Exported by manus and imported again: the same path wraps, so the same lengths and
-    // moment arms (OpenSim's own numbers on the file: tools/opensim/check_export.py).
+    // moment arms (OpenSim's own numbers on the file: tools/peers/check_export.py).
     let again = import_str(
         &manus::present::osim::export(&model).unwrap().xml,
         Path::new("arm26_again.osim"),
@@ -227,7 +227,7 @@ fn arm26_imports_its_path_wraps_as_opensim_has_them_and_round_trips() {
 #[test]
 fn a_far_side_sphere_wrap_has_a_positive_length_where_opensim_gives_a_negative_one() {
     // OpenSim 4.6 gives this muscle -0.0160 m at q = 0 (its arc -0.0635 m: check 7 of
-    // tools/opensim/check_export.py); manus goes the long way round the sphere's +y half.
+    // tools/peers/check_export.py); manus goes the long way round the sphere's +y half.
     let import = manus::anatomy::osim::import_file(&fixture("far_side_sphere.osim")).unwrap();
     let model = compile(&import.spec).unwrap();
     let mut data = KinematicsData::new(&model);
@@ -488,7 +488,7 @@ fn random_edits_within(good: &str, within: std::ops::Range<usize>, n: usize) {
 
 /// `manus simulate`'s pipeline on the imported wrist model (massless, as OpenSim ships it):
 /// a gentle second of wrist, index and thumb flexion (the movement
-/// tools/reference/opensim_static_optimization.py gives OpenSim's StaticOptimization, which
+/// tools/peers/opensim_static_optimization.py gives OpenSim's StaticOptimization, which
 /// fails on every frame). Every frame is solved; where reserves are used, each frame carries a
 /// certificate that no forces within the bounds do without them (the wrist model has no
 /// intrinsic hand muscles), and the torque balance holds.
@@ -597,7 +597,7 @@ fn paths_wrapped_by_opensims_rules_are_finite_at_every_posture() {
 #[test]
 fn moving_path_points_import_move_with_their_coordinate_and_round_trip() {
     // fixtures/opensim/arm26_moving.osim (written by OpenSim from arm26): TRIlat-P4 follows the
-    // elbow, BIClong-P2 the shoulder. OpenSim's own numbers: tools/opensim/check_export.py.
+    // elbow, BIClong-P2 the shoulder. OpenSim's own numbers: tools/peers/check_export.py.
     let import = manus::anatomy::osim::import_file(&fixture("arm26_moving.osim")).unwrap();
     let site = |name: &str| import.spec.sites.iter().find(|s| s.name == name).unwrap();
     assert_eq!(
@@ -718,7 +718,7 @@ fn ligaments_as_muscles(xml: &str) -> String {
 
 #[test]
 fn passive_bands_are_written_as_ligaments_with_the_bands_ratios_as_moment_arms() {
-    // OpenSim computes the ligaments' moments in tools/opensim/check_export.py (equal to
+    // OpenSim computes the ligaments' moments in tools/peers/check_export.py (equal to
     // manus's band moments); here manus's own reading of OpenSim's wrapping (which the importer
     // applies to muscle paths) checks the construction: over a cylinder per joint, the path's
     // moment arms are the same at every posture and in the band's ratios.

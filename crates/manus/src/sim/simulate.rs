@@ -282,6 +282,18 @@ impl Frame {
         self.torque[j] - self.passive_torque[j]
     }
 
+    /// The paper's criterion (eq. 2) at the frame's muscle forces: sum_i w_i (F_i / Fmax_i)^2
+    /// over the muscles, with the weights and scales of the problem the frame was solved as
+    /// (the joint stops' columns, which no muscle pays for, left out).
+    pub fn criterion(&self) -> f64 {
+        let p = &self.problem;
+        self.force
+            .iter()
+            .enumerate()
+            .map(|(i, f)| p.weight[i] * (f / p.force_scale[i]).powi(2))
+            .sum()
+    }
+
     pub(crate) fn new(n_dof: usize, n_muscles: usize, problem: StaticProblem) -> Frame {
         Frame {
             problem,
@@ -352,6 +364,40 @@ impl Trial {
     /// its sign [rad] (0 at joints that do not settle).
     pub fn largest_drift(&self) -> Vec<f64> {
         self.largest_per_dof(|f, j| f.drift[j])
+    }
+
+    /// One value per frame, in frame order: `get` of each (a muscle's activation,
+    /// `|f| f.activation[i]`; a DoF's reserve).
+    pub fn series(&self, get: impl Fn(&Frame) -> f64) -> Vec<f64> {
+        self.frames.iter().map(get).collect()
+    }
+
+    /// The mean of `values` (one per frame, as [`Trial::series`] gives) over the frames whose
+    /// time is in [t0, t1) [s] (to 1 ns, so that a window of phase boundaries takes the frames
+    /// a movement's timing puts in it); 0 where no frame is.
+    pub fn mean_over(&self, values: &[f64], t0: f64, t1: f64) -> f64 {
+        let (s, n) = self
+            .frames
+            .iter()
+            .zip(values)
+            .filter(|(f, _)| f.time >= t0 - 1e-9 && f.time < t1 - 1e-9)
+            .fold((0.0, 0usize), |(s, n), (_, x)| (s + x, n + 1));
+        s / n.max(1) as f64
+    }
+
+    /// The largest of `values` (one per frame) and its frame's time: (time [s], value); the
+    /// first such frame where several are equal, None for a trial without frames.
+    pub fn peak(&self, values: &[f64]) -> Option<(f64, f64)> {
+        self.frames
+            .iter()
+            .zip(values)
+            .map(|(f, v)| (f.time, *v))
+            .reduce(|m, b| if b.1 > m.1 { b } else { m })
+    }
+
+    /// The mean over the frames of [`Frame::criterion`] (0 for a trial without frames).
+    pub fn mean_criterion(&self) -> f64 {
+        self.frames.iter().map(Frame::criterion).sum::<f64>() / self.frames.len().max(1) as f64
     }
 
     /// The frame with the largest reserve torque: (time [s], DoF index, torque [N m]).

@@ -19,15 +19,50 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::common_error::read_text;
-use crate::error::Error;
+use crate::common_error::ErrorKind;
 use crate::input::motions::{self, TableOptions};
 use crate::input::source::ModelLoadError;
 use crate::input::source::ModelSource;
 use crate::sim::simulate::{Simulator, Trial};
 use crate::study::job::{Job, JobRecord, JobSummary};
 
+/// A job that failed: what it could not load, operate, simulate or write.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BatchError {
+    #[error(transparent)]
+    Model(#[from] ModelLoadError),
+    #[error(transparent)]
+    Surgery(#[from] crate::anatomy::surgery::SurgeryError),
+    #[error(transparent)]
+    Motion(#[from] crate::input::motions::MotionLoadError),
+    #[error(transparent)]
+    Config(#[from] crate::sim::simulate::ConfigError),
+    #[error(transparent)]
+    Simulation(#[from] crate::sim::simulate::SimError),
+    /// A finished job's file that cannot be read.
+    #[error(transparent)]
+    Read(#[from] crate::common_error::CommonError),
+    #[error(transparent)]
+    Write(#[from] crate::output::atomic::WriteError),
+}
+
+impl BatchError {
+    /// Whether this is the job's fault (its model, operations, movement, config) or the
+    /// machine's (a file that cannot be read or written).
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            BatchError::Model(e) => e.kind(),
+            BatchError::Motion(e) => e.kind(),
+            BatchError::Read(e) => e.kind(),
+            BatchError::Write(_) => ErrorKind::Io,
+            _ => ErrorKind::Input,
+        }
+    }
+}
+
 /// Runs one job: loads its model, applies its operations, simulates its movement.
-pub fn run_job(job: &Job) -> Result<(JobSummary, Trial, Vec<String>), Error> {
+pub fn run_job(job: &Job) -> Result<(JobSummary, Trial, Vec<String>), BatchError> {
     let source = match &job.model {
         None => ModelSource::Default,
         Some(m) => ModelSource::file_or_builtin(Path::new(m)),
@@ -113,7 +148,7 @@ pub fn job_path(dir: &Path, name: &str) -> PathBuf {
 
 /// Runs `job` and writes its file into `dir` (atomically); returns its summary. A job whose
 /// file is already there is not run again: its summary is read back (`resumed` says which).
-pub fn run_job_to(dir: &Path, job: &Job) -> Result<(JobSummary, bool), Error> {
+pub fn run_job_to(dir: &Path, job: &Job) -> Result<(JobSummary, bool), BatchError> {
     let path = job_path(dir, &job.name);
     if path.exists() {
         let text = read_text(&path)?;
@@ -150,7 +185,7 @@ pub fn run_job_to(dir: &Path, job: &Job) -> Result<(JobSummary, bool), Error> {
 pub struct Outcome {
     pub name: String,
     /// The summary, whether it was `resumed` (read from an earlier run's file), or the error.
-    pub result: Result<(JobSummary, bool), Error>,
+    pub result: Result<(JobSummary, bool), BatchError>,
 }
 
 /// Runs every job into `dir` on all cores (rayon), skipping those already finished; a failing

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """OpenSim 4.6's StaticOptimization beside `manus simulate` on OpenSim's own wrist model.
 
-    python tools/reference/opensim_static_optimization.py OUT_DIR [MANUS_BINARY [WITH_MASS]]
+    python tools/peers/opensim_static_optimization.py OUT_DIR [MANUS_BINARY [WITH_MASS]]
 
 1. Writes OUT_DIR/wrist_gentle.mot: a gentle 30-frame movement of fixtures/opensim/wrist.osim
    (1 s; wrist flexion 0 -> 30 deg -> 0, deviation 0 -> 10 -> 0, the index flexing 20-30 deg,
@@ -17,7 +17,7 @@
 4. With WITH_MASS (`cargo xtask osim-reference DIR` writes DIR/wrist_with_mass.osim: the same
    model with assumed body masses, wrist.osim's own bodies being all massless): OpenSim's
    StaticOptimization on it, the same way, to show what its failures come from.
-Prints both side by side. Needs the `opensim` package (tools/opensim/requirements.txt).
+Prints both side by side. Needs the `opensim` package (tools/peers/requirements.txt).
 """
 
 import json

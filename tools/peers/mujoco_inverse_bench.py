@@ -13,7 +13,7 @@ Both run imported MyoArm's 24 DoF from the elbow down (fixtures/mjcf/myoarm/myoa
 Prints both and the ratio. Requires `pip install mujoco` (written against mujoco 4.0.1) and a
 release build of manus (`cargo build --release -p manus`).
 
-    python3 tools/reference/mujoco_inverse_bench.py [--bin target/release/manus] [--passes 20]
+    python3 tools/peers/mujoco_inverse_bench.py [--bin target/release/manus] [--passes 20]
 """
 import argparse
 import os
@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(HERE, "..", "fixtures"))
 from myoarm_inverse import load_model  # noqa: E402
 from myoarm_reference import DOFS, MODEL, REPO  # noqa: E402
 
