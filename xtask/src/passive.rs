@@ -23,10 +23,10 @@
 //!   similarity, a tissue's force growing with its cross-section and its moment arm with the
 //!   finger's size (Howe, Thompson & Wright 1985, Ann Rheum Dis 44:469, read in its abstract,
 //!   found MCP stiffness predicted by finger circumference). An assumption, labelled in each
-//!   element's source. Until 2026-12-21 they took the index curves unscaled,
-//!   which gave the little finger (16 % shorter) the index's stiffness: at the resting posture
-//!   its PIP then needed 27 mN m of flexion, and the flexors that make it also turn its MCP
-//!   ulnarward, which only EDC and PI3 take back (fixtures/models/README.md).
+//!   element's source. The index curves unscaled would give the little finger (16 % shorter)
+//!   the index's stiffness: at the resting posture its PIP would need 27 mN m of flexion, and
+//!   the flexors that make it also turn its MCP ulnarward, which only EDC and PI3 take back
+//!   (fixtures/models/README.md).
 //! - The DIP's resistance to flexion is the dorsal apparatus's (terminal tendon, lateral bands,
 //!   oblique retinacular ligament), which slackens as the PIP flexes: with the PIP flexed to 90
 //!   deg a healthy DIP is lax (Elson 1986's test; Landsmeer 1949's account of the ORL, palmar

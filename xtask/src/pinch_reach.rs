@@ -1,4 +1,4 @@
-//! Whether hand38's thumb can meet the index pulp to pulp (`cargo xtask validate`, issue 20).
+//! Whether hand38's thumb can meet the index pulp to pulp (`cargo xtask validate`).
 //!
 //! The pinch fixture's 5 N contact acts along the line between the `THtip` and `IFtip` sites
 //! (MyoArm's tip sites, at the ends of the distal phalanges). A pulp-to-pulp pinch needs the

@@ -327,15 +327,15 @@ pub fn run() -> Result<()> {
         ));
     }
     // A stricter reading of the first claim, which this report checked as the claim until
-    // 2026-12-24: the paper says EDC is activated during the opening and the closing "in order
-    // to extend the long four fingers", not that it is busier opening than closing.
+    // The paper says EDC is activated during the opening and the closing "in order to extend
+    // the long four fingers", not that it is busier opening than closing.
     let (opening, closing) = (
         m("open_close_edc_mean_opening"),
         m("open_close_edc_mean_closing"),
     );
     let _ = writeln!(
         report,
-        "\nA stricter reading of the first claim, checked as the claim until 2026-12-24 (the \
+        "\nA stricter reading of the first claim (the \
          paper says EDC is activated during the opening and the closing \"in order to extend \
          the long four fingers\", not that it is busier opening than closing): EDC's mean \
          opening {opening:.3}, closing {closing:.3}, {}. The movement opens through the \

@@ -1,4 +1,4 @@
-//! What the paper's failing claims would take (`cargo xtask validate`, issue 20): each claim
+//! What the paper's failing claims would take (`cargo xtask validate`): each claim
 //! that wants a muscle silent is tried on the model by removing that muscle (the lesion
 //! `manus transfer` models, `Operation::Disable`) and running the movement again. Where the
 //! muscles left balance every frame, the claim is a force distribution the model's mechanics

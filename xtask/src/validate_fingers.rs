@@ -1,4 +1,4 @@
-//! The finger-mechanics part of `cargo xtask validate` (issue 20): the extensor mechanism's
+//! The finger-mechanics part of `cargo xtask validate`: the extensor mechanism's
 //! moment arms against their literature targets, the passive joint moments against their
 //! source, the index finger's fingertip force capacity, the paper's claims on hand42, and
 //! whether the thumb can meet the index in the pinch (`crate::pinch_reach`).
@@ -35,7 +35,7 @@ pub fn section(
     simulate_claims: &dyn Fn(&Model) -> Result<[f64; 5]>,
 ) -> Result<()> {
     let model = default_model();
-    let _ = writeln!(report, "## Finger mechanics (issue 20)\n");
+    let _ = writeln!(report, "## Finger mechanics\n");
 
     // Moment arms against the targets.
     let _ = writeln!(

@@ -24,7 +24,7 @@ use crate::spec::{
 /// Accepted quaternions are normalised.
 const QUAT_NORM_TOLERANCE: f64 = 1e-3;
 
-/// Tolerance on the sum of slip shares (the contract: 1 within 1e-9).
+/// Tolerance on the sum of slip shares (1 within 1e-9).
 const SHARE_SUM_TOLERANCE: f64 = 1e-9;
 
 /// Relative slack on the inertia triangle inequality, so that a thin rod (I1 = I2 + I3 up to

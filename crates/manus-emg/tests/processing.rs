@@ -56,7 +56,7 @@ fn map(normalise: Normalise, shape: f64) -> ChannelMap {
 /// Known truth: synthetic sEMG generated from an activation (inverting eq. 3) and processed
 /// back (band-pass 20-450 Hz, rectify, 6 Hz envelope, normalised to an MVC trial made by the
 /// same generator, eq. 3) recovers the activation, for shape factors across eq. 3's domain.
-/// (-3 itself is outside (-3, 0]; -2.99 stands for it.) The thresholds: r >= 0.95 (the issue's;
+/// (-3 itself is outside (-3, 0]; -2.99 stands for it.) The thresholds: r >= 0.95 (the acceptance's;
 /// measured 0.989-0.996) and RMSE <= 0.06 (measured 0.028 at A = -2.99 to 0.045 at A = 0: the
 /// 6 Hz envelope of band-limited noise keeps a ripple of a few per cent of u, which eq. 3
 /// passes on unchanged when it is linear and compresses when A is strongly negative).

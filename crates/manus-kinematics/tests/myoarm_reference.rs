@@ -10,7 +10,8 @@ use manus_anatomy::mjcf::{import_file, MjcfOptions};
 use manus_anatomy::{compile, Model};
 use manus_kinematics::{forward, muscle_paths, KinematicsData};
 
-/// The tolerance; the reference CSVs carry 1e-9 m, so this is all model error.
+/// The tolerance asked of the import; the reference CSVs carry 1e-9 m, so this is all model
+/// error.
 const TOLERANCE_M: f64 = 1e-4;
 
 fn repo() -> PathBuf {

@@ -146,7 +146,7 @@ pub enum Command {
     },
     /// Run a study of many jobs (a model, operations on it, a movement, a config) on all cores:
     /// one file per job in DIR (`<name>.json`: summary and arrays), a summary.csv of all, and
-    /// jobs already finished in DIR skipped (a re-run resumes). See `manus::study::batch` for the
+    /// jobs already finished in DIR skipped (a re-run resumes). See `manus::study::job` for the
     /// job file's format.
     Batch {
         /// The RON job file.

@@ -130,21 +130,62 @@ fn a_missing_file_is_exit_1_and_usage_errors_are_exit_2() {
     assert_eq!(out.status.code(), Some(2));
 }
 
+/// The subcommands a `--help` output lists under "Commands:" (without `help`).
+fn subcommands(help: &str) -> Vec<String> {
+    help.lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .map(str::to_string)
+        .collect()
+}
+
+/// Every command, found by walking `--help` from the top: each has help, and the README's
+/// command table has a row for it.
 #[test]
-fn every_subcommand_has_help() {
-    for args in [
-        &["--help"][..],
-        &["model", "--help"],
-        &["model", "info", "--help"],
-        &["model", "check", "--help"],
-        &["model", "paths", "--help"],
-        &["transfer", "--help"],
-        &["emg", "process", "--help"],
-    ] {
-        let out = manus(args);
+fn every_command_has_help_and_a_row_in_the_readme() {
+    let readme = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md"),
+    )
+    .unwrap();
+    let table: Vec<&str> = readme
+        .split("## Commands")
+        .nth(1)
+        .unwrap()
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    let mut todo = vec![Vec::<String>::new()];
+    let mut leaves = 0;
+    while let Some(path) = todo.pop() {
+        let mut args: Vec<&str> = path.iter().map(String::as_str).collect();
+        args.push("--help");
+        let out = manus(&args);
         assert!(out.status.success(), "{args:?}");
-        assert!(text(&out.stdout).contains("Usage"), "{args:?}");
+        let help = text(&out.stdout);
+        assert!(help.contains("Usage"), "{args:?}");
+        let children = subcommands(&help);
+        if children.is_empty() {
+            leaves += 1;
+            let name = format!("`manus {}", path.join(" "));
+            assert!(
+                table
+                    .iter()
+                    .any(|row| row.contains(&format!("{name} "))
+                        || row.contains(&format!("{name}`"))),
+                "README's command table has no row for {name}`"
+            );
+        }
+        for c in children {
+            let mut p = path.clone();
+            p.push(c);
+            todo.push(p);
+        }
     }
+    assert!(leaves >= 20, "only {leaves} commands found");
 }
 
 #[test]

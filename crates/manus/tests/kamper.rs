@@ -6,8 +6,8 @@
 //! fixed. The default bounds make hand38's muscles carry their own passive force, so what the
 //! model applies along such a sweep is its joint elements and bands plus every muscle's passive
 //! force (a = 0) times its moment arm. That sum must be Kamper's curve: counting the muscles'
-//! passive force twice, as the index MCP did until 2026-12-22 (22.6 mN m on top of Kamper's 29
-//! at 0 deg), fails here. The coefficients below are the source's, independent of the builder
+//! passive force twice (at the index MCP that would be 22.6 mN m on top of Kamper's 29 at 0
+//! deg) fails here. The coefficients below are the source's, independent of the builder
 //! (xtask/src/passive.rs), which derives the model's elements from them.
 
 use manus::anatomy::{builtin_spec, compile, Model};

@@ -325,7 +325,7 @@ fn motion_list_show_and_plot() {
 /// A necessary condition for the static optimisation to need no reserve torque on the
 /// paper's movements: at every frame each DoF's inverse-dynamics torque is within the muscles'
 /// capacity in that direction at that posture (sum of max(0, +-r) F(a = 1, L)). (Whether all
-/// DoF can be served at once is the static optimisation's question, issue 6.)
+/// DoF can be served at once is the static optimisation's question.)
 #[test]
 fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
     use manus::kinematics::{inverse_dynamics, kinematics_at, DynamicsData, KinematicsData};

@@ -391,7 +391,7 @@ fn fast_and_clarabel_give_the_same_forces_and_runs_are_deterministic() {
             beyond.push((k, d));
         }
     }
-    // About the tolerance, 1e-6 of Fmax, on the frames the muscles can make. On frames that
+    // About the solvers' tolerance, 1e-6 of Fmax, on the frames the muscles can make. On frames that
     // need reserves the optimum sits on the boundary of what the muscles can make, with
     // multipliers ~1e5 (the reserves' cost c = 1e6 times r ~ 1e-2 N m), and moves by
     // |dF| ~ |dr| |R| c / (c_muscle): both solvers stop at about 1e-10 of their scaled gaps,
