@@ -48,7 +48,7 @@ fn split(mut spec: AnatomySpec) -> Result<AnatomySpec> {
 fn activations(model: &Model) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
     let t =
         motions::load("open-close", model, TableOptions::default()).map_err(|e| e.to_string())?;
-    let trial = crate::validate::simulate(model, &t)?;
+    let trial = crate::validate::common::simulate(model, &t)?;
     Ok((
         trial.frames.iter().map(|f| f.time).collect(),
         trial.frames.iter().map(|f| f.activation.clone()).collect(),

@@ -12,18 +12,12 @@
 //! - `validate`: the paper's figures and expectations and the EMG comparison, in
 //!   `target/validate/`, checked against `fixtures/validation/thresholds.ron`.
 
-mod build_model;
 mod edc_split;
-mod finger_tables;
 mod fuzz;
-mod hood;
+mod model;
 mod osim_reference;
-mod passive;
-mod pinch_reach;
 mod scaling;
 mod validate;
-mod validate_claims;
-mod validate_fingers;
 
 use std::process::{Command, ExitCode};
 
@@ -31,7 +25,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("ci") => ci(),
-        Some("build-model") => match build_model::run() {
+        Some("build-model") => match model::build::run() {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e}");

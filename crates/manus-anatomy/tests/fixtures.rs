@@ -33,7 +33,7 @@ fn default_model_is_hand38_with_the_missions_24_dof_and_38_muscles() {
     assert_eq!(model.muscle_name(), roster);
     // EDC: four fingers, shares in proportion to Holzbaur's bellies (48.8, 94.4, 109.2, 39.4 N),
     // each finger's share split over its extensor-mechanism branches (central slip 0.37, each
-    // lateral band 0.315: the fit to An 1983, xtask/src/hood.rs).
+    // lateral band 0.315: the fit to An 1983, xtask/src/model/hood.rs).
     let edc = model.muscle_id("EDC").unwrap();
     assert_eq!(model.muscle_branches(edc).len(), 12);
     for (n, f) in [2, 3, 4, 5].into_iter().zip([48.8, 94.4, 109.2, 39.4]) {

@@ -54,7 +54,7 @@ fn myoarm_parts(model: &Model, m: usize) -> Vec<(String, f64)> {
 }
 
 /// The (muscle, DoF) pairs whose moment arms hand38 sets from the literature instead of MyoArm
-/// (xtask/src/hood.rs): the long extensors at the PIP and DIP joints (the extensor mechanism),
+/// (xtask/src/model/hood.rs): the long extensors at the PIP and DIP joints (the extensor mechanism),
 /// and FDP3 and FDP4 at the DIP (MyoArm's arms at extension are half and 70 % of Lee et al.
 /// 2015's).
 fn hood_sets(muscle: &str, dof: &str) -> bool {

@@ -8,7 +8,7 @@
 //! force (a = 0) times its moment arm. That sum must be Kamper's curve: counting the muscles'
 //! passive force twice (at the index MCP that would be 22.6 mN m on top of Kamper's 29 at 0
 //! deg) fails here. The coefficients below are the source's, independent of the builder
-//! (xtask/src/passive.rs), which derives the model's elements from them.
+//! (xtask/src/model/passive.rs), which derives the model's elements from them.
 
 use manus::anatomy::{builtin_spec, compile, Model};
 use manus::kinematics::passive::passive_torques;

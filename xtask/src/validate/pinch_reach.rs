@@ -211,7 +211,7 @@ pub fn report(
         }
     }
     let t = manus::input::motions::compile(&spec, model).map_err(|e| e.to_string())?;
-    let trial = crate::validate::simulate(model, &t)?;
+    let trial = crate::validate::common::simulate(model, &t)?;
     let with_reserves = trial
         .frames
         .iter()
@@ -241,7 +241,7 @@ pub fn report(
 
     let _ = writeln!(
         report,
-        "### Can the thumb meet the index? (xtask/src/pinch_reach.rs)\n\n\
+        "### Can the thumb meet the index? (xtask/src/validate/pinch_reach.rs)\n\n\
          The pinch fixture at its pinch frame (t = 1.0 s): the tip sites are {:.1} mm apart; \
          the thumb's pulp faces the index tip by {thumb_facing:.2} and the index's the thumb \
          tip by {index_facing:.2} (1 = straight at it), {meets}.\n\n\

@@ -10,7 +10,7 @@ use std::path::Path;
 use manus::anatomy::{builtin_spec, compile, default_model, Model, PassiveElastic};
 use manus::output::plot::{styled_xy_svg, Dash, Styled};
 
-use crate::finger_tables::targets_table;
+use crate::model::tables::targets_table;
 
 /// "The influence of wrist position on individual finger forces during forceful grip", J Hand
 /// Surg 27A(5):886-896 (2002), read in its abstract (its authors were not read here): nine
@@ -23,9 +23,9 @@ type Result<T> = std::result::Result<T, String>;
 
 /// Kamper et al. 2002 table 2 as transcribed (index; N m, rad), for the passive figures.
 const KAMPER: [(&str, [f64; 4]); 3] = [
-    ("MCP", crate::passive::KAMPER_MCP.0),
-    ("PIP", crate::passive::KAMPER_PIP.0),
-    ("DIP", crate::passive::KAMPER_DIP.0),
+    ("MCP", crate::model::passive::KAMPER_MCP.0),
+    ("PIP", crate::model::passive::KAMPER_PIP.0),
+    ("DIP", crate::model::passive::KAMPER_DIP.0),
 ];
 
 pub fn section(
@@ -88,7 +88,7 @@ pub fn section(
             // joints at 0, as he measured).
             Ok(deg
                 .iter()
-                .map(|&d| crate::passive::sweep_moment(&model, j, d) * 1e3)
+                .map(|&d| crate::model::passive::sweep_moment(&model, j, d) * 1e3)
                 .collect())
         };
         let raw: Vec<f64> = deg
@@ -109,7 +109,7 @@ pub fn section(
             .index();
         let index_total = deg
             .iter()
-            .map(|&d| Ok(crate::passive::sweep_total_moment(&model, j2, d)? * 1e3))
+            .map(|&d| Ok(crate::model::passive::sweep_total_moment(&model, j2, d)? * 1e3))
             .collect::<Result<Vec<f64>>>()?;
         let series = [
             Styled {
@@ -150,7 +150,7 @@ pub fn section(
     }
 
     // Fingertip force capacity of the index.
-    let mut q = crate::build_model::open_posture(&model);
+    let mut q = crate::model::posture::open_posture(&model);
     for (name, d) in [
         ("mcp2_flexion", 30.0),
         ("pm2_flexion", 45.0),
@@ -224,6 +224,6 @@ pub fn section(
         .iter()
         .position(|&t| t >= 1.0 - 1e-9)
         .ok_or("the pinch is shorter than 1 s")?;
-    crate::pinch_reach::report(&model, &pinch.q[frame], report, metrics)?;
+    crate::validate::pinch_reach::report(&model, &pinch.q[frame], report, metrics)?;
     Ok(())
 }

@@ -234,7 +234,7 @@ pub type DoubleCountRow = (u8, &'static str, f64, f64, f64, f64);
 /// The posture of Kamper's sweeps in the model: the movements' base posture (elbow 90 deg,
 /// everything else 0) with one finger joint at `deg`.
 fn sweep_posture(model: &manus_anatomy::Model, j: usize, deg: f64) -> Vec<f64> {
-    let mut q = crate::build_model::open_posture(model);
+    let mut q = crate::model::posture::open_posture(model);
     q[j] = deg.to_radians();
     q
 }
@@ -367,7 +367,7 @@ pub fn split_dip(spec: &mut AnatomySpec) -> Result<()> {
         p.only = Some(MomentSign::Positive);
         p.source.push_str(&format!(
             "; only its hyperextension side (moments >= 0, the palmar plate) here: the flexion side \
-             is the band `dorsal_apparatus{n}` across the PIP (xtask/src/passive.rs, `split_dip`)"
+             is the band `dorsal_apparatus{n}` across the PIP (xtask/src/model/passive.rs, `split_dip`)"
         ));
         spec.passive_bands.push(PassiveBandSpec {
             name: format!("dorsal_apparatus{n}"),

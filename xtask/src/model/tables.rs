@@ -8,8 +8,9 @@ use std::fmt::Write as _;
 use manus_anatomy::Model;
 use manus_kinematics::{kinematics_at, KinematicsData};
 
-use crate::build_model::{neutral, Assembled};
-use crate::hood::{Fractions, HOOD_ARMS, LONG_EXTENSOR, LUMBRICAL};
+use crate::model::assembled::Assembled;
+use crate::model::hood::{Fractions, HOOD_ARMS, LONG_EXTENSOR, LUMBRICAL};
+use crate::model::posture::neutral;
 
 type Result<T> = std::result::Result<T, String>;
 
@@ -170,7 +171,7 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
 
     // --- Extensor mechanism ----------------------------------------------------------------
     let _ = writeln!(w, "\n### Extensor mechanism: branch moment arms\n");
-    let _ = writeln!(w, "Each branch crosses its joint over a dorsal wrap cylinder centred on the joint axis whose radius is the published branch arm (xtask/src/hood.rs). The model column is the branch's moment arm computed by manus (central differences of the branch length) at neutral and as the mean over the joint's range.\n");
+    let _ = writeln!(w, "Each branch crosses its joint over a dorsal wrap cylinder centred on the joint axis whose radius is the published branch arm (xtask/src/model/hood.rs). The model column is the branch's moment arm computed by manus (central differences of the branch length) at neutral and as the mean over the joint's range.\n");
     let _ = writeln!(w, "| finger | branch | joint | target [mm] | source | hand38 at neutral [mm] | hand38 mean over range [mm] |");
     let _ = writeln!(w, "|---|---|---|---|---|---|---|");
     let model = &h38.model;
@@ -297,7 +298,7 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
 
     // --- Passive moments --------------------------------------------------------------------
     let _ = writeln!(w, "\n### Passive joint moments\n");
-    let _ = writeln!(w, "Each finger joint's passive moment (N m, + flexion) at the angles shown, as the model evaluates it (xtask/src/passive.rs has the sources; Kamper's cubic is continued beyond its -10 to 60 deg range along its tangent, held flat where the tangent rises).\n");
+    let _ = writeln!(w, "Each finger joint's passive moment (N m, + flexion) at the angles shown, as the model evaluates it (xtask/src/model/passive.rs has the sources; Kamper's cubic is continued beyond its -10 to 60 deg range along its tangent, held flat where the tangent rises).\n");
     let _ = writeln!(w, "| joint | element | -10 deg | 0 | 30 | 60 | 90 |");
     let _ = writeln!(w, "|---|---|---|---|---|---|---|");
     for joint in [
@@ -311,7 +312,7 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
         let Some(p) = &model.joint_passive()[j] else {
             continue;
         };
-        let v = |deg: f64| crate::passive::sweep_moment(model, j, deg);
+        let v = |deg: f64| crate::model::passive::sweep_moment(model, j, deg);
         let bands: Vec<&str> = model
             .passive_bands()
             .iter()
@@ -343,7 +344,7 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
         );
     }
     // Digits 3-5 scaled from the index; the MCP's ab/adduction element.
-    let _ = writeln!(w, "\nEach finger's curves are the index's scaled by the cube of its proximal + middle phalanx length over the index's (xtask/src/passive.rs, `size_scale`: geometric similarity, an assumption), and each MCP's ab/adduction element is linear about 0 deg (an assumption: the stiffness of Kamper's MCP flexion curve where it crosses zero, scaled the same way):\n");
+    let _ = writeln!(w, "\nEach finger's curves are the index's scaled by the cube of its proximal + middle phalanx length over the index's (xtask/src/model/passive.rs, `size_scale`: geometric similarity, an assumption), and each MCP's ab/adduction element is linear about 0 deg (an assumption: the stiffness of Kamper's MCP flexion curve where it crosses zero, scaled the same way):\n");
     let _ = writeln!(w, "| finger | scale | PIP moment at 30 deg [N m] | MCP ab/adduction stiffness [N m/rad] | its damping [N m s/rad] |");
     let _ = writeln!(w, "|---|---|---|---|---|");
     for n in 2u8..=5 {
@@ -364,20 +365,20 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
         let _ = writeln!(
             w,
             "| {n} | {:.3} | {:+.4} | {k_positive:.4} | {:.4} |",
-            crate::passive::size_scale(&h38.spec, n)?,
-            crate::passive::sweep_moment(model, pip, 30.0),
+            crate::model::passive::size_scale(&h38.spec, n)?,
+            crate::model::passive::sweep_moment(model, pip, 30.0),
             p.damping
         );
     }
     // The dorsal band: the DIP's moment at DIP 30 and 60 deg as the PIP flexes.
     if let (Some(dip), Some(pip)) = (model.joint_id("md3_flexion"), model.joint_id("pm3_flexion")) {
         let (dip, pip) = (dip.index(), pip.index());
-        let _ = writeln!(w, "\nThe middle finger's DIP and PIP passive moments (N m) with the DIP flexed and the PIP at 0, 45 and 90 deg (elbow 90 deg, the other joints at 0): the DIP's resistance to flexion is the band `dorsal_apparatus3`'s, which slackens as the PIP flexes (xtask/src/passive.rs, `split_dip`).\n");
+        let _ = writeln!(w, "\nThe middle finger's DIP and PIP passive moments (N m) with the DIP flexed and the PIP at 0, 45 and 90 deg (elbow 90 deg, the other joints at 0): the DIP's resistance to flexion is the band `dorsal_apparatus3`'s, which slackens as the PIP flexes (xtask/src/model/passive.rs, `split_dip`).\n");
         let _ = writeln!(w, "| DIP | PIP | DIP moment | PIP moment |");
         let _ = writeln!(w, "|---|---|---|---|");
         for d in [30.0f64, 60.0] {
             for p in [0.0f64, 45.0, 90.0] {
-                let mut q = crate::build_model::open_posture(model);
+                let mut q = crate::model::posture::open_posture(model);
                 q[dip] = d.to_radians();
                 q[pip] = p.to_radians();
                 let zeros = vec![0.0; q.len()];
@@ -401,7 +402,7 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
             )
         })
         .fold((0.0, String::new()), |a, b| if b.0 > a.0 { b } else { a });
-    let _ = writeln!(w, "\nKamper measured the whole passive moment in vivo, passive muscle force included, and the default model (bounds `muscle`) makes its own muscles' passive force as well. So each finger's MCP, PIP and DIP element is Kamper's curve less hand38's own passive muscle moment (a = 0) along the same sweep (elbow 90 deg, the other joints at 0), refitted as a cubic (xtask/src/passive.rs, `make_joint_only`); where the muscles make none, Kamper's curve as it is. Along the sweep, the joint element plus the muscles' passive moment is Kamper's curve to the cubic's residual, at most {:.1} mN m ({}; the muscles' moment is exponential in the angle, the element a cubic). Leaving a joint's muscles out of this would count their passive force twice (at the index MCP 22.6 mN m at 0 deg, on top of Kamper's 29; fixtures/models/README.md, \"The index MCP's passive moment counted twice\"). Moments in N m at -10, 0, 15, 30, 45, 60 deg:\n",
+    let _ = writeln!(w, "\nKamper measured the whole passive moment in vivo, passive muscle force included, and the default model (bounds `muscle`) makes its own muscles' passive force as well. So each finger's MCP, PIP and DIP element is Kamper's curve less hand38's own passive muscle moment (a = 0) along the same sweep (elbow 90 deg, the other joints at 0), refitted as a cubic (xtask/src/model/passive.rs, `make_joint_only`); where the muscles make none, Kamper's curve as it is. Along the sweep, the joint element plus the muscles' passive moment is Kamper's curve to the cubic's residual, at most {:.1} mN m ({}; the muscles' moment is exponential in the angle, the element a cubic). Leaving a joint's muscles out of this would count their passive force twice (at the index MCP 22.6 mN m at 0 deg, on top of Kamper's 29; fixtures/models/README.md, \"The index MCP's passive moment counted twice\"). Moments in N m at -10, 0, 15, 30, 45, 60 deg:\n",
         worst.0 * 1e3, worst.1
     );
     let _ = writeln!(
@@ -413,7 +414,7 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
     let mut keys: Vec<(u8, &str)> = h38.double_count.iter().map(|r| (r.0, r.1)).collect();
     keys.dedup();
     for (n, joint) in keys {
-        let pick = |get: &dyn Fn(&crate::passive::DoubleCountRow) -> f64| {
+        let pick = |get: &dyn Fn(&crate::model::passive::DoubleCountRow) -> f64| {
             h38.double_count
                 .iter()
                 .filter(|r| r.0 == n && r.1 == joint && shown.contains(&r.2))
@@ -432,7 +433,7 @@ pub fn readme_tables(h38: &Assembled, h42: &Assembled) -> Result<String> {
 
     // --- FDP recalibration ------------------------------------------------------------------
     let _ = writeln!(w, "\n### FDP4 and FDP5\n");
-    let _ = writeln!(w, "Normalised fibre length (at full activation) in the open hand (elbow 90 deg, everything else 0) and tendon slack length, before and after (xtask/src/build_model.rs, `recalibrate_fdp`).\n");
+    let _ = writeln!(w, "Normalised fibre length (at full activation) in the open hand (elbow 90 deg, everything else 0) and tendon slack length, before and after (xtask/src/model/build.rs, `recalibrate_fdp`).\n");
     let _ = writeln!(w, "| muscle | l/l0 Holzbaur lts | l/l0 recalibrated | lts Holzbaur [mm] | lts recalibrated [mm] |");
     let _ = writeln!(w, "|---|---|---|---|---|");
     for (m, a, b, c, d) in &h38.fdp_rows {

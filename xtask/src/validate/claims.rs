@@ -13,7 +13,7 @@ use manus::anatomy::{compile, default_spec, Model};
 use manus::input::motions::{self, TableOptions};
 use manus::sim::simulate::{Frame, Trial};
 
-use crate::validate::{column, simulate};
+use crate::validate::common::{column, simulate};
 
 type Result<T> = std::result::Result<T, String>;
 
