@@ -3,13 +3,13 @@
 //! module of the facade imports from a floor above its own or (below `present/`) the union
 //! error.
 
+mod support;
+
+use support::repo;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 fn architecture() -> String {
     std::fs::read_to_string(repo().join("docs/ARCHITECTURE.md")).unwrap()

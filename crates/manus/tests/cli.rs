@@ -1,14 +1,11 @@
 //! The `manus` binary as a user runs it: exit codes, stdout and stderr.
 
+mod support;
+
+use support::{manus, text};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-fn manus(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_manus"))
-        .args(args)
-        .output()
-        .expect("run manus")
-}
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/models")
@@ -19,10 +16,6 @@ fn fresh_dir(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("manus-cli-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
 }
 
 #[test]

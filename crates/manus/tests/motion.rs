@@ -1,17 +1,16 @@
 //! Movements through the facade and the CLI: built-ins, files (.mot/.sto/.csv), export, inverse
 //! dynamics, plots, and the errors of bad tables.
 
+mod support;
+
+use support::{manus, repo, text};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use manus::anatomy::mjcf::{import_file, MjcfOptions};
 use manus::anatomy::{compile, Model};
 use manus::input::motions::{self, TableOptions};
 use manus::input::sto::StoTable;
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 fn myoarm_path() -> String {
     repo()
@@ -33,17 +32,6 @@ fn hand24() -> Model {
             .spec,
     )
     .unwrap()
-}
-
-fn manus(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_manus"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
 }
 
 fn tmp(name: &str) -> PathBuf {

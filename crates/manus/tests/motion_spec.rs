@@ -1,7 +1,9 @@
 //! Motions: the fixtures against imported MyoArm (hand38's DoF), the minimum-jerk sampling,
 //! and errors that name what is wrong.
 
-use std::path::Path;
+mod support;
+
+use support::repo;
 
 use manus::anatomy::mjcf::{import_file, MjcfOptions};
 use manus::anatomy::{compile, Model};
@@ -10,10 +12,6 @@ use manus::kinematics::{forward, inverse_dynamics, DynamicsData, ExternalLoad, K
 use nalgebra::Vector3;
 
 const DOFS: [&str; 24] = manus::anatomy::HAND24_DOFS;
-
-fn repo() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 fn myoarm() -> Model {
     let options = MjcfOptions {

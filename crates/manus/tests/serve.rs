@@ -4,9 +4,7 @@
 //! `Last-Event-ID`, as EventSource does) must resume where it left off. Prints the latency from
 //! writing a line to receiving its frame (not asserted: no test asserts time).
 
-mod support {
-    pub mod browser;
-}
+mod support;
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;

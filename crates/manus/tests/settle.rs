@@ -3,6 +3,10 @@
 //! settled posture. (Its closed form on the one-hinge model is in tests/simulate.rs, beside the
 //! stop's.)
 
+mod support;
+
+use support::trial;
+
 use manus::anatomy::{builtin_spec, compile, default_model, Model};
 use manus::input::motions::{self, TableOptions};
 use manus::input::trajectory::Trajectory;
@@ -19,14 +23,6 @@ fn run(model: &Model, motion: &str) -> (Trajectory, Trial) {
         .run(&t)
         .unwrap();
     (t, trial)
-}
-
-fn trial(model: &Model, motion: &str, config: SimConfig) -> Trial {
-    let t = motions::load(motion, model, TableOptions::default()).unwrap();
-    Simulator::new(model.clone(), config)
-        .unwrap()
-        .run(&t)
-        .unwrap()
 }
 
 /// The direction of joint `j`'s (one) lower or upper stop's reaction.

@@ -1,6 +1,10 @@
 //! The simulator end to end on the default model: identities every frame must satisfy, the two
 //! solvers against each other, determinism, result files that read back, and bad input.
 
+mod support;
+
+use support::{manus, trial};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -12,21 +16,6 @@ use manus::optim::Status;
 use manus::output::results::ResultOptions;
 use manus::output::sink::result_files;
 use manus::sim::simulate::{BoundsMode, SimConfig, Simulator, SolverKind, Trial};
-
-fn trial(model: &Model, motion: &str, config: SimConfig) -> Trial {
-    let t = motions::load(motion, model, TableOptions::default()).unwrap();
-    Simulator::new(model.clone(), config)
-        .unwrap()
-        .run(&t)
-        .unwrap()
-}
-
-fn manus(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_manus"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn tmp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("manus-simulate-{}-{name}", std::process::id()))

@@ -3,23 +3,16 @@
 //! (`support/browser.rs`; Debian's `chromium`, which `.ci/run` installs; the browser parts skip
 //! with a message where none can be found).
 
-mod support {
-    pub mod browser;
-}
+mod support;
+
+use support::manus;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::Arc;
 
 use manus::output::view::Geometry;
 use support::browser::{chromium, Page, SKIP};
-
-fn manus(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_manus"))
-        .args(args)
-        .output()
-        .expect("manus runs")
-}
 
 /// `manus args` that must succeed.
 fn manus_ok(args: &[&str]) {

@@ -196,6 +196,26 @@ pub enum SimError {
     },
 }
 
+impl SimError {
+    /// A frame's posture error, as this error of frame `frame` at `time` [s].
+    fn posture(frame: usize, time: f64) -> impl FnOnce(PostureError) -> SimError {
+        move |source| SimError::Posture {
+            frame,
+            time,
+            source,
+        }
+    }
+
+    /// A frame's inverse-dynamics error, as this error of frame `frame` at `time` [s].
+    fn dynamics(frame: usize, time: f64) -> impl FnOnce(DynamicsError) -> SimError {
+        move |source| SimError::Dynamics {
+            frame,
+            time,
+            source,
+        }
+    }
+}
+
 /// Wall time of each stage of one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StageTimes {
@@ -549,11 +569,7 @@ impl Simulator {
         loads: &[ExternalLoad],
     ) -> Result<Duration, SimError> {
         let t0 = Instant::now();
-        forward(&self.model, &mut self.kin, q).map_err(|source| SimError::Posture {
-            frame,
-            time,
-            source,
-        })?;
+        forward(&self.model, &mut self.kin, q).map_err(SimError::posture(frame, time))?;
         muscle_paths(&self.model, &mut self.kin);
         let kinematics = t0.elapsed();
         inverse_dynamics(
@@ -565,11 +581,7 @@ impl Simulator {
             &self.gravity,
             loads,
         )
-        .map_err(|source| SimError::Dynamics {
-            frame,
-            time,
-            source,
-        })?;
+        .map_err(SimError::dynamics(frame, time))?;
         Ok(kinematics)
     }
 
@@ -971,11 +983,7 @@ pub fn joint_torques(
     let mut out = Vec::with_capacity(t.n_frames());
     for f in 0..t.n_frames() {
         let (frame, time) = (f, t.time[f]);
-        forward(model, &mut kin, &t.q[f]).map_err(|source| SimError::Posture {
-            frame,
-            time,
-            source,
-        })?;
+        forward(model, &mut kin, &t.q[f]).map_err(SimError::posture(frame, time))?;
         inverse_dynamics(
             model,
             &kin,
@@ -985,11 +993,7 @@ pub fn joint_torques(
             gravity,
             &t.loads[f],
         )
-        .map_err(|source| SimError::Dynamics {
-            frame,
-            time,
-            source,
-        })?;
+        .map_err(SimError::dynamics(frame, time))?;
         out.push(dy.torque().to_vec());
     }
     Ok(out)
