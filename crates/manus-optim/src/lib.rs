@@ -51,7 +51,10 @@ pub use force_set::{max_along, ForceSetError, MaxAlong};
 pub use interior::{criterion_value, Criterion, InteriorSolver, MINMAX_REGULARISER};
 pub use lagrange::{ActivationProblem, LagrangeNewton, LagrangeReport, StrainMode};
 pub use options::UnknownOption;
-pub use reach::{certificate_bound, reach, scaled_certificate_bound, Reach, ReachCause, STRONGER};
+pub use reach::{
+    certificate_bound, reach, scaled_certificate_bound, torque_capacity, Reach, ReachCause,
+    STRONGER,
+};
 pub use reference::{solve_criterion as clarabel_solve_criterion, ClarabelSolver};
 pub use stage::{SolverKind, StaticStage};
 

@@ -26,7 +26,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 /// How far a frame's torques are from what its muscles can make.
 #[derive(Debug, Clone, PartialEq)]
@@ -235,10 +235,43 @@ fn project(p: &StaticProblem, bounded: bool) -> Option<(DVector<f64>, f64)> {
     Some((s, d))
 }
 
+/// Per DoF, the largest torque each way [N m] the muscles could make with forces `force` [N]
+/// (one per column of `moment_arm`, n_dof x n_muscles [m]), every muscle that turns the DoF that
+/// way at its force at once: (sum max(0, r) F, sum max(0, -r) F). An upper bound on a single
+/// joint's isometric strength (no other joint balanced, no antagonist), the "capacity" of the
+/// model reports and the transfer study.
+pub fn torque_capacity(moment_arm: &DMatrix<f64>, force: &[f64]) -> Vec<(f64, f64)> {
+    (0..moment_arm.nrows())
+        .map(|j| {
+            let (mut pos, mut neg) = (0.0, 0.0);
+            for (m, f) in force.iter().enumerate() {
+                pos += moment_arm[(j, m)].max(0.0) * f;
+                neg += (-moment_arm[(j, m)]).max(0.0) * f;
+            }
+            (pos, neg)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::DMatrix;
+
+    /// A flexor (+1 cm, 100 N) and an extensor (-2 cm, 50 N) of the first DoF, the extensor a
+    /// flexor (+1 cm) of the second, and a flexor (+0.5 cm, 40 N) of the first alone: each
+    /// direction sums the muscles that turn it that way.
+    #[test]
+    fn capacity_sums_the_muscles_that_turn_each_way() {
+        let r = DMatrix::from_row_slice(2, 3, &[0.01, -0.02, 0.005, 0.0, 0.01, 0.0]);
+        let cap = torque_capacity(&r, &[100.0, 50.0, 40.0]);
+        let expected = [(1.2, 1.0), (0.5, 0.0)];
+        for (c, e) in cap.iter().zip(&expected) {
+            assert!(
+                (c.0 - e.0).abs() < 1e-15 && (c.1 - e.1).abs() < 1e-15,
+                "{cap:?}"
+            );
+        }
+    }
 
     fn problem(r: &[f64], rows: usize, tau: &[f64], f_max: &[f64]) -> StaticProblem {
         let n = f_max.len();

@@ -331,13 +331,19 @@ fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
         for f in 0..t.n_frames() {
             kinematics_at(&model, &mut kin, &t.q[f]).unwrap();
             inverse_dynamics(&model, &kin, &mut dy, &t.qd[f], &t.qdd[f], &g, &t.loads[f]).unwrap();
+            let at_length: Vec<f64> = params
+                .iter()
+                .enumerate()
+                .map(|(m, p)| p.state(1.0, kin.muscle_length()[m], &c).force)
+                .collect();
+            let capacity = manus::optim::torque_capacity(kin.moment_arm(), &at_length);
             for j in 0..model.n_dof() {
                 let tau = dy.torque()[j];
-                let mut cap = 0.0;
-                for (m, p) in params.iter().enumerate() {
-                    let r = kin.moment_arm()[(j, m)] * tau.signum();
-                    cap += r.max(0.0) * p.state(1.0, kin.muscle_length()[m], &c).force;
-                }
+                let cap = if tau >= 0.0 {
+                    capacity[j].0
+                } else {
+                    capacity[j].1
+                };
                 if tau.abs() / cap > worst {
                     worst = tau.abs() / cap;
                     worst_at = format!("{} at frame {f}", model.joint_name()[j]);

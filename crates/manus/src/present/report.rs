@@ -436,18 +436,13 @@ pub fn capacity_table(
         "dof", "+ direction", "f_max", "at length", "- direction", "f_max", "at length"
     );
     let mut cited = false;
+    let at_f_max = crate::optim::torque_capacity(data.moment_arm(), model.muscle_f_max());
+    let at_len = crate::optim::torque_capacity(data.moment_arm(), &at_length);
     for j in model.joint_ids() {
         let jj = j.index();
         let name = &model.joint_name()[jj];
         let (pos_name, neg_name) = directions(name);
-        let (mut pos, mut neg, mut pos_l, mut neg_l) = (0.0, 0.0, 0.0, 0.0);
-        for (m, f_len) in at_length.iter().enumerate() {
-            let r = data.moment_arm()[(jj, m)];
-            pos += r.max(0.0) * model.muscle_f_max()[m];
-            neg += (-r).max(0.0) * model.muscle_f_max()[m];
-            pos_l += r.max(0.0) * f_len;
-            neg_l += (-r).max(0.0) * f_len;
-        }
+        let ((pos, neg), (pos_l, neg_l)) = (at_f_max[jj], at_len[jj]);
         let published: Vec<String> = PUBLISHED
             .iter()
             .filter(|(d, _, _)| d == name)

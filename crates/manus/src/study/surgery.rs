@@ -377,20 +377,6 @@ fn moment_arms(
     Ok(data.moment_arm().clone())
 }
 
-/// Isometric torque capacity per DoF, (positive, negative) = sum of max(0, +-r) f_max [N m].
-fn capacity(model: &Model, r: &nalgebra::DMatrix<f64>) -> Vec<(f64, f64)> {
-    (0..model.n_dof())
-        .map(|j| {
-            let (mut pos, mut neg) = (0.0, 0.0);
-            for (m, f) in model.muscle_f_max().iter().enumerate() {
-                pos += r[(j, m)].max(0.0) * f;
-                neg += (-r[(j, m)]).max(0.0) * f;
-            }
-            (pos, neg)
-        })
-        .collect()
-}
-
 /// The study's files: `report.md`, the comparison plots, each model's `simulate` results in
 /// `original/`, `lesioned/`, `transferred/`, and the operated models as RON.
 pub fn study_files(
@@ -708,7 +694,7 @@ fn report(
     let cap: Vec<Vec<(f64, f64)>> = arms
         .iter()
         .zip(&r)
-        .map(|(a, r)| capacity(&a.model, r))
+        .map(|(a, r)| manus_optim::torque_capacity(r, a.model.muscle_f_max()))
         .collect();
     let _ = writeln!(
         s,
