@@ -337,13 +337,9 @@ fn hand38_torques_of_open_close_and_pinch_are_within_capacity_dof_by_dof() {
                 .map(|(m, p)| p.state(1.0, kin.muscle_length()[m], &c).force)
                 .collect();
             let capacity = manus::optim::torque_capacity(kin.moment_arm(), &at_length);
-            for j in 0..model.n_dof() {
+            for (j, (up, down)) in capacity.iter().enumerate() {
                 let tau = dy.torque()[j];
-                let cap = if tau >= 0.0 {
-                    capacity[j].0
-                } else {
-                    capacity[j].1
-                };
+                let cap = if tau >= 0.0 { *up } else { *down };
                 if tau.abs() / cap > worst {
                     worst = tau.abs() / cap;
                     worst_at = format!("{} at frame {f}", model.joint_name()[j]);
