@@ -15,8 +15,8 @@ use crate::model::{
     PathWrap, SiteId, Stop, SurfaceId,
 };
 use crate::spec::{
-    AnatomySpec, CouplingFunction, Inertial, JointSpec, MuscleSpec, PassiveElastic, PassiveSpec,
-    PathElement, Shape, StopEnds, StopSpec,
+    AnatomySpec, CoupledJointSpec, CouplingFunction, Inertial, JointSpec, MuscleSpec,
+    PassiveElastic, PassiveSpec, PathElement, Shape, SiteSpec, StopEnds, StopSpec, SurfaceSpec,
 };
 
 /// How far a written quaternion's norm may be from 1 before it is an error. Four-decimal
@@ -31,29 +31,273 @@ const SHARE_SUM_TOLERANCE: f64 = 1e-9;
 /// rounding) is accepted.
 const TRIANGLE_SLACK: f64 = 1e-9;
 
-/// Checks `spec` and builds the [`Model`], or returns every fault found.
+/// Checks `spec` and builds the [`Model`], or returns every fault found. One function per kind
+/// of item (bodies, joints, coupled joints, sites, surfaces, muscles), called in that order so
+/// that each finds the names it refers to.
 pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
     let mut c = Checker::default();
-
     let body_index = c.names(ItemKind::Body, spec.bodies.iter().map(|b| b.name.as_str()));
-    let joint_index = c.names(
-        ItemKind::Joint,
-        spec.joints
-            .iter()
-            .map(|j| j.name.as_str())
-            .chain(spec.coupled_joints.iter().map(|j| j.name.as_str())),
-    );
-    let site_index = c.names(ItemKind::Site, spec.sites.iter().map(|s| s.name.as_str()));
-    let surface_index = c.names(
-        ItemKind::Surface,
-        spec.surfaces.iter().map(|s| s.name.as_str()),
-    );
+    let names = Names {
+        joints: c.names(
+            ItemKind::Joint,
+            spec.joints
+                .iter()
+                .map(|j| j.name.as_str())
+                .chain(spec.coupled_joints.iter().map(|j| j.name.as_str())),
+        ),
+        sites: c.names(ItemKind::Site, spec.sites.iter().map(|s| s.name.as_str())),
+        surfaces: c.names(
+            ItemKind::Surface,
+            spec.surfaces.iter().map(|s| s.name.as_str()),
+        ),
+    };
     c.names(
         ItemKind::Muscle,
         spec.muscles.iter().map(|m| m.name.as_str()),
     );
 
-    // --- Body tree ------------------------------------------------------------------------
+    let tree = body_tree(&mut c, spec, &body_index);
+    // `None`: no such body. `Some(None)`: the body exists but is not reachable from the root,
+    // which is already reported (unknown parent, cycle) and must not cascade.
+    let body_lookup = |name: &str| -> Option<Option<BodyId>> {
+        body_index.get(name).map(|&i| {
+            Some(tree.new_id[i])
+                .filter(|&n| n != usize::MAX)
+                .map(BodyId::from_usize)
+        })
+    };
+    let bodies = body_numbers(&mut c, spec, &tree);
+    let body_parent: Vec<Option<BodyId>> = tree
+        .order
+        .iter()
+        .map(|&old| tree.parent_of[old].map(|p| BodyId::from_usize(tree.new_id[p])))
+        .collect();
+    let n_bodies = tree.order.len();
+
+    let joints: Vec<CompiledJoint> = spec
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(k, joint)| {
+            let id = JointId::from_usize(k);
+            compile_joint(&mut c, spec, joint, id, &names.joints, &body_lookup)
+        })
+        .collect();
+    let joint_body: Vec<BodyId> = joints.iter().map(|j| j.body).collect();
+    // Joints grouped by body, DoF order within a body.
+    let (body_joint_adr, body_joint_num, list) = group_by_body(n_bodies, &joint_body);
+    let body_joint_list: Vec<JointId> = list.into_iter().map(JointId::from_usize).collect();
+
+    let n_joints = spec.joints.len();
+    let coupled: Vec<CompiledCoupled> = spec
+        .coupled_joints
+        .iter()
+        .map(|cj| {
+            compile_coupled(
+                &mut c,
+                cj,
+                &names.joints,
+                n_joints,
+                &joint_body,
+                &body_lookup,
+            )
+        })
+        .collect();
+    let passive_bands = check_passive_bands(&mut c, spec, &names.joints);
+    let coupled_body: Vec<BodyId> = coupled.iter().map(|cj| cj.body).collect();
+    let (body_coupled_adr, body_coupled_num, list) = group_by_body(n_bodies, &coupled_body);
+    let body_coupled_list: Vec<CoupledId> = list.into_iter().map(CoupledId::from_usize).collect();
+
+    let sites: Vec<(BodyId, Vector3<f64>, Option<MovingSite>)> = spec
+        .sites
+        .iter()
+        .map(|site| compile_site(&mut c, spec, site, &names.joints, n_joints, &body_lookup))
+        .collect();
+    let surfaces: Vec<(BodyId, Vector3<f64>, UnitQuaternion<f64>, Shape)> = spec
+        .surfaces
+        .iter()
+        .map(|surface| compile_surface(&mut c, surface, &body_lookup))
+        .collect();
+    let surface_shape: Vec<Shape> = surfaces.iter().map(|s| s.3).collect();
+
+    let mut branches = Branches::default();
+    for (mi, muscle) in spec.muscles.iter().enumerate() {
+        compile_muscle(
+            &mut c,
+            spec,
+            muscle,
+            mi,
+            &names,
+            &surface_shape,
+            &mut branches,
+        );
+    }
+
+    if !c.faults.is_empty() {
+        return Err(ModelError {
+            model: spec.name.clone(),
+            faults: c.faults,
+        });
+    }
+
+    let order = &tree.order;
+    let stops: Vec<Stop> = joints
+        .iter()
+        .flat_map(|j| j.stops.iter().cloned())
+        .collect();
+    let Branches {
+        muscle_branch_adr,
+        muscle_branch_num,
+        branch_muscle,
+        branch_slip,
+        branch_share,
+        branch_node_adr,
+        branch_node_num,
+        path_node,
+        branch_wrap_adr,
+        branch_wrap_num,
+        path_wrap,
+    } = branches;
+    let reorder = |v: &dyn Fn(usize) -> String| order.iter().map(|&i| v(i)).collect::<Vec<_>>();
+    Ok(Model {
+        name: spec.name.clone(),
+        description: spec.description.clone(),
+        body_name: reorder(&|i| spec.bodies[i].name.clone()),
+        body_parent,
+        body_pos: bodies.pos,
+        body_quat: bodies.quat,
+        body_mass: bodies.mass,
+        body_com: bodies.com,
+        body_inertia: bodies.inertia,
+        body_joint_adr,
+        body_joint_num,
+        body_joint_list,
+        joint_name: spec.joints.iter().map(|j| j.name.clone()).collect(),
+        joint_body,
+        joint_axis: joints.iter().map(|j| j.axis).collect(),
+        joint_pos: joints.iter().map(|j| j.pos).collect(),
+        joint_range: joints.iter().map(|j| j.range).collect(),
+        joint_damping: joints.iter().map(|j| j.damping).collect(),
+        joint_armature: joints.iter().map(|j| j.armature).collect(),
+        joint_reference: joints.iter().map(|j| j.reference).collect(),
+        joint_passive: joints.iter().map(|j| j.passive.clone()).collect(),
+        passive_bands,
+        joint_function: joints.iter().map(|j| j.function.clone()).collect(),
+        joint_settle: joints.iter().map(|j| j.settle).collect(),
+        stops,
+        coupled_name: spec.coupled_joints.iter().map(|j| j.name.clone()).collect(),
+        coupled_body,
+        coupled_axis: coupled.iter().map(|cj| cj.axis).collect(),
+        coupled_pos: coupled.iter().map(|cj| cj.pos).collect(),
+        coupled_reference: coupled.iter().map(|cj| cj.reference).collect(),
+        coupled_driver: coupled.iter().map(|cj| cj.driver).collect(),
+        coupled_function: coupled.into_iter().map(|cj| cj.function).collect(),
+        body_coupled_adr,
+        body_coupled_num,
+        body_coupled_list,
+        site_name: spec.sites.iter().map(|s| s.name.clone()).collect(),
+        site_body: sites.iter().map(|s| s.0).collect(),
+        site_pos: sites.iter().map(|s| s.1).collect(),
+        site_motion: sites.into_iter().map(|s| s.2).collect(),
+        surface_name: spec.surfaces.iter().map(|s| s.name.clone()).collect(),
+        surface_body: surfaces.iter().map(|s| s.0).collect(),
+        surface_pos: surfaces.iter().map(|s| s.1).collect(),
+        surface_quat: surfaces.iter().map(|s| s.2).collect(),
+        surface_shape,
+        muscle_name: spec.muscles.iter().map(|m| m.name.clone()).collect(),
+        muscle_f_max: spec.muscles.iter().map(|m| m.f_max).collect(),
+        muscle_optimal_fiber_length: spec
+            .muscles
+            .iter()
+            .map(|m| m.optimal_fiber_length)
+            .collect(),
+        muscle_tendon_slack_length: spec.muscles.iter().map(|m| m.tendon_slack_length).collect(),
+        muscle_pennation: spec.muscles.iter().map(|m| m.pennation).collect(),
+        muscle_ia: spec.muscles.iter().map(|m| m.ia).collect(),
+        muscle_source: spec.muscles.iter().map(|m| m.source.clone()).collect(),
+        muscle_branch_adr,
+        muscle_branch_num,
+        branch_muscle,
+        branch_slip,
+        branch_share,
+        branch_node_adr,
+        branch_node_num,
+        path_node,
+        branch_wrap_adr,
+        branch_wrap_num,
+        path_wrap,
+    })
+}
+
+/// The index of each name of the spec, by kind.
+struct Names<'a> {
+    joints: HashMap<&'a str, usize>,
+    sites: HashMap<&'a str, usize>,
+    surfaces: HashMap<&'a str, usize>,
+}
+
+/// What [`body_tree`] finds.
+struct BodyTree {
+    parent_of: Vec<Option<usize>>,
+    order: Vec<usize>,
+    new_id: Vec<usize>,
+}
+
+/// What [`body_numbers`] finds, in the tree's order.
+struct BodyNumbers {
+    pos: Vec<Vector3<f64>>,
+    quat: Vec<UnitQuaternion<f64>>,
+    mass: Vec<f64>,
+    com: Vec<Vector3<f64>>,
+    inertia: Vec<Matrix3<f64>>,
+}
+
+/// One joint as [`compile_joint`] checks it.
+struct CompiledJoint {
+    body: BodyId,
+    axis: Unit<Vector3<f64>>,
+    pos: Vector3<f64>,
+    range: [f64; 2],
+    damping: f64,
+    armature: f64,
+    reference: f64,
+    passive: Option<Passive>,
+    function: Option<CouplingFn>,
+    settle: Option<f64>,
+    stops: Vec<Stop>,
+}
+
+/// One coupled joint as [`compile_coupled`] checks it.
+struct CompiledCoupled {
+    body: BodyId,
+    axis: Unit<Vector3<f64>>,
+    pos: Vector3<f64>,
+    reference: f64,
+    driver: JointId,
+    function: CouplingFn,
+}
+
+/// The muscles' branches (one per slip, or one for a muscle without) and their paths, as
+/// [`compile_muscle`] appends them.
+#[derive(Default)]
+struct Branches {
+    muscle_branch_adr: Vec<usize>,
+    muscle_branch_num: Vec<usize>,
+    branch_muscle: Vec<MuscleId>,
+    branch_slip: Vec<Option<String>>,
+    branch_share: Vec<f64>,
+    branch_node_adr: Vec<usize>,
+    branch_node_num: Vec<usize>,
+    path_node: Vec<PathNode>,
+    branch_wrap_adr: Vec<usize>,
+    branch_wrap_num: Vec<usize>,
+    path_wrap: Vec<PathWrap>,
+}
+
+/// The body tree: each body's parent, the preorder from the root (parents before children,
+/// children in spec order) and each body's place in it (`usize::MAX` for a body the root does
+/// not reach); a missing or second root, an unknown parent and a cycle are faults.
+fn body_tree(c: &mut Checker, spec: &AnatomySpec, body_index: &HashMap<&str, usize>) -> BodyTree {
     let n_bodies = spec.bodies.len();
     let mut parent_of: Vec<Option<usize>> = vec![None; n_bodies];
     let mut roots = Vec::new();
@@ -110,17 +354,16 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
     for (new, &old) in order.iter().enumerate() {
         new_id[old] = new;
     }
-    // `None`: no such body. `Some(None)`: the body exists but is not reachable from the root,
-    // which is already reported (unknown parent, cycle) and must not cascade.
-    let body_lookup = |name: &str| -> Option<Option<BodyId>> {
-        body_index.get(name).map(|&i| {
-            Some(new_id[i])
-                .filter(|&n| n != usize::MAX)
-                .map(BodyId::from_usize)
-        })
-    };
+    BodyTree {
+        parent_of,
+        order,
+        new_id,
+    }
+}
 
-    // --- Body numbers ---------------------------------------------------------------------
+/// Each body's pose and mass properties, in the tree's order.
+fn body_numbers(c: &mut Checker, spec: &AnatomySpec, tree: &BodyTree) -> BodyNumbers {
+    let (order, new_id) = (&tree.order, &tree.new_id);
     let mut body_pos = vec![Vector3::zeros(); order.len()];
     let mut body_quat = vec![UnitQuaternion::identity(); order.len()];
     let mut body_mass = vec![0.0; order.len()];
@@ -143,484 +386,405 @@ pub fn compile(spec: &AnatomySpec) -> Result<Model, ModelError> {
             body_inertia[n] = inertia;
         }
     }
-    let body_parent: Vec<Option<BodyId>> = order
-        .iter()
-        .map(|&old| parent_of[old].map(|p| BodyId::from_usize(new_id[p])))
-        .collect();
+    BodyNumbers {
+        pos: body_pos,
+        quat: body_quat,
+        mass: body_mass,
+        com: body_com,
+        inertia: body_inertia,
+    }
+}
 
-    // --- Joints ---------------------------------------------------------------------------
-    let mut joint_body = Vec::with_capacity(spec.joints.len());
-    let mut joint_axis = Vec::with_capacity(spec.joints.len());
-    let mut joint_pos = Vec::with_capacity(spec.joints.len());
-    let mut joint_range = Vec::with_capacity(spec.joints.len());
-    let mut joint_damping = Vec::with_capacity(spec.joints.len());
-    let mut joint_armature = Vec::with_capacity(spec.joints.len());
-    let mut joint_reference = Vec::with_capacity(spec.joints.len());
-    let mut joint_passive = Vec::with_capacity(spec.joints.len());
-    let mut joint_function = Vec::with_capacity(spec.joints.len());
-    let mut joint_settle = Vec::with_capacity(spec.joints.len());
-    let mut stops = Vec::new();
-    for joint in &spec.joints {
-        let item = &joint.name;
-        let body = c.body_ref(ItemKind::Joint, item, &joint.body, &body_lookup);
-        let axis = c.axis(item, joint.axis);
-        let pos = c.vec3(ItemKind::Joint, item, "pos", joint.pos);
-        let [lo, hi] = joint.range;
-        let lo = c.finite(ItemKind::Joint, item, "range", lo);
-        let hi = c.finite(ItemKind::Joint, item, "range", hi);
-        if lo > hi {
-            c.push(Fault::InvalidRange {
+/// One joint of `spec`, checked: its body, numbers, passive element, angle function, settling
+/// and stops (`id` is its DoF index).
+fn compile_joint(
+    c: &mut Checker,
+    spec: &AnatomySpec,
+    joint: &JointSpec,
+    id: JointId,
+    joint_index: &HashMap<&str, usize>,
+    lookup: &dyn Fn(&str) -> Option<Option<BodyId>>,
+) -> CompiledJoint {
+    let item = &joint.name;
+    let body = c.body_ref(ItemKind::Joint, item, &joint.body, lookup);
+    let axis = c.axis(item, joint.axis);
+    let pos = c.vec3(ItemKind::Joint, item, "pos", joint.pos);
+    let [lo, hi] = joint.range;
+    let lo = c.finite(ItemKind::Joint, item, "range", lo);
+    let hi = c.finite(ItemKind::Joint, item, "range", hi);
+    if lo > hi {
+        c.push(Fault::InvalidRange {
+            joint: item.clone(),
+            min: lo,
+            max: hi,
+        });
+    }
+    let damping = joint.damping.unwrap_or(0.0);
+    let damping = c.non_negative(ItemKind::Joint, item, "damping", damping);
+    let armature = joint.armature.unwrap_or(0.0);
+    let armature = c.non_negative(ItemKind::Joint, item, "armature", armature);
+    let reference = c.finite(
+        ItemKind::Joint,
+        item,
+        "reference",
+        joint.reference.unwrap_or(0.0),
+    );
+    let passive = joint.passive.as_ref().map(|p| check_passive(c, item, p));
+    let function = joint.function.as_ref().map(|f| check_function(c, item, f));
+    let settle = joint.settle.as_ref().and_then(|settle| {
+        let w = settle.within;
+        if joint.stop.is_none() {
+            c.push(Fault::InvalidSettle {
                 joint: item.clone(),
-                min: lo,
-                max: hi,
+                what: "is on a joint without a `stop`: it has nothing to settle on (give the \
+                       joint its stop, or remove `settle`)"
+                    .into(),
             });
+            None
+        } else if w.is_finite() && w > 0.0 {
+            Some(w)
+        } else {
+            c.push(Fault::InvalidSettle {
+                joint: item.clone(),
+                what: format!(
+                    "`within` is {w} rad; it must be a finite angle above zero (how far from a stop \
+                     the joint may settle on it)"
+                ),
+            });
+            None
         }
-        let damping = joint.damping.unwrap_or(0.0);
-        let damping = c.non_negative(ItemKind::Joint, item, "damping", damping);
-        let armature = joint.armature.unwrap_or(0.0);
-        let armature = c.non_negative(ItemKind::Joint, item, "armature", armature);
-        let reference = c.finite(
-            ItemKind::Joint,
-            item,
-            "reference",
-            joint.reference.unwrap_or(0.0),
-        );
-        joint_body.push(body.unwrap_or(BodyId(0)));
-        joint_axis.push(axis);
-        joint_pos.push(pos);
-        joint_range.push([lo, hi]);
-        joint_damping.push(damping);
-        joint_armature.push(armature);
-        joint_reference.push(reference);
-        joint_passive.push(
-            joint
-                .passive
-                .as_ref()
-                .map(|p| check_passive(&mut c, item, p)),
-        );
-        joint_function.push(
-            joint
-                .function
-                .as_ref()
-                .map(|f| check_function(&mut c, item, f)),
-        );
-        joint_settle.push(joint.settle.as_ref().and_then(|settle| {
-            let w = settle.within;
-            if joint.stop.is_none() {
-                c.push(Fault::InvalidSettle {
-                    joint: item.clone(),
-                    what: "is on a joint without a `stop`: it has nothing to settle on (give the \
-                           joint its stop, or remove `settle`)"
-                        .into(),
+    });
+    let mut stops = Vec::new();
+    if let Some(stop) = &joint.stop {
+        let when = stop_condition(c, item, stop, joint_index, &spec.joints);
+        let (at_lower, at_upper) = stop.at.ends();
+        for (lower, angle) in [(true, lo), (false, hi)] {
+            if (lower && at_lower) || (!lower && at_upper) {
+                stops.push(Stop {
+                    joint: id,
+                    lower,
+                    angle,
+                    held: stop.at == StopEnds::Held,
+                    when,
+                    source: stop.source.clone(),
                 });
-                None
-            } else if w.is_finite() && w > 0.0 {
-                Some(w)
-            } else {
-                c.push(Fault::InvalidSettle {
-                    joint: item.clone(),
-                    what: format!(
-                        "`within` is {w} rad; it must be a finite angle above zero (how far from a stop \
-                         the joint may settle on it)"
-                    ),
-                });
-                None
-            }
-        }));
-        if let Some(stop) = &joint.stop {
-            let id = JointId::from_usize(joint_range.len() - 1);
-            let when = stop_condition(&mut c, item, stop, &joint_index, &spec.joints);
-            let (at_lower, at_upper) = stop.at.ends();
-            for (lower, angle) in [(true, lo), (false, hi)] {
-                if (lower && at_lower) || (!lower && at_upper) {
-                    stops.push(Stop {
-                        joint: id,
-                        lower,
-                        angle,
-                        held: stop.at == StopEnds::Held,
-                        when,
-                        source: stop.source.clone(),
-                    });
-                }
             }
         }
     }
-    // Joints grouped by body, DoF order within a body.
-    let (body_joint_adr, body_joint_num, list) = group_by_body(order.len(), &joint_body);
-    let body_joint_list: Vec<JointId> = list.into_iter().map(JointId::from_usize).collect();
+    CompiledJoint {
+        body: body.unwrap_or(BodyId(0)),
+        axis,
+        pos,
+        range: [lo, hi],
+        damping,
+        armature,
+        reference,
+        passive,
+        function,
+        settle,
+        stops,
+    }
+}
 
-    // --- Coupled joints ------------------------------------------------------------------
-    let n_joints = spec.joints.len();
-    let mut coupled_body = Vec::with_capacity(spec.coupled_joints.len());
-    let mut coupled_axis = Vec::with_capacity(spec.coupled_joints.len());
-    let mut coupled_pos = Vec::with_capacity(spec.coupled_joints.len());
-    let mut coupled_reference = Vec::with_capacity(spec.coupled_joints.len());
-    let mut coupled_driver = Vec::with_capacity(spec.coupled_joints.len());
-    let mut coupled_function = Vec::with_capacity(spec.coupled_joints.len());
-    for cj in &spec.coupled_joints {
-        let item = &cj.name;
-        let bad = |c: &mut Checker, what: String| {
-            c.push(Fault::InvalidCoupling {
-                joint: item.clone(),
+/// One coupled joint of `spec`, checked: its body (which may have no DoF joint), numbers,
+/// driver (a DoF) and angle function.
+fn compile_coupled(
+    c: &mut Checker,
+    cj: &CoupledJointSpec,
+    joint_index: &HashMap<&str, usize>,
+    n_joints: usize,
+    joint_body: &[BodyId],
+    lookup: &dyn Fn(&str) -> Option<Option<BodyId>>,
+) -> CompiledCoupled {
+    let item = &cj.name;
+    let bad = |c: &mut Checker, what: String| {
+        c.push(Fault::InvalidCoupling {
+            joint: item.clone(),
+            what,
+        })
+    };
+    let body = c.body_ref(ItemKind::Joint, item, &cj.body, lookup);
+    if let Some(b) = body {
+        if joint_body.contains(&b) {
+            bad(
+                c,
+                format!(
+                    "body `{}` also has a DoF joint; a body's hinges are either DoF or coupled",
+                    cj.body
+                ),
+            );
+        }
+    }
+    let axis = c.axis(item, cj.axis);
+    let pos = c.vec3(ItemKind::Joint, item, "pos", cj.pos);
+    let reference = c.finite(
+        ItemKind::Joint,
+        item,
+        "reference",
+        cj.reference.unwrap_or(0.0),
+    );
+    let driver = match joint_index.get(cj.driver.as_str()) {
+        Some(&j) if j < n_joints => JointId::from_usize(j),
+        Some(_) => {
+            bad(
+                c,
+                format!(
+                    "its driver `{}` is itself a coupled joint; drive it by a DoF",
+                    cj.driver
+                ),
+            );
+            JointId(0)
+        }
+        None => {
+            bad(
+                c,
+                format!("its driver `{}` is not a joint of the model", cj.driver),
+            );
+            JointId(0)
+        }
+    };
+    let function = check_function(c, item, &cj.function);
+    CompiledCoupled {
+        body: body.unwrap_or(BodyId(0)),
+        axis,
+        pos,
+        reference,
+        driver,
+        function,
+    }
+}
+
+/// One site of `spec`, checked: its body, place and, for a moving site, the DoF it moves with
+/// and its functions.
+fn compile_site(
+    c: &mut Checker,
+    spec: &AnatomySpec,
+    site: &SiteSpec,
+    joint_index: &HashMap<&str, usize>,
+    n_joints: usize,
+    lookup: &dyn Fn(&str) -> Option<Option<BodyId>>,
+) -> (BodyId, Vector3<f64>, Option<MovingSite>) {
+    let body = c.body_ref(ItemKind::Site, &site.name, &site.body, lookup);
+    let pos = c.vec3(ItemKind::Site, &site.name, "pos", site.pos);
+    let motion = site.moves.as_ref().map(|m| {
+        let mut faults = Vec::new();
+        let mut bad = |what: String| {
+            faults.push(Fault::InvalidSiteMotion {
+                site: site.name.clone(),
                 what,
             })
         };
-        let body = c.body_ref(ItemKind::Joint, item, &cj.body, &body_lookup);
-        if let Some(b) = body {
-            if joint_body.contains(&b) {
-                bad(
-                    &mut c,
-                    format!(
-                        "body `{}` also has a DoF joint; a body's hinges are either DoF or coupled",
-                        cj.body
-                    ),
-                );
-            }
-        }
-        let axis = c.axis(item, cj.axis);
-        let pos = c.vec3(ItemKind::Joint, item, "pos", cj.pos);
-        let reference = c.finite(
-            ItemKind::Joint,
-            item,
-            "reference",
-            cj.reference.unwrap_or(0.0),
-        );
-        let driver = match joint_index.get(cj.driver.as_str()) {
+        let joint = match joint_index.get(m.joint.as_str()) {
             Some(&j) if j < n_joints => JointId::from_usize(j),
-            Some(_) => {
-                bad(
-                    &mut c,
-                    format!(
-                        "its driver `{}` is itself a coupled joint; drive it by a DoF",
-                        cj.driver
-                    ),
-                );
-                JointId(0)
-            }
-            None => {
-                bad(
-                    &mut c,
-                    format!("its driver `{}` is not a joint of the model", cj.driver),
-                );
+            _ => {
+                bad(format!(
+                    "moves with `{}`, which is not a DoF joint of the model",
+                    m.joint
+                ));
                 JointId(0)
             }
         };
-        let function = check_function(&mut c, item, &cj.function);
-        coupled_body.push(body.unwrap_or(BodyId(0)));
-        coupled_axis.push(axis);
-        coupled_pos.push(pos);
-        coupled_reference.push(reference);
-        coupled_driver.push(driver);
-        coupled_function.push(function);
-    }
-    let passive_bands = check_passive_bands(&mut c, spec, &joint_index);
-    let (body_coupled_adr, body_coupled_num, list) = group_by_body(order.len(), &coupled_body);
-    let body_coupled_list: Vec<CoupledId> = list.into_iter().map(CoupledId::from_usize).collect();
+        let [x, y, z] = [("x", &m.x), ("y", &m.y), ("z", &m.z)]
+            .map(|(axis, f)| compile_function(&mut bad, &format!("its {axis} function"), f));
+        for f in faults {
+            c.push(f);
+        }
+        MovingSite {
+            joint,
+            position: [x, y, z],
+            range: spec.joints.get(joint.index()).map_or([0.0; 2], |j| j.range),
+        }
+    });
+    (body.unwrap_or(BodyId(0)), pos, motion)
+}
 
-    // --- Sites and surfaces ---------------------------------------------------------------
-    let mut site_body = Vec::with_capacity(spec.sites.len());
-    let mut site_pos = Vec::with_capacity(spec.sites.len());
-    let mut site_motion = Vec::with_capacity(spec.sites.len());
-    for site in &spec.sites {
-        let body = c.body_ref(ItemKind::Site, &site.name, &site.body, &body_lookup);
-        site_body.push(body.unwrap_or(BodyId(0)));
-        site_pos.push(c.vec3(ItemKind::Site, &site.name, "pos", site.pos));
-        site_motion.push(site.moves.as_ref().map(|m| {
-            let mut faults = Vec::new();
-            let mut bad = |what: String| {
-                faults.push(Fault::InvalidSiteMotion {
-                    site: site.name.clone(),
-                    what,
-                })
-            };
-            let joint = match joint_index.get(m.joint.as_str()) {
-                Some(&j) if j < n_joints => JointId::from_usize(j),
-                _ => {
-                    bad(format!(
-                        "moves with `{}`, which is not a DoF joint of the model",
-                        m.joint
-                    ));
-                    JointId(0)
-                }
-            };
-            let [x, y, z] = [("x", &m.x), ("y", &m.y), ("z", &m.z)]
-                .map(|(axis, f)| compile_function(&mut bad, &format!("its {axis} function"), f));
-            for f in faults {
-                c.push(f);
-            }
-            MovingSite {
-                joint,
-                position: [x, y, z],
-                range: spec.joints.get(joint.index()).map_or([0.0; 2], |j| j.range),
-            }
-        }));
-    }
-    let mut surface_body = Vec::with_capacity(spec.surfaces.len());
-    let mut surface_pos = Vec::with_capacity(spec.surfaces.len());
-    let mut surface_quat = Vec::with_capacity(spec.surfaces.len());
-    let mut surface_shape = Vec::with_capacity(spec.surfaces.len());
-    for surface in &spec.surfaces {
-        let item = &surface.name;
-        let body = c.body_ref(ItemKind::Surface, item, &surface.body, &body_lookup);
-        surface_body.push(body.unwrap_or(BodyId(0)));
-        surface_pos.push(c.vec3(ItemKind::Surface, item, "pos", surface.pos));
-        surface_quat.push(c.quat(ItemKind::Surface, item, "quat", surface.quat));
-        match surface.shape {
-            Shape::Sphere { radius } => {
-                c.positive(ItemKind::Surface, item, "radius", radius);
-            }
-            Shape::Cylinder {
-                radius,
-                half_length,
-            } => {
-                c.positive(ItemKind::Surface, item, "radius", radius);
-                c.positive(ItemKind::Surface, item, "half_length", half_length);
-            }
-            Shape::Ellipsoid { radii } => {
-                for r in radii {
-                    c.positive(ItemKind::Surface, item, "radii", r);
-                }
+/// One wrapping surface of `spec`, checked: its body, pose and shape's dimensions.
+fn compile_surface(
+    c: &mut Checker,
+    surface: &SurfaceSpec,
+    lookup: &dyn Fn(&str) -> Option<Option<BodyId>>,
+) -> (BodyId, Vector3<f64>, UnitQuaternion<f64>, Shape) {
+    let item = &surface.name;
+    let body = c.body_ref(ItemKind::Surface, item, &surface.body, lookup);
+    let pos = c.vec3(ItemKind::Surface, item, "pos", surface.pos);
+    let quat = c.quat(ItemKind::Surface, item, "quat", surface.quat);
+    match surface.shape {
+        Shape::Sphere { radius } => {
+            c.positive(ItemKind::Surface, item, "radius", radius);
+        }
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => {
+            c.positive(ItemKind::Surface, item, "radius", radius);
+            c.positive(ItemKind::Surface, item, "half_length", half_length);
+        }
+        Shape::Ellipsoid { radii } => {
+            for r in radii {
+                c.positive(ItemKind::Surface, item, "radii", r);
             }
         }
-        surface_shape.push(surface.shape);
+    }
+    (body.unwrap_or(BodyId(0)), pos, quat, surface.shape)
+}
+
+/// One muscle of `spec`, checked (its numbers, its path and slips), appended to `out` as one
+/// branch per slip (`mi` is its index).
+fn compile_muscle(
+    c: &mut Checker,
+    spec: &AnatomySpec,
+    muscle: &MuscleSpec,
+    mi: usize,
+    names: &Names<'_>,
+    surface_shape: &[Shape],
+    out: &mut Branches,
+) {
+    let item = &muscle.name;
+    c.positive(ItemKind::Muscle, item, "f_max", muscle.f_max);
+    c.positive(
+        ItemKind::Muscle,
+        item,
+        "optimal_fiber_length",
+        muscle.optimal_fiber_length,
+    );
+    c.positive(
+        ItemKind::Muscle,
+        item,
+        "tendon_slack_length",
+        muscle.tendon_slack_length,
+    );
+    if !(0.0 < muscle.ia && muscle.ia <= 1.0) {
+        c.push(Fault::IaOutOfRange {
+            muscle: item.clone(),
+            ia: muscle.ia,
+        });
+    }
+    if !(muscle.pennation >= 0.0 && muscle.pennation < std::f64::consts::FRAC_PI_2) {
+        c.push(Fault::PennationOutOfRange {
+            muscle: item.clone(),
+            pennation: muscle.pennation,
+        });
     }
 
-    // --- Muscles --------------------------------------------------------------------------
-    let mut muscle_branch_adr = Vec::with_capacity(spec.muscles.len());
-    let mut muscle_branch_num = Vec::with_capacity(spec.muscles.len());
-    let mut branch_muscle = Vec::new();
-    let mut branch_slip = Vec::new();
-    let mut branch_share = Vec::new();
-    let mut branch_node_adr = Vec::new();
-    let mut branch_node_num = Vec::new();
-    let mut path_node = Vec::new();
-    let mut branch_wrap_adr = Vec::new();
-    let mut branch_wrap_num = Vec::new();
-    let mut path_wrap = Vec::new();
-    for (mi, muscle) in spec.muscles.iter().enumerate() {
-        let item = &muscle.name;
-        c.positive(ItemKind::Muscle, item, "f_max", muscle.f_max);
-        c.positive(
-            ItemKind::Muscle,
-            item,
-            "optimal_fiber_length",
-            muscle.optimal_fiber_length,
-        );
-        c.positive(
-            ItemKind::Muscle,
-            item,
-            "tendon_slack_length",
-            muscle.tendon_slack_length,
-        );
-        if !(0.0 < muscle.ia && muscle.ia <= 1.0) {
-            c.push(Fault::IaOutOfRange {
-                muscle: item.clone(),
-                ia: muscle.ia,
-            });
-        }
-        if !(muscle.pennation >= 0.0 && muscle.pennation < std::f64::consts::FRAC_PI_2) {
-            c.push(Fault::PennationOutOfRange {
-                muscle: item.clone(),
-                pennation: muscle.pennation,
-            });
-        }
-
-        let resolve = |elements: &[PathElement], c: &mut Checker| -> Vec<Option<PathNode>> {
-            elements
-                .iter()
-                .map(|e| match e {
-                    PathElement::Site(s) => c.site_ref(item, s, &site_index).map(PathNode::Site),
-                    PathElement::Conditional { site, joint, range } => {
-                        let s = c.site_ref(item, site, &site_index);
-                        let j = match joint_index.get(joint.as_str()) {
-                            Some(&j) if j < n_joints => Some(JointId::from_usize(j)),
-                            _ => {
-                                c.push(Fault::InvalidConditional {
-                                    muscle: item.clone(),
-                                    slip: None,
-                                    site: site.clone(),
-                                    what: format!("depends on `{joint}`, which is not a DoF joint of the model"),
-                                });
-                                None
-                            }
-                        };
-                        let [lo, hi] = *range;
-                        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+    let resolve = |elements: &[PathElement], c: &mut Checker| -> Vec<Option<PathNode>> {
+        elements
+            .iter()
+            .map(|e| match e {
+                PathElement::Site(s) => c.site_ref(item, s, &names.sites).map(PathNode::Site),
+                PathElement::Conditional { site, joint, range } => {
+                    let s = c.site_ref(item, site, &names.sites);
+                    let j = match names.joints.get(joint.as_str()) {
+                        Some(&j) if j < spec.joints.len() => Some(JointId::from_usize(j)),
+                        _ => {
                             c.push(Fault::InvalidConditional {
                                 muscle: item.clone(),
                                 slip: None,
                                 site: site.clone(),
-                                what: format!("has range [{lo}, {hi}] rad; it needs two finite angles, min <= max"),
+                                what: format!("depends on `{joint}`, which is not a DoF joint of the model"),
                             });
+                            None
                         }
-                        match (s, j) {
-                            (Some(site), Some(joint)) => Some(PathNode::Conditional {
-                                site,
-                                joint,
-                                range: *range,
-                            }),
-                            _ => None,
-                        }
+                    };
+                    let [lo, hi] = *range;
+                    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                        c.push(Fault::InvalidConditional {
+                            muscle: item.clone(),
+                            slip: None,
+                            site: site.clone(),
+                            what: format!("has range [{lo}, {hi}] rad; it needs two finite angles, min <= max"),
+                        });
                     }
-                    PathElement::Wrap { surface, side } => {
-                        let sf = match surface_index.get(surface.as_str()) {
-                            Some(&i) => Some(SurfaceId::from_usize(i)),
-                            None => {
-                                c.push(Fault::UnknownSurface {
-                                    muscle: item.clone(),
-                                    surface: surface.clone(),
-                                });
-                                None
-                            }
-                        };
-                        let side = match side {
-                            None => Some(None),
-                            Some(s) => c.site_ref(item, s, &site_index).map(Some),
-                        };
-                        if let Some(s) = sf.filter(|s| {
-                            matches!(surface_shape.get(s.index()), Some(Shape::Ellipsoid { .. }))
-                        }) {
-                            c.push(Fault::InvalidWrap {
+                    match (s, j) {
+                        (Some(site), Some(joint)) => Some(PathNode::Conditional {
+                            site,
+                            joint,
+                            range: *range,
+                        }),
+                        _ => None,
+                    }
+                }
+                PathElement::Wrap { surface, side } => {
+                    let sf = match names.surfaces.get(surface.as_str()) {
+                        Some(&i) => Some(SurfaceId::from_usize(i)),
+                        None => {
+                            c.push(Fault::UnknownSurface {
                                 muscle: item.clone(),
-                                surface: spec.surfaces[s.index()].name.clone(),
-                                what: "is a MuJoCo wrap over an ellipsoid; MuJoCo wraps over spheres and cylinders only (an ellipsoid takes an OpenSim path wrap, `path_wraps`)".into(),
+                                surface: surface.clone(),
                             });
+                            None
                         }
-                        match (sf, side) {
-                            (Some(surface), Some(side)) => Some(PathNode::Wrap { surface, side }),
-                            _ => None,
-                        }
+                    };
+                    let side = match side {
+                        None => Some(None),
+                        Some(s) => c.site_ref(item, s, &names.sites).map(Some),
+                    };
+                    if let Some(s) = sf.filter(|s| {
+                        matches!(surface_shape.get(s.index()), Some(Shape::Ellipsoid { .. }))
+                    }) {
+                        c.push(Fault::InvalidWrap {
+                            muscle: item.clone(),
+                            surface: spec.surfaces[s.index()].name.clone(),
+                            what: "is a MuJoCo wrap over an ellipsoid; MuJoCo wraps over spheres and cylinders only (an ellipsoid takes an OpenSim path wrap, `path_wraps`)".into(),
+                        });
                     }
-                })
-                .collect()
-        };
-        let common = resolve(&muscle.path, &mut c);
-        let wraps = c.path_wraps(muscle, &surface_index);
+                    match (sf, side) {
+                        (Some(surface), Some(side)) => Some(PathNode::Wrap { surface, side }),
+                        _ => None,
+                    }
+                }
+            })
+            .collect()
+    };
+    let common = resolve(&muscle.path, c);
+    let wraps = c.path_wraps(muscle, &names.surfaces);
 
-        muscle_branch_adr.push(branch_muscle.len());
-        let mut branches: Vec<(Option<String>, f64, Vec<Option<PathNode>>)> = Vec::new();
-        if muscle.slips.is_empty() {
-            branches.push((None, 1.0, common.clone()));
-        } else {
-            c.names(ItemKind::Slip, muscle.slips.iter().map(|s| s.name.as_str()));
-            let mut sum = 0.0;
-            for slip in &muscle.slips {
-                c.positive(ItemKind::Slip, &slip.name, "share", slip.share);
-                sum += slip.share;
-                let mut full = common.clone();
-                full.extend(resolve(&slip.path, &mut c));
-                branches.push((Some(slip.name.clone()), slip.share, full));
-            }
-            // Written so that a NaN sum is a fault too.
-            if (sum - 1.0).abs() > SHARE_SUM_TOLERANCE || sum.is_nan() {
-                c.push(Fault::SlipSharesSum {
-                    muscle: item.clone(),
-                    sum,
-                });
-            }
+    out.muscle_branch_adr.push(out.branch_muscle.len());
+    let mut branches: Vec<(Option<String>, f64, Vec<Option<PathNode>>)> = Vec::new();
+    if muscle.slips.is_empty() {
+        branches.push((None, 1.0, common.clone()));
+    } else {
+        c.names(ItemKind::Slip, muscle.slips.iter().map(|s| s.name.as_str()));
+        let mut sum = 0.0;
+        for slip in &muscle.slips {
+            c.positive(ItemKind::Slip, &slip.name, "share", slip.share);
+            sum += slip.share;
+            let mut full = common.clone();
+            full.extend(resolve(&slip.path, c));
+            branches.push((Some(slip.name.clone()), slip.share, full));
         }
-        for (slip, share, nodes) in branches {
-            let raw: Vec<&PathElement> = muscle
-                .path
-                .iter()
-                .chain(
-                    slip.as_ref()
-                        .and_then(|s| muscle.slips.iter().find(|x| &x.name == s))
-                        .map(|x| x.path.as_slice())
-                        .unwrap_or(&[]),
-                )
-                .collect();
-            c.path_shape(item, slip.as_deref(), &raw);
-            branch_muscle.push(MuscleId::from_usize(mi));
-            branch_slip.push(slip);
-            branch_share.push(share);
-            branch_node_adr.push(path_node.len());
-            branch_node_num.push(nodes.len());
-            branch_wrap_adr.push(path_wrap.len());
-            branch_wrap_num.push(wraps.len());
-            path_wrap.extend_from_slice(&wraps);
-            // Unresolved elements are already faults; the model is not built then.
-            path_node.extend(nodes.into_iter().flatten());
+        // Written so that a NaN sum is a fault too.
+        if (sum - 1.0).abs() > SHARE_SUM_TOLERANCE || sum.is_nan() {
+            c.push(Fault::SlipSharesSum {
+                muscle: item.clone(),
+                sum,
+            });
         }
-        muscle_branch_num.push(branch_muscle.len() - muscle_branch_adr[mi]);
     }
-
-    if !c.faults.is_empty() {
-        return Err(ModelError {
-            model: spec.name.clone(),
-            faults: c.faults,
-        });
-    }
-
-    let reorder = |v: &dyn Fn(usize) -> String| order.iter().map(|&i| v(i)).collect::<Vec<_>>();
-    Ok(Model {
-        name: spec.name.clone(),
-        description: spec.description.clone(),
-        body_name: reorder(&|i| spec.bodies[i].name.clone()),
-        body_parent,
-        body_pos,
-        body_quat,
-        body_mass,
-        body_com,
-        body_inertia,
-        body_joint_adr,
-        body_joint_num,
-        body_joint_list,
-        joint_name: spec.joints.iter().map(|j| j.name.clone()).collect(),
-        joint_body,
-        joint_axis,
-        joint_pos,
-        joint_range,
-        joint_damping,
-        joint_armature,
-        joint_reference,
-        joint_passive,
-        passive_bands,
-        joint_function,
-        joint_settle,
-        stops,
-        coupled_name: spec.coupled_joints.iter().map(|j| j.name.clone()).collect(),
-        coupled_body,
-        coupled_axis,
-        coupled_pos,
-        coupled_reference,
-        coupled_driver,
-        coupled_function,
-        body_coupled_adr,
-        body_coupled_num,
-        body_coupled_list,
-        site_name: spec.sites.iter().map(|s| s.name.clone()).collect(),
-        site_body,
-        site_pos,
-        site_motion,
-        surface_name: spec.surfaces.iter().map(|s| s.name.clone()).collect(),
-        surface_body,
-        surface_pos,
-        surface_quat,
-        surface_shape,
-        muscle_name: spec.muscles.iter().map(|m| m.name.clone()).collect(),
-        muscle_f_max: spec.muscles.iter().map(|m| m.f_max).collect(),
-        muscle_optimal_fiber_length: spec
-            .muscles
+    for (slip, share, nodes) in branches {
+        let raw: Vec<&PathElement> = muscle
+            .path
             .iter()
-            .map(|m| m.optimal_fiber_length)
-            .collect(),
-        muscle_tendon_slack_length: spec.muscles.iter().map(|m| m.tendon_slack_length).collect(),
-        muscle_pennation: spec.muscles.iter().map(|m| m.pennation).collect(),
-        muscle_ia: spec.muscles.iter().map(|m| m.ia).collect(),
-        muscle_source: spec.muscles.iter().map(|m| m.source.clone()).collect(),
-        muscle_branch_adr,
-        muscle_branch_num,
-        branch_muscle,
-        branch_slip,
-        branch_share,
-        branch_node_adr,
-        branch_node_num,
-        path_node,
-        branch_wrap_adr,
-        branch_wrap_num,
-        path_wrap,
-    })
+            .chain(
+                slip.as_ref()
+                    .and_then(|s| muscle.slips.iter().find(|x| &x.name == s))
+                    .map(|x| x.path.as_slice())
+                    .unwrap_or(&[]),
+            )
+            .collect();
+        c.path_shape(item, slip.as_deref(), &raw);
+        out.branch_muscle.push(MuscleId::from_usize(mi));
+        out.branch_slip.push(slip);
+        out.branch_share.push(share);
+        out.branch_node_adr.push(out.path_node.len());
+        out.branch_node_num.push(nodes.len());
+        out.branch_wrap_adr.push(out.path_wrap.len());
+        out.branch_wrap_num.push(wraps.len());
+        out.path_wrap.extend_from_slice(&wraps);
+        // Unresolved elements are already faults; the model is not built then.
+        out.path_node.extend(nodes.into_iter().flatten());
+    }
+    out.muscle_branch_num
+        .push(out.branch_muscle.len() - out.muscle_branch_adr[mi]);
 }
 
 /// Items (indices into `item_body`) grouped by body, in item order within a body: each body's
