@@ -239,17 +239,6 @@ impl StaticProblem {
         Ok(p)
     }
 
-    /// Copies `other` (of the same shape) into `self` without allocating.
-    pub fn assign(&mut self, other: &StaticProblem) {
-        self.moment_arm.copy_from(&other.moment_arm);
-        self.torque.copy_from(&other.torque);
-        self.force_scale.copy_from(&other.force_scale);
-        self.weight.copy_from(&other.weight);
-        self.lower.copy_from(&other.lower);
-        self.upper.copy_from(&other.upper);
-        self.reserve_cost = other.reserve_cost;
-    }
-
     /// The same problem with reserve actuators of cost `cost` (see [`DEFAULT_RESERVE_COST`]).
     pub fn with_reserves(mut self, cost: f64) -> Self {
         self.reserve_cost = Some(cost);

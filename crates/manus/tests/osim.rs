@@ -558,7 +558,7 @@ fn simulate_solves_every_frame_of_the_wrist_model_or_proves_the_reserve() {
         }
         assert!(f.force.iter().chain(&f.activation).all(|x| x.is_finite()));
     }
-    let diagnosed = diagnose_reserves(&trial, frames);
+    let diagnosed = diagnose_reserves(&model, &trial, frames);
     assert_eq!(diagnosed.len(), trial.frames_with_reserves());
     for d in &diagnosed {
         assert!(

@@ -137,7 +137,7 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
         let cost = config.reserve_cost.unwrap();
         let mut worst_excess = 0.0f64;
         let trial = trial(&model, motion, config.clone());
-        let diagnoses = diagnose_reserves(&trial, usize::MAX);
+        let diagnoses = diagnose_reserves(&model, &trial, usize::MAX);
         let with_reserves = trial
             .frames
             .iter()
@@ -151,7 +151,7 @@ fn reserves_are_used_only_where_provably_unavoidable_and_no_more_than_needed() {
         // With a limit: at most that many frames, every s-th of those with reserves (s the
         // smallest power of two that fits the limit, so more than half the limit), in order,
         // the same answers.
-        let some = diagnose_reserves(&trial, 10);
+        let some = diagnose_reserves(&model, &trial, 10);
         let stride = (0..)
             .map(|k| 1usize << k)
             .find(|s| with_reserves.div_ceil(*s) <= 10)
@@ -258,7 +258,7 @@ fn infeasible_frames_without_reserves_are_diagnosed_too() {
         .filter(|f| matches!(f.status, Status::Infeasible { .. }))
         .count();
     assert!(infeasible > 0);
-    let diagnoses = diagnose_reserves(&trial, usize::MAX);
+    let diagnoses = diagnose_reserves(&model, &trial, usize::MAX);
     assert_eq!(diagnoses.len(), infeasible);
     for d in &diagnoses {
         assert!(d.reach.certified_bound > 0.0, "{d:?}");
@@ -1372,41 +1372,67 @@ fn run_many_of_a_thousand_short_trials_equals_the_sequential_runs() {
     }
 }
 
-/// The diagnosis explains the problem each frame was solved as: that problem's muscle columns
-/// are the frame's moment arms, its bounds hold the frame's forces, and on a frame solved with
-/// reserves, what the diagnosis finds unmet (the problem's torques less the muscles' and stops'
-/// share) is the reserve the solver used (R F + s + r = tau, to the frame's residual).
+/// The diagnosis explains the problem each frame was solved as (`solved_problem`, from what the
+/// frame keeps): its muscle columns are the frame's moment arms, its bounds hold the frame's
+/// forces, a stop reacts only where the problem has its column, and the frame's answer meets
+/// it (R F + s + r = tau to the frame's residual); on a frame solved with reserves, what the
+/// diagnosis finds unmet is the reserve the solver used.
 #[test]
 fn the_diagnosis_explains_the_problem_each_frame_was_solved_as() {
     use manus::sim::diagnosis::diagnose_reserves;
+    use manus::sim::simulate::solved_problem;
     let model = default_model();
-    // Without joint stops the closed fist needs reserves.
-    let config = SimConfig {
-        joint_stops: false,
-        settle: false,
-        ..SimConfig::default()
-    };
-    let trial = trial(&model, "open-close", config);
     let n = model.n_muscles();
-    for f in &trial.frames {
-        let p = &f.problem;
-        assert_eq!(p.moment_arm.columns(0, n), f.moment_arm.columns(0, n));
-        for i in 0..n {
-            assert!(p.lower[i] <= f.force[i] && f.force[i] <= p.upper[i], "{i}");
+    // With the joint stops (and settling), and without them: then the closed fist needs
+    // reserves.
+    for config in [
+        SimConfig::default(),
+        SimConfig {
+            joint_stops: false,
+            settle: false,
+            ..SimConfig::default()
+        },
+    ] {
+        let trial = trial(&model, "open-close", config.clone());
+        for (k, f) in trial.frames.iter().enumerate() {
+            let p = solved_problem(&model, f);
+            assert_eq!(p.moment_arm.columns(0, n), f.moment_arm.columns(0, n));
+            for i in 0..n {
+                assert!(p.lower[i] <= f.force[i] && f.force[i] <= p.upper[i], "{i}");
+            }
+            for j in 0..model.n_dof() {
+                let stop_columns = (n..p.n_muscles()).any(|c| p.moment_arm[(j, c)] != 0.0);
+                assert!(f.stop_torque[j] == 0.0 || stop_columns, "frame {k} dof {j}");
+                let made: f64 = (0..n).map(|i| p.moment_arm[(j, i)] * f.force[i]).sum();
+                let unmet = p.torque[j] - made - f.stop_torque[j] - f.reserve[j];
+                // tau is rebuilt as demand less settling's change, which rounds apart from
+                // the solver's tau - tau_p at the settled posture by ~1e-15 N m.
+                assert!(
+                    unmet.abs() <= f.torque_residual + 1e-12,
+                    "frame {k} dof {j}: {unmet} N m unmet, residual {}",
+                    f.torque_residual
+                );
+            }
         }
-    }
-    let diagnoses = diagnose_reserves(&trial, usize::MAX);
-    assert!(!diagnoses.is_empty());
-    for d in &diagnoses {
-        let f = &trial.frames[d.frame];
-        assert!(matches!(f.status, Status::SolvedWithReserves { .. }));
-        let reserve = f.reserve.iter().map(|r| r * r).sum::<f64>().sqrt();
-        let slack = f.torque_residual * (model.n_dof() as f64).sqrt() + 1e-12;
-        assert!(
-            (d.shortfall - reserve).abs() <= slack,
-            "frame {}: shortfall {} against reserve {reserve}",
-            d.frame,
-            d.shortfall
+        let diagnoses = diagnose_reserves(&model, &trial, usize::MAX);
+        assert_eq!(
+            diagnoses.len(),
+            trial.frames.iter().filter(|f| f.fell_short()).count()
         );
+        for d in &diagnoses {
+            let f = &trial.frames[d.frame];
+            assert!(matches!(f.status, Status::SolvedWithReserves { .. }));
+            let reserve = f.reserve.iter().map(|r| r * r).sum::<f64>().sqrt();
+            let slack = f.torque_residual * (model.n_dof() as f64).sqrt() + 1e-12;
+            assert!(
+                (d.shortfall - reserve).abs() <= slack,
+                "frame {}: shortfall {} against reserve {reserve}",
+                d.frame,
+                d.shortfall
+            );
+        }
+        if !config.joint_stops {
+            assert!(!diagnoses.is_empty());
+        }
     }
 }

@@ -68,6 +68,7 @@ fn mean_activation(model: &Model, trial: &Trial, muscle: &str, t0: f64, t1: f64)
 
 /// One claim's lesion run: the movement without `muscle`, and what it says (markdown).
 fn lesion(
+    model: &Model,
     intact: &Trial,
     muscle: &str,
     motion: &str,
@@ -84,7 +85,10 @@ fn lesion(
         short.len() as f64,
     );
     let text = if short.is_empty() {
-        let (c0, c1) = (intact.mean_criterion(), trial.mean_criterion());
+        let (c0, c1) = (
+            intact.mean_criterion(model),
+            trial.mean_criterion(&lesioned),
+        );
         metrics.insert(
             format!("{metric}_without_{}_criterion_ratio", muscle.to_lowercase()),
             c1 / c0,
@@ -147,7 +151,7 @@ pub fn section(
     );
 
     // EI silent in open-close.
-    let (m_eip, oc_eip, text) = lesion(oc, "EIP", "open-close", "open_close", metrics)?;
+    let (m_eip, oc_eip, text) = lesion(model, oc, "EIP", "open-close", "open_close", metrics)?;
     let edc = |m: &Model, t: &Trial, (a, b): (f64, f64)| mean_activation(m, t, "EDC", a, b);
     let (edc_open, eip_open) = (
         edc(model, oc, opening)?,
@@ -177,7 +181,7 @@ pub fn section(
     );
 
     // EDC barely active in the pinch.
-    let (_, _, text) = lesion(pinch, "EDC", "pinch", "pinch", metrics)?;
+    let (_, _, text) = lesion(model, pinch, "EDC", "pinch", "pinch", metrics)?;
     let pinch_edc = |a: f64, b: f64| mean_activation(model, pinch, "EDC", a, b);
     let held = (pinch_edc(0.0, pinch_holds.0)? + pinch_edc(pinch_holds.1, f64::INFINITY)?) / 2.0;
     let between = pinch_edc(pinch_holds.0, pinch_holds.1)?;

@@ -251,7 +251,7 @@ pub fn run() -> Result<()> {
     metrics.insert("pinch_frames_with_reserves".into(), with_reserves(pinch));
 
     // Each reserve frame's certificate (manus_optim::reach): the reserves are proven needed.
-    let diagnoses = manus::sim::diagnosis::diagnose_reserves(oc, usize::MAX);
+    let diagnoses = manus::sim::diagnosis::diagnose_reserves(&model, oc, usize::MAX);
     metrics.insert(
         "open_close_frames_proven_to_need_reserves".into(),
         diagnoses

@@ -514,7 +514,7 @@ impl ResultSink {
             .into());
         }
         let kept: Vec<(usize, &Frame)> = self.sample.kept.iter().map(|(_, k, f)| (*k, f)).collect();
-        let diagnoses = crate::sim::diagnosis::diagnose_frames(&kept);
+        let diagnoses = crate::sim::diagnosis::diagnose_frames(&self.model, &kept);
         let mut extra: Vec<(String, Vec<u8>)> = Vec::new();
         if !diagnoses.is_empty() {
             let time_of: BTreeMap<usize, f64> = kept.iter().map(|(k, f)| (*k, f.time)).collect();
@@ -849,14 +849,7 @@ mod tests {
     #[test]
     fn the_reserve_sample_keeps_every_s_th_frame_that_fell_short() {
         let model = crate::anatomy::default_model();
-        let (m, n) = (model.n_dof(), model.n_muscles());
-        let p = manus_optim::StaticProblem::paper(
-            nalgebra::DMatrix::zeros(m, n),
-            nalgebra::DVector::zeros(m),
-            nalgebra::DVector::from_element(n, 1.0),
-        )
-        .unwrap();
-        let mut f = Frame::new(m, n, p);
+        let mut f = Frame::new(model.n_dof(), model.n_muscles(), model.stops().len());
         f.status = manus_optim::Status::SolvedWithReserves {
             dof: 0,
             torque: 1.0,

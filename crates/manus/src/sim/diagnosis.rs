@@ -1,12 +1,14 @@
 //! Why a frame needed reserve torques: the static problem the frame was solved as
-//! ([`Frame::problem`]) put to [`manus_optim::reach`], which projects its torques onto what the
-//! muscles can make and proves a lower bound on any reserve that closes the gap. The problem is
-//! the frame's own, so the diagnosis explains the frame that was solved (its bounds, its stops,
-//! its settled posture), with nothing rebuilt beside the simulator.
+//! ([`solved_problem`]: the frame's moment arms, demand, force bounds and the stops it rested
+//! on, as the frame keeps them) put to [`manus_optim::reach`], which projects its torques onto
+//! what the muscles can make and proves a lower bound on any reserve that closes the gap. The
+//! diagnosis explains the frame that was solved (its bounds, its stops, its settled posture):
+//! nothing is recomputed beside the simulator.
 
 use manus_optim::{Reach, ReachCause, StaticProblem};
 
-use crate::sim::simulate::{Frame, Trial};
+use crate::anatomy::Model;
+use crate::sim::simulate::{solved_problem, Frame, Trial};
 
 /// Why one frame needed reserve torques, or was infeasible without them ([`diagnose_reserves`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -36,7 +38,7 @@ pub const MAX_DIAGNOSED_FRAMES: usize = 500;
 /// at most `limit` frames, evenly spaced over those with reserves: every s-th, s the smallest
 /// power of two that leaves at most `limit` (all when there are fewer; the frames a
 /// `ResultSink` of `crate::output::sink` keeps); frames it cannot solve are left out. In frame order.
-pub fn diagnose_reserves(trial: &Trial, limit: usize) -> Vec<ReserveDiagnosis> {
+pub fn diagnose_reserves(model: &Model, trial: &Trial, limit: usize) -> Vec<ReserveDiagnosis> {
     let short: Vec<(usize, &Frame)> = trial
         .frames
         .iter()
@@ -48,35 +50,31 @@ pub fn diagnose_reserves(trial: &Trial, limit: usize) -> Vec<ReserveDiagnosis> {
         stride *= 2;
     }
     let chosen: Vec<(usize, &Frame)> = short.into_iter().step_by(stride).collect();
-    diagnose_frames(&chosen)
+    diagnose_frames(model, &chosen)
 }
 
 /// [`diagnose_reserves`] of the given frames (index in the run, frame), in that order.
-pub fn diagnose_frames(frames: &[(usize, &Frame)]) -> Vec<ReserveDiagnosis> {
+pub fn diagnose_frames(model: &Model, frames: &[(usize, &Frame)]) -> Vec<ReserveDiagnosis> {
     use rayon::prelude::*;
     frames
         .par_iter()
         .filter_map(|&(k, f)| {
             // The frame's problem without reserves: how far the muscles alone fall short.
-            let p = StaticProblem {
-                reserve_cost: None,
-                ..f.problem.clone()
-            };
+            let p = solved_problem(model, f);
             let reach = manus_optim::reach(&p)?;
             Some(ReserveDiagnosis {
                 frame: k,
                 cause: reach.cause(manus_optim::RESERVE_THRESHOLD),
-                shortfall: shortfall(f),
+                shortfall: shortfall(&p, f),
                 reach,
             })
         })
         .collect()
 }
 
-/// |tau - R F - tau_s|_2 of frame `f`'s problem [N m]: its torques less what its muscles'
+/// |tau - R F - tau_s|_2 of frame `f`'s problem `p` [N m]: its torques less what its muscles'
 /// forces and its stops' reactions make.
-fn shortfall(f: &Frame) -> f64 {
-    let p = &f.problem;
+fn shortfall(p: &StaticProblem, f: &Frame) -> f64 {
     (0..p.n_dof())
         .map(|j| {
             let made: f64 = (0..f.force.len())

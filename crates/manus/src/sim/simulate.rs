@@ -271,12 +271,17 @@ pub struct Frame {
     pub activation_status: Vec<InverseStatus>,
     /// Reserve torques [N m].
     pub reserve: Vec<f64>,
-    /// The static problem the frame was solved as (at the settled posture where a joint
-    /// settled; reserves as configured): the muscles' columns (their moment arms and the force
-    /// bounds from the muscle model at this frame's lengths), then one column per joint stop
-    /// of the model (zero where the posture does not rest on it, its `force_scale` the stop's
-    /// price scale where it does: [`STOP_PRICE`]). What [`crate::sim::diagnosis`] explains.
-    pub problem: StaticProblem,
+    /// The force bounds the static problem was solved with [N], per muscle: the muscle model's
+    /// passive floor and largest force at the frame's lengths (`BoundsMode::Muscle`), 0 and
+    /// Fmax (`BoundsMode::Fmax`), or 0 and the `Free` strain mode's ceiling.
+    pub force_lower: Vec<f64>,
+    pub force_upper: Vec<f64>,
+    /// Per stop of the model (`Model::stops`, with `SimConfig::joint_stops`), the price scale
+    /// [N m] of its column in the static problem where the posture rested on it ([`STOP_PRICE`]),
+    /// 0 where it did not. With the moment arms and [`Frame::demand`], the problem the frame
+    /// was solved as (at the settled posture where a joint settled), which
+    /// [`crate::sim::diagnosis`] explains.
+    pub stop_scale: Vec<f64>,
     /// The static solve's status, iterations and |R F + r - tau|_inf [N m].
     pub status: Status,
     pub iterations: usize,
@@ -302,21 +307,21 @@ impl Frame {
         self.torque[j] - self.passive_torque[j]
     }
 
-    /// The paper's criterion (eq. 2) at the frame's muscle forces: sum_i w_i (F_i / Fmax_i)^2
-    /// over the muscles, with the weights and scales of the problem the frame was solved as
-    /// (the joint stops' columns, which no muscle pays for, left out).
-    pub fn criterion(&self) -> f64 {
-        let p = &self.problem;
+    /// The paper's criterion (eq. 2) at the frame's muscle forces: sum_i (F_i / Fmax_i)^2 over
+    /// the muscles of `model` (the joint stops' reactions, which no muscle pays for, left out).
+    pub fn criterion(&self, model: &Model) -> f64 {
         self.force
             .iter()
-            .enumerate()
-            .map(|(i, f)| p.weight[i] * (f / p.force_scale[i]).powi(2))
+            .zip(model.muscle_f_max())
+            .map(|(f, f_max)| (f / f_max).powi(2))
             .sum()
     }
 
-    pub(crate) fn new(n_dof: usize, n_muscles: usize, problem: StaticProblem) -> Frame {
+    pub(crate) fn new(n_dof: usize, n_muscles: usize, n_stops: usize) -> Frame {
         Frame {
-            problem,
+            force_lower: vec![0.0; n_muscles],
+            force_upper: vec![0.0; n_muscles],
+            stop_scale: vec![0.0; n_stops],
             time: 0.0,
             q: vec![0.0; n_dof],
             torque: vec![0.0; n_dof],
@@ -415,9 +420,11 @@ impl Trial {
             .reduce(|m, b| if b.1 > m.1 { b } else { m })
     }
 
-    /// The mean over the frames of [`Frame::criterion`] (0 for a trial without frames).
-    pub fn mean_criterion(&self) -> f64 {
-        self.frames.iter().map(Frame::criterion).sum::<f64>() / self.frames.len().max(1) as f64
+    /// The mean over the frames of [`Frame::criterion`] on `model` (0 for a trial without
+    /// frames).
+    pub fn mean_criterion(&self, model: &Model) -> f64 {
+        self.frames.iter().map(|f| f.criterion(model)).sum::<f64>()
+            / self.frames.len().max(1) as f64
     }
 
     /// The frame with the largest reserve torque: (time [s], DoF index, torque [N m]).
@@ -492,7 +499,7 @@ impl Simulator {
             model,
             gravity: Vector3::new(g[0], g[1], g[2]),
             config,
-            frame: Frame::new(m, n, problem.clone()),
+            frame: Frame::new(m, n, columns - n),
             problem,
             solution: StaticSolution::zeros(m, columns),
             lagrange,
@@ -766,7 +773,24 @@ impl Simulator {
             out.strain[i] = a.strain;
             out.activation_status[i] = a.status;
         }
-        out.problem.assign(&self.problem);
+        let p = &self.problem;
+        out.force_lower.copy_from_slice(&p.lower.as_slice()[..n]);
+        out.force_upper.copy_from_slice(&p.upper.as_slice()[..n]);
+        for (k, (scale, stop)) in out
+            .stop_scale
+            .iter_mut()
+            .zip(self.model.stops())
+            .enumerate()
+        {
+            // A stop's column is its direction at its joint where the posture rests on it, and
+            // zero where it does not (`set_stop_columns`; its scale is then last frame's).
+            let c = n + k;
+            *scale = if p.moment_arm[(stop.joint.index(), c)] != 0.0 {
+                p.force_scale[c]
+            } else {
+                0.0
+            };
+        }
         out.status = s.status;
         out.iterations = s.iterations;
         out.torque_residual = s.torque_residual;
@@ -860,6 +884,44 @@ fn problem_template(model: &Model, config: &SimConfig) -> StaticProblem {
         force_scale: scale,
         reserve_cost: config.reserve_cost,
     }
+}
+
+/// The static problem frame `f` of `model` was solved as, without reserves: its moment arms,
+/// its demand less what settling changed ([`Frame::settle_torque`]; both at the settled
+/// posture where a joint settled), its force bounds and a column for each stop it rested on
+/// ([`Frame::stop_scale`]), as [`problem_template`] and [`set_stop_columns`] made it. What the
+/// reserve diagnosis explains.
+pub fn solved_problem(model: &Model, f: &Frame) -> StaticProblem {
+    let (m, n, n_stops) = (model.n_dof(), model.n_muscles(), f.stop_scale.len());
+    let columns = n + n_stops;
+    let with_stops = |muscles: &[f64], stops: f64| {
+        DVector::from_iterator(
+            columns,
+            muscles
+                .iter()
+                .copied()
+                .chain(std::iter::repeat_n(stops, n_stops)),
+        )
+    };
+    let mut p = StaticProblem {
+        moment_arm: DMatrix::zeros(m, columns),
+        torque: DVector::from_fn(m, |j, _| f.demand(j) - f.settle_torque[j]),
+        force_scale: with_stops(model.muscle_f_max(), 1.0),
+        weight: DVector::from_element(columns, 1.0),
+        lower: with_stops(&f.force_lower, 0.0),
+        upper: with_stops(&f.force_upper, 1.0),
+        reserve_cost: None,
+    };
+    p.moment_arm.columns_mut(0, n).copy_from(&f.moment_arm);
+    for (k, (stop, &scale)) in model.stops().iter().zip(&f.stop_scale).enumerate() {
+        if scale > 0.0 {
+            let c = n + k;
+            p.moment_arm[(stop.joint.index(), c)] = stop.direction();
+            p.force_scale[c] = scale;
+            p.upper[c] = scale;
+        }
+    }
+    p
 }
 
 /// How near [rad] joint `j` must be to a stop to rest on it: STOP_BAND, or, with `settle`, how
