@@ -351,7 +351,7 @@ fn savitzky_golay_derivatives(q: &[Vec<f64>], dt: f64) -> (Vec<Vec<f64>>, Vec<Ve
     (qd, qdd)
 }
 
-/// One frame of a movement as a [`FrameSource`] gives it.
+/// One frame of a movement as a [`crate::input::motions::FrameSource`] gives it.
 #[derive(Debug, Clone, Copy)]
 pub struct FrameRef<'a> {
     /// [s]

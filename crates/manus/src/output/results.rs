@@ -1,7 +1,8 @@
 //! A simulated trial as files: OpenSim `.sto` tables, `summary.json`, `reserves_explained.csv`,
 //! SVG plots and optionally the moment arms in long format. They are made by a
-//! [`ResultSink`] (`crate::output::sink`) as frames come, and a folder of them is replaced whole or not
-//! at all. This module holds what they are made of: names, the summary, the diagnosis table.
+//! [`crate::output::sink::ResultSink`] as frames come, and a folder of them is replaced whole
+//! or not at all. This module holds what they are made of: names, the summary, the diagnosis
+//! table.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -107,7 +108,7 @@ pub(crate) fn reserves_explained_csv(
     csv
 }
 
-/// How many diagnosed frames have each cause, by [`ReachCause::name`].
+/// How many diagnosed frames have each cause, by [`manus_optim::ReachCause::name`].
 pub fn cause_counts(diagnoses: &[ReserveDiagnosis]) -> BTreeMap<&'static str, usize> {
     let mut counts = BTreeMap::new();
     for d in diagnoses {

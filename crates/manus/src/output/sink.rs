@@ -3,7 +3,7 @@
 //! - streams every `.sto` table (and `moment_arms.csv`) row by row;
 //! - keeps the summary as running statistics ([`RunStats`]): status counts, reserve runs,
 //!   largest reserve and passive moment per DoF, activation statuses, worst residual; the
-//!   latency medians and p99 from a uniform sample of at most [`TIMING_SAMPLE`] frames
+//!   latency medians and p99 from a uniform sample of at most [`crate::output::stats::TIMING_SAMPLE`] frames
 //!   (exact for shorter runs);
 //! - keeps the frames that needed reserves for the diagnosis evenly spaced: every s-th of them,
 //!   s the smallest power of two that keeps at most [`MAX_DIAGNOSED_FRAMES`] (all of them when

@@ -291,8 +291,8 @@ pub struct Frame {
 
 impl Frame {
     /// Whether the muscles fell short of the torques: the static solve used reserve torques, or
-    /// (without reserves) found no forces that make them. The frames [`crate::sim::diagnosis::diagnose_reserves`]
-    /// explains.
+    /// (without reserves) found no forces that make them. The frames
+    /// [`crate::sim::diagnosis::diagnose_reserves`] explains.
     pub fn fell_short(&self) -> bool {
         matches!(
             self.status,
@@ -319,9 +319,6 @@ impl Frame {
 
     pub(crate) fn new(n_dof: usize, n_muscles: usize, n_stops: usize) -> Frame {
         Frame {
-            force_lower: vec![0.0; n_muscles],
-            force_upper: vec![0.0; n_muscles],
-            stop_scale: vec![0.0; n_stops],
             time: 0.0,
             q: vec![0.0; n_dof],
             torque: vec![0.0; n_dof],
@@ -336,6 +333,9 @@ impl Frame {
             strain: vec![0.0; n_muscles],
             activation_status: vec![InverseStatus::InvalidInput; n_muscles],
             reserve: vec![0.0; n_dof],
+            force_lower: vec![0.0; n_muscles],
+            force_upper: vec![0.0; n_muscles],
+            stop_scale: vec![0.0; n_stops],
             status: Status::Solved,
             iterations: 0,
             torque_residual: 0.0,
