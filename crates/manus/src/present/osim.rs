@@ -222,8 +222,116 @@ fn elastic_expression(p: &crate::anatomy::Passive, q: &str) -> Option<String> {
 
 /// Writes `model` as an OpenSim 4 model (see the module docs for the mapping).
 pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
-    let m = model;
     let mut notes = Vec::new();
+    let mut x = header(model);
+    let cx = Context::new(model, &mut notes);
+    let (band_cylinders, ligaments) = bands(&cx, &mut notes);
+    bodies(&mut x, &cx, &band_cylinders);
+    joints(&mut x, &cx)?;
+    couplers(&mut x, &cx);
+    let (names, used_sites) = muscles(&mut x, &cx, &mut notes);
+    passive_forces(&mut x, &cx, &ligaments);
+    markers(&mut x, &cx, &used_sites, &mut notes);
+    let _ = writeln!(x, "</Model>\n</OpenSimDocument>");
+    left_out(model, &mut notes);
+    notes.sort();
+    notes.dedup();
+    Ok(OsimExport {
+        xml: x,
+        names,
+        notes,
+    })
+}
+
+/// What the export's parts share: the model, whether its root is OpenSim's ground, and the
+/// quadrants each surface is written for.
+struct Context<'m> {
+    m: &'m Model,
+    /// A massless root named `ground` at the identity pose (what the import makes of OpenSim's
+    /// ground) is written as OpenSim's ground itself, not as a body welded to it.
+    root_is_ground: bool,
+    /// Per surface, the quadrants the paths over it need, the first its plain name's.
+    objects: Vec<Vec<String>>,
+}
+
+impl<'m> Context<'m> {
+    /// The context of `m`; what cannot be written as it is goes into `notes`.
+    fn new(m: &'m Model, notes: &mut Vec<String>) -> Context<'m> {
+        let root_is_ground = m.body_name()[0] == "ground"
+            && m.body_mass()[0] == 0.0
+            && m.body_pos()[0] == Vector3::zeros()
+            && m.body_quat()[0] == UnitQuaternion::identity();
+        let mut cx = Context {
+            m,
+            root_is_ground,
+            objects: vec![Vec::new(); m.n_surfaces()],
+        };
+        // The quadrant each path element over a surface needs (from its side site). OpenSim
+        // keeps one quadrant per wrap object, MuJoCo one side per path element: a surface that
+        // paths need on different sides is written once per side (`<surface>`,
+        // `<surface>_<side>`).
+        for k in m.branch_ids() {
+            for w in m.branch_wraps(k) {
+                let q = quadrant_name(w.quadrant);
+                let list = &mut cx.objects[w.surface.index()];
+                if !list.contains(&q) {
+                    list.push(q);
+                }
+            }
+            for node in m.branch_path(k) {
+                if let PathNode::Wrap { surface, .. } = node {
+                    let q = cx.node_quadrant(node, notes);
+                    let list = &mut cx.objects[surface.index()];
+                    if !list.contains(&q) {
+                        list.push(q);
+                    }
+                }
+            }
+        }
+        cx
+    }
+
+    /// The OpenSim frame of body `b`.
+    fn frame(&self, b: usize) -> String {
+        if b == 0 && self.root_is_ground {
+            "/ground".into()
+        } else {
+            format!("/bodyset/{}", nm(&self.m.body_name()[b]))
+        }
+    }
+
+    /// The quadrant a path element over a surface needs (`all` for the others).
+    fn node_quadrant(&self, node: &PathNode, notes: &mut Vec<String>) -> String {
+        let m = self.m;
+        match node {
+            PathNode::Wrap {
+                surface,
+                side: Some(side),
+            } => side_quadrant(m, surface.index(), side.index()).unwrap_or_else(|| {
+                notes.push(format!(
+                    "{}: side site `{}` is inside the surface (MuJoCo's inside wrap), which OpenSim does not have: quadrant all, so OpenSim may wrap it another way",
+                    m.surface_name()[surface.index()],
+                    m.site_name()[side.index()]
+                ));
+                "all".into()
+            }),
+            _ => "all".into(),
+        }
+    }
+
+    /// The wrap object of surface `w` in quadrant `q`.
+    fn object_name(&self, w: usize, q: &str) -> String {
+        let base = &self.m.surface_name()[w];
+        if self.objects[w].first().is_none_or(|first| first == q) {
+            base.clone()
+        } else {
+            format!("{base}_{}", q.replace('+', "p").replace('-', "m"))
+        }
+    }
+}
+
+/// The document's head: the model's name, credits, units and gravity.
+fn header(m: &Model) -> String {
     let mut x = String::with_capacity(1 << 20);
     let _ = writeln!(x, "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>");
     let _ = writeln!(x, "<OpenSimDocument Version=\"40600\">");
@@ -241,72 +349,17 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
     );
     let g = crate::kinematics::DEFAULT_GRAVITY;
     let _ = writeln!(x, "<gravity>{} {} {}</gravity>", g[0], g[1], g[2]);
-    // A massless root named `ground` at the identity pose (what the import makes of OpenSim's
-    // ground) is written as OpenSim's ground itself, not as a body welded to it.
-    let root_is_ground = m.body_name()[0] == "ground"
-        && m.body_mass()[0] == 0.0
-        && m.body_pos()[0] == Vector3::zeros()
-        && m.body_quat()[0] == UnitQuaternion::identity();
-    let frame = |b: usize| -> String {
-        if b == 0 && root_is_ground {
-            "/ground".into()
-        } else {
-            format!("/bodyset/{}", nm(&m.body_name()[b]))
-        }
-    };
+    x
+}
 
-    // The quadrant each path element over a surface needs (from its side site). OpenSim keeps
-    // one quadrant per wrap object, MuJoCo one side per path element: a surface that paths
-    // need on different sides is written once per side (`<surface>`, `<surface>_<side>`).
-    let node_quadrant = |node: &PathNode, notes: &mut Vec<String>| -> String {
-        match node {
-            PathNode::Wrap {
-                surface,
-                side: Some(side),
-            } => side_quadrant(m, surface.index(), side.index()).unwrap_or_else(|| {
-                notes.push(format!(
-                    "{}: side site `{}` is inside the surface (MuJoCo's inside wrap), which OpenSim does not have: quadrant all, so OpenSim may wrap it another way",
-                    m.surface_name()[surface.index()],
-                    m.site_name()[side.index()]
-                ));
-                "all".into()
-            }),
-            _ => "all".into(),
-        }
-    };
-    let mut objects: Vec<Vec<String>> = vec![Vec::new(); m.n_surfaces()];
-    for k in m.branch_ids() {
-        for w in m.branch_wraps(k) {
-            let q = quadrant_name(w.quadrant);
-            let list = &mut objects[w.surface.index()];
-            if !list.contains(&q) {
-                list.push(q);
-            }
-        }
-        for node in m.branch_path(k) {
-            if let PathNode::Wrap { surface, .. } = node {
-                let q = node_quadrant(node, &mut notes);
-                let list = &mut objects[surface.index()];
-                if !list.contains(&q) {
-                    list.push(q);
-                }
-            }
-        }
-    }
-    let object_name = |w: usize, q: &str| -> String {
-        let base = &m.surface_name()[w];
-        if objects[w].first().is_none_or(|first| first == q) {
-            base.clone()
-        } else {
-            format!("{base}_{}", q.replace('+', "p").replace('-', "m"))
-        }
-    };
-
-    // Passive bands as ligaments: their cylinders go into the bodies' wrap sets.
+/// Passive bands as ligaments: their cylinders (per body, for the bodies' wrap sets) and the
+/// ligaments' XML.
+fn bands(cx: &Context<'_>, notes: &mut Vec<String>) -> (Vec<Vec<String>>, Vec<String>) {
+    let m = cx.m;
     let mut band_cylinders: Vec<Vec<String>> = vec![Vec::new(); m.n_bodies()];
     let mut ligaments = Vec::new();
     for b in m.passive_bands() {
-        match band::ligaments(m, b, &frame) {
+        match band::ligaments(m, b, &|b| cx.frame(b)) {
             Ok(list) => {
                 if b.passive.damping != 0.0 {
                     notes.push(format!(
@@ -328,8 +381,12 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             )),
         }
     }
+    (band_cylinders, ligaments)
+}
 
-    // Bodies, with their wrap surfaces.
+/// Ground and the bodies, with their wrap surfaces.
+fn bodies(x: &mut String, cx: &Context<'_>, band_cylinders: &[Vec<String>]) {
+    let m = cx.m;
     let wrap_set = |b: usize| -> String {
         let surfaces: Vec<usize> = (0..m.n_surfaces())
             .filter(|&s| m.surface_body()[s].index() == b)
@@ -358,16 +415,16 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                 ),
             };
             // A surface no path uses is written once, quadrant all.
-            let quadrants = if objects[s].is_empty() {
+            let quadrants = if cx.objects[s].is_empty() {
                 vec!["all".to_string()]
             } else {
-                objects[s].clone()
+                cx.objects[s].clone()
             };
             for q in &quadrants {
                 let _ = writeln!(
                     w,
                     "<{kind} name=\"{}\"><xyz_body_rotation>{}</xyz_body_rotation><translation>{}</translation><quadrant>{q}</quadrant>{size}</{kind}>",
-                    nm(&object_name(s, q)),
+                    nm(&cx.object_name(s, q)),
                     v3(&euler_of(&m.surface_quat()[s])),
                     v3(&m.surface_pos()[s])
                 );
@@ -379,13 +436,13 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
         let _ = writeln!(w, "</objects></WrapObjectSet>");
         w
     };
-    if root_is_ground {
+    if cx.root_is_ground {
         let _ = writeln!(x, "<Ground name=\"ground\">{}</Ground>", wrap_set(0));
     } else {
         let _ = writeln!(x, "<Ground name=\"ground\" />");
     }
     let _ = writeln!(x, "<BodySet name=\"bodyset\"><objects>");
-    for b in (0..m.n_bodies()).filter(|&b| !(b == 0 && root_is_ground)) {
+    for b in (0..m.n_bodies()).filter(|&b| !(b == 0 && cx.root_is_ground)) {
         let name = nm(&m.body_name()[b]);
         let i = m.body_inertia()[b];
         let _ = writeln!(x, "<Body name=\"{name}\">");
@@ -405,20 +462,23 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
         let _ = writeln!(x, "</Body>");
     }
     let _ = writeln!(x, "</objects></BodySet>");
+}
 
-    // Joints: the root welded to ground, DoF-less bodies welded, the rest CustomJoints.
+/// The joints: the root welded to ground, DoF-less bodies welded, the rest CustomJoints.
+fn joints(x: &mut String, cx: &Context<'_>) -> Result<(), OsimError> {
+    let m = cx.m;
     let _ = writeln!(x, "<JointSet name=\"jointset\"><objects>");
     let neutral = m.neutral_posture();
     for body in m.body_ids() {
         let b = body.index();
-        if b == 0 && root_is_ground {
+        if b == 0 && cx.root_is_ground {
             continue;
         }
         let name = nm(&m.body_name()[b]);
         let parent = m.body_parent()[b];
         let parent_path = match parent {
             None => "/ground".to_string(),
-            Some(p) => frame(p.index()),
+            Some(p) => cx.frame(p.index()),
         };
         // The body's hinges: its DoF joints, or its coupled joints (each a coordinate that a
         // CoordinateCouplerConstraint ties to its driver).
@@ -564,8 +624,12 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
         let _ = writeln!(x, "</{kind}>");
     }
     let _ = writeln!(x, "</objects></JointSet>");
+    Ok(())
+}
 
-    // Coupled joints: each coordinate tied to its driver's by a function.
+/// Coupled joints: each coordinate tied to its driver's by a function.
+fn couplers(x: &mut String, cx: &Context<'_>) {
+    let m = cx.m;
     if m.n_coupled() > 0 {
         let _ = writeln!(x, "<ConstraintSet name=\"constraintset\"><objects>");
         for c in m.coupled_ids() {
@@ -581,8 +645,15 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
         }
         let _ = writeln!(x, "</objects></ConstraintSet>");
     }
+}
 
-    // Muscles: one per branch.
+/// One exported muscle: its OpenSim name, the manus muscle and slip it is, and its share.
+type NameRow = (String, String, String, f64);
+
+/// The muscles, one per branch, opening the force set: the names' map and which sites a path
+/// uses.
+fn muscles(x: &mut String, cx: &Context<'_>, notes: &mut Vec<String>) -> (Vec<NameRow>, Vec<bool>) {
+    let m = cx.m;
     let mut names = Vec::new();
     let mut used_sites = vec![false; m.n_sites()];
     let _ = writeln!(x, "<ForceSet name=\"forceset\"><objects>");
@@ -617,7 +688,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                                 x,
                                 "<PathPoint name=\"{}-P{point}\"><socket_parent_frame>{}</socket_parent_frame><location>{}</location></PathPoint>",
                                 nm(&name),
-                                frame(m.site_body()[s].index()),
+                                cx.frame(m.site_body()[s].index()),
                                 v3(&m.site_pos()[s])
                             );
                         }
@@ -642,7 +713,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                                 x,
                                 "<MovingPathPoint name=\"{}-P{point}\"><socket_parent_frame>{}</socket_parent_frame>{axes}</MovingPathPoint>",
                                 nm(&name),
-                                frame(m.site_body()[s].index())
+                                cx.frame(m.site_body()[s].index())
                             );
                         }
                     }
@@ -669,7 +740,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                         x,
                         "<ConditionalPathPoint name=\"{}-P{point}\"><socket_parent_frame>{}</socket_parent_frame><location>{}</location><socket_coordinate>/jointset/{}_joint/{}</socket_coordinate><range>{lo} {hi}</range></ConditionalPathPoint>",
                         nm(&name),
-                        frame(m.site_body()[s].index()),
+                        cx.frame(m.site_body()[s].index()),
                         v3(&m.site_pos()[s]),
                         nm(&m.body_name()[m.joint_body()[j].index()]),
                         nm(&m.joint_name()[j])
@@ -677,13 +748,13 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
                 }
                 PathNode::Wrap { surface, .. } => {
                     let w = surface.index();
-                    let q = node_quadrant(node, &mut Vec::new());
+                    let q = cx.node_quadrant(node, &mut Vec::new());
                     // The segment from the point before (index `point`) to the next (point + 1).
                     let _ = writeln!(
                         wraps,
                         "<PathWrap name=\"wrap{}\"><wrap_object>{}</wrap_object><method>hybrid</method><range>{point} {}</range></PathWrap>",
                         i,
-                        nm(&object_name(w, &q)),
+                        nm(&cx.object_name(w, &q)),
                         point + 1
                     );
                 }
@@ -701,7 +772,7 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             let _ = writeln!(
                 wraps,
                 "<PathWrap name=\"pathwrap{i}\"><wrap_object>{}</wrap_object><method>{}</method><range>{range}</range></PathWrap>",
-                nm(&object_name(w.surface.index(), &quadrant_name(w.quadrant))),
+                nm(&cx.object_name(w.surface.index(), &quadrant_name(w.quadrant))),
                 w.method.osim_name()
             );
         }
@@ -717,7 +788,12 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             m.muscle_pennation()[mi]
         );
     }
-    // Passive joint moments.
+    (names, used_sites)
+}
+
+/// The passive joint moments and the bands' ligaments, closing the force set.
+fn passive_forces(x: &mut String, cx: &Context<'_>, ligaments: &[String]) {
+    let m = cx.m;
     for j in 0..m.n_dof() {
         if let Some(p) = &m.joint_passive()[j] {
             let _ = writeln!(
@@ -729,12 +805,15 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             );
         }
     }
-    for l in &ligaments {
+    for l in ligaments {
         let _ = writeln!(x, "{l}");
     }
     let _ = writeln!(x, "</objects></ForceSet>");
+}
 
-    // Sites no path uses, as markers.
+/// The sites no path uses, as markers.
+fn markers(x: &mut String, cx: &Context<'_>, used_sites: &[bool], notes: &mut Vec<String>) {
+    let m = cx.m;
     let _ = writeln!(x, "<MarkerSet name=\"markerset\"><objects>");
     for s in (0..m.n_sites()).filter(|&s| !used_sites[s]) {
         if m.site_motion()[s].is_some() {
@@ -747,12 +826,15 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             x,
             "<Marker name=\"{}\"><socket_parent_frame>{}</socket_parent_frame><location>{}</location><fixed>true</fixed></Marker>",
             nm(&m.site_name()[s]),
-            frame(m.site_body()[s].index()),
+            cx.frame(m.site_body()[s].index()),
             v3(&m.site_pos()[s])
         );
     }
     let _ = writeln!(x, "</objects></MarkerSet>");
-    let _ = writeln!(x, "</Model>\n</OpenSimDocument>");
+}
+
+/// What the export leaves out, as notes: joint armature, joint stops, settling joints.
+fn left_out(m: &Model, notes: &mut Vec<String>) {
     let with_armature: Vec<&str> = (0..m.n_dof())
         .filter(|&j| m.joint_armature()[j] != 0.0)
         .map(|j| m.joint_name()[j].as_str())
@@ -792,13 +874,6 @@ pub fn export(model: &Model) -> Result<OsimExport, OsimError> {
             settling.join(", ")
         ));
     }
-    notes.sort();
-    notes.dedup();
-    Ok(OsimExport {
-        xml: x,
-        names,
-        notes,
-    })
 }
 
 /// A quadrant as the exporter names it (`all`, `+x`, `-x`, ...; OpenSim reads `+x` as `x`).
