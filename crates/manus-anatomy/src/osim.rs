@@ -358,137 +358,21 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
         quat: [1.0, 0.0, 0.0, 0.0],
         inertial: None,
     }];
-    let mut surfaces: Vec<SurfaceSpec> = Vec::new();
     let mut sites: Vec<SiteSpec> = Vec::new();
-    // Active wrap object -> its quadrant, for PathWraps.
-    let mut wrap_objects: HashMap<String, Quadrant> = HashMap::new();
-    let mut inertials: HashMap<String, Option<Inertial>> = HashMap::new();
-    let mut known_bodies: HashSet<String> = HashSet::from([ground.clone()]);
 
     // Bodies (placed by their joints below); the elements that hold wrap objects.
-    let mut holders = Vec::new();
-    if let Some(set) = child(model, "BodySet") {
-        for b in objects(set).filter(|b| b.has_tag_name("Body")) {
-            let bname = b
-                .attribute("name")
-                .ok_or_else(|| r.err(b, "a Body needs a name"))?
-                .to_string();
-            let mass = r.number(b, "mass")?.unwrap_or(0.0);
-            if mass < 0.0 {
-                return Err(r.err(b, format!("mass {mass} is negative")));
-            }
-            let com = r.numbers::<3>(b, "mass_center")?.unwrap_or([0.0; 3]);
-            let i = r.numbers::<6>(b, "inertia")?.unwrap_or([0.0; 6]);
-            let inertial = (mass > 0.0).then(|| Inertial::Full {
-                mass,
-                com,
-                inertia: [[i[0], i[3], i[4]], [i[3], i[1], i[5]], [i[4], i[5], i[2]]],
-            });
-            inertials.insert(bname.clone(), inertial);
-            known_bodies.insert(bname.clone());
-            holders.push((b, bname.clone()));
-        }
-    }
+    let BodySet {
+        mut holders,
+        inertials,
+        known: known_bodies,
+    } = read_bodies(&r, model, &ground)?;
     // Wrap objects, on the bodies and on ground.
     if let Some(g) = child(model, "Ground") {
         holders.push((g, ground.clone()));
     }
-    for (b, bname) in &holders {
-        if let Some(ws) = child(*b, "WrapObjectSet") {
-            for w in objects(ws) {
-                let wname = w.attribute("name").unwrap_or("").to_string();
-                let rot = from_euler(r.numbers::<3>(w, "xyz_body_rotation")?.unwrap_or([0.0; 3]));
-                let pos = r.numbers::<3>(w, "translation")?.unwrap_or([0.0; 3]);
-                let radius = || -> Result<f64, OsimImportError> {
-                    r.number(w, "radius")?
-                        .ok_or_else(|| r.err(w, "needs <radius>"))
-                };
-                let shape = match w.tag_name().name() {
-                    "WrapSphere" => Shape::Sphere { radius: radius()? },
-                    // OpenSim's default length is 1 (WrapCylinder::constructProperties).
-                    "WrapCylinder" => Shape::Cylinder {
-                        radius: radius()?,
-                        half_length: 0.5 * r.number(w, "length")?.unwrap_or(1.0),
-                    },
-                    "WrapEllipsoid" => Shape::Ellipsoid {
-                        radii: r
-                            .numbers::<3>(w, "dimensions")?
-                            .ok_or_else(|| r.err(w, "needs <dimensions>"))?,
-                    },
-                    other => {
-                        warnings.push(format!(
-                            "{other} `{wname}` on body `{bname}` is left out: manus wraps over spheres, cylinders and ellipsoids; the paths over it go straight"
-                        ));
-                        continue;
-                    }
-                };
-                let q = text(w, "quadrant").unwrap_or("all");
-                let quadrant = Quadrant::from_osim(q).ok_or_else(|| {
-                    r.err(
-                        w,
-                        format!("quadrant `{q}` is not all, x, -x, y, -y, z or -z"),
-                    )
-                })?;
-                let active = text(w, "active").is_none_or(|a| a.trim() != "false");
-                if !active {
-                    warnings.push(format!("wrap object `{wname}` on body `{bname}` is not active: the paths over it go straight (OpenSim still counts it among a path's wraps, which changes how it iterates over the others)"));
-                } else {
-                    wrap_objects.insert(wname.clone(), quadrant);
-                }
-                surfaces.push(SurfaceSpec {
-                    name: wname,
-                    body: bname.clone(),
-                    pos,
-                    quat: quat_array(&rot),
-                    shape,
-                });
-            }
-        }
-    }
+    let (mut surfaces, mut wrap_objects) = read_wrap_objects(&r, &holders, &mut warnings)?;
     // Coordinate couplers: dependent coordinate -> (independent coordinate, function).
-    let mut coupled_by: HashMap<String, (String, CouplingFunction)> = HashMap::new();
-    if let Some(cs) = child(model, "ConstraintSet") {
-        for c in objects(cs) {
-            if !c.has_tag_name("CoordinateCouplerConstraint") {
-                return Err(r.err(
-                    c,
-                    format!(
-                        "{} is not supported (CoordinateCouplerConstraint is)",
-                        c.tag_name().name()
-                    ),
-                ));
-            }
-            let cname = c.attribute("name").unwrap_or("");
-            let enforced = text(c, "isEnforced").is_none_or(|v| v != "false");
-            if !enforced {
-                warnings.push(format!(
-                    "coordinate coupler `{cname}` is not enforced in the file: left out, its coordinate is a free DoF"
-                ));
-                continue;
-            }
-            let independent: Vec<&str> = text(c, "independent_coordinate_names")
-                .unwrap_or("")
-                .split_whitespace()
-                .collect();
-            let [independent] = independent.as_slice() else {
-                return Err(r.err(
-                    c,
-                    format!(
-                        "couples {} independent coordinates; manus couples a hinge to one DoF",
-                        independent.len()
-                    ),
-                ));
-            };
-            let dependent = text(c, "dependent_coordinate_name")
-                .ok_or_else(|| r.err(c, "needs <dependent_coordinate_name>"))?;
-            let scale = r.number(c, "scale_factor")?.unwrap_or(1.0);
-            let f = child(c, "coupled_coordinates_function")
-                .and_then(|f| f.children().find(|x| x.is_element()))
-                .ok_or_else(|| r.err(c, "needs <coupled_coordinates_function>"))?;
-            let function = function_of(&r, f, scale)?;
-            coupled_by.insert(dependent.to_string(), (independent.to_string(), function));
-        }
-    }
+    let coupled_by = read_couplers(&r, model, &mut warnings)?;
 
     // Joints: each places its child body in its parent and gives it its hinges.
     let mut joints: Vec<JointSpec> = Vec::new();
@@ -739,31 +623,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
         }
     }
     // Parents before children (manus's body order).
-    let mut ordered: Vec<BodySpec> = Vec::new();
-    let mut done: HashSet<String> = HashSet::from([ground.clone()]);
-    while ordered.len() < body_specs.len() {
-        let before = ordered.len();
-        for b in &body_specs {
-            if !done.contains(&b.name) && b.parent.as_ref().is_some_and(|p| done.contains(p)) {
-                done.insert(b.name.clone());
-                ordered.push(b.clone());
-            }
-        }
-        if ordered.len() == before {
-            let lost: Vec<&str> = body_specs
-                .iter()
-                .filter(|b| !done.contains(&b.name))
-                .map(|b| b.name.as_str())
-                .collect();
-            return Err(r.err(
-                model,
-                format!(
-                    "bodies {} are not connected to ground by joints",
-                    lost.join(", ")
-                ),
-            ));
-        }
-    }
+    let ordered = parents_first(&r, model, &ground, &body_specs)?;
     let mut unplaced: Vec<&String> = known_bodies
         .iter()
         .filter(|b| !placed.contains(*b))
@@ -780,20 +640,7 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
     bodies.extend(ordered);
 
     // Markers.
-    if let Some(set) = child(model, "MarkerSet") {
-        for m in objects(set).filter(|m| m.has_tag_name("Marker")) {
-            let body = body_of(text(m, "socket_parent_frame").unwrap_or(""));
-            if !placed.contains(&body) {
-                return Err(r.err(m, format!("is on `{body}`, which is not a placed body")));
-            }
-            sites.push(SiteSpec {
-                name: m.attribute("name").unwrap_or("").to_string(),
-                body,
-                pos: r.numbers::<3>(m, "location")?.unwrap_or([0.0; 3]),
-                moves: None,
-            });
-        }
-    }
+    sites.extend(read_markers(&r, model, &placed)?);
 
     // Muscles (anything with a GeometryPath and a max_isometric_force).
     let mut muscles = Vec::new();
@@ -1005,6 +852,232 @@ pub fn import_str(source: &str, path: &Path) -> Result<OsimImport, OsimImportErr
         },
         warnings,
     })
+}
+
+/// The bodies of the file's `BodySet` (placed by their joints later), as [`read_bodies`] finds
+/// them.
+struct BodySet<'a> {
+    /// Each body element with its name: the elements that may hold wrap objects.
+    holders: Vec<(Node<'a>, String)>,
+    /// Each body's mass properties (none for a massless one).
+    inertials: HashMap<String, Option<Inertial>>,
+    /// Every known body's name, ground's too.
+    known: HashSet<String>,
+}
+
+/// The bodies of `model`'s `BodySet` and their mass properties.
+fn read_bodies<'a>(
+    r: &Reader<'_>,
+    model: Node<'a>,
+    ground: &str,
+) -> Result<BodySet<'a>, OsimImportError> {
+    let mut holders = Vec::new();
+    let mut inertials: HashMap<String, Option<Inertial>> = HashMap::new();
+    let mut known_bodies: HashSet<String> = HashSet::from([ground.to_string()]);
+    if let Some(set) = child(model, "BodySet") {
+        for b in objects(set).filter(|b| b.has_tag_name("Body")) {
+            let bname = b
+                .attribute("name")
+                .ok_or_else(|| r.err(b, "a Body needs a name"))?
+                .to_string();
+            let mass = r.number(b, "mass")?.unwrap_or(0.0);
+            if mass < 0.0 {
+                return Err(r.err(b, format!("mass {mass} is negative")));
+            }
+            let com = r.numbers::<3>(b, "mass_center")?.unwrap_or([0.0; 3]);
+            let i = r.numbers::<6>(b, "inertia")?.unwrap_or([0.0; 6]);
+            let inertial = (mass > 0.0).then(|| Inertial::Full {
+                mass,
+                com,
+                inertia: [[i[0], i[3], i[4]], [i[3], i[1], i[5]], [i[4], i[5], i[2]]],
+            });
+            inertials.insert(bname.clone(), inertial);
+            known_bodies.insert(bname.clone());
+            holders.push((b, bname.clone()));
+        }
+    }
+    Ok(BodySet {
+        holders,
+        inertials,
+        known: known_bodies,
+    })
+}
+
+/// The wrap objects of `holders` (the bodies and ground) as surfaces, and each active one's
+/// quadrant, for the paths' PathWraps; what manus cannot wrap over is left out with a warning.
+fn read_wrap_objects(
+    r: &Reader<'_>,
+    holders: &[(Node<'_>, String)],
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<SurfaceSpec>, HashMap<String, Quadrant>), OsimImportError> {
+    let mut surfaces: Vec<SurfaceSpec> = Vec::new();
+    // Active wrap object -> its quadrant, for PathWraps.
+    let mut wrap_objects: HashMap<String, Quadrant> = HashMap::new();
+    for (b, bname) in holders {
+        if let Some(ws) = child(*b, "WrapObjectSet") {
+            for w in objects(ws) {
+                let wname = w.attribute("name").unwrap_or("").to_string();
+                let rot = from_euler(r.numbers::<3>(w, "xyz_body_rotation")?.unwrap_or([0.0; 3]));
+                let pos = r.numbers::<3>(w, "translation")?.unwrap_or([0.0; 3]);
+                let radius = || -> Result<f64, OsimImportError> {
+                    r.number(w, "radius")?
+                        .ok_or_else(|| r.err(w, "needs <radius>"))
+                };
+                let shape = match w.tag_name().name() {
+                    "WrapSphere" => Shape::Sphere { radius: radius()? },
+                    // OpenSim's default length is 1 (WrapCylinder::constructProperties).
+                    "WrapCylinder" => Shape::Cylinder {
+                        radius: radius()?,
+                        half_length: 0.5 * r.number(w, "length")?.unwrap_or(1.0),
+                    },
+                    "WrapEllipsoid" => Shape::Ellipsoid {
+                        radii: r
+                            .numbers::<3>(w, "dimensions")?
+                            .ok_or_else(|| r.err(w, "needs <dimensions>"))?,
+                    },
+                    other => {
+                        warnings.push(format!(
+                            "{other} `{wname}` on body `{bname}` is left out: manus wraps over spheres, cylinders and ellipsoids; the paths over it go straight"
+                        ));
+                        continue;
+                    }
+                };
+                let q = text(w, "quadrant").unwrap_or("all");
+                let quadrant = Quadrant::from_osim(q).ok_or_else(|| {
+                    r.err(
+                        w,
+                        format!("quadrant `{q}` is not all, x, -x, y, -y, z or -z"),
+                    )
+                })?;
+                let active = text(w, "active").is_none_or(|a| a.trim() != "false");
+                if !active {
+                    warnings.push(format!("wrap object `{wname}` on body `{bname}` is not active: the paths over it go straight (OpenSim still counts it among a path's wraps, which changes how it iterates over the others)"));
+                } else {
+                    wrap_objects.insert(wname.clone(), quadrant);
+                }
+                surfaces.push(SurfaceSpec {
+                    name: wname,
+                    body: bname.clone(),
+                    pos,
+                    quat: quat_array(&rot),
+                    shape,
+                });
+            }
+        }
+    }
+    Ok((surfaces, wrap_objects))
+}
+
+/// The enforced coordinate couplers: dependent coordinate -> (independent coordinate, function).
+fn read_couplers(
+    r: &Reader<'_>,
+    model: Node<'_>,
+    warnings: &mut Vec<String>,
+) -> Result<HashMap<String, (String, CouplingFunction)>, OsimImportError> {
+    let mut coupled_by: HashMap<String, (String, CouplingFunction)> = HashMap::new();
+    if let Some(cs) = child(model, "ConstraintSet") {
+        for c in objects(cs) {
+            if !c.has_tag_name("CoordinateCouplerConstraint") {
+                return Err(r.err(
+                    c,
+                    format!(
+                        "{} is not supported (CoordinateCouplerConstraint is)",
+                        c.tag_name().name()
+                    ),
+                ));
+            }
+            let cname = c.attribute("name").unwrap_or("");
+            let enforced = text(c, "isEnforced").is_none_or(|v| v != "false");
+            if !enforced {
+                warnings.push(format!(
+                    "coordinate coupler `{cname}` is not enforced in the file: left out, its coordinate is a free DoF"
+                ));
+                continue;
+            }
+            let independent: Vec<&str> = text(c, "independent_coordinate_names")
+                .unwrap_or("")
+                .split_whitespace()
+                .collect();
+            let [independent] = independent.as_slice() else {
+                return Err(r.err(
+                    c,
+                    format!(
+                        "couples {} independent coordinates; manus couples a hinge to one DoF",
+                        independent.len()
+                    ),
+                ));
+            };
+            let dependent = text(c, "dependent_coordinate_name")
+                .ok_or_else(|| r.err(c, "needs <dependent_coordinate_name>"))?;
+            let scale = r.number(c, "scale_factor")?.unwrap_or(1.0);
+            let f = child(c, "coupled_coordinates_function")
+                .and_then(|f| f.children().find(|x| x.is_element()))
+                .ok_or_else(|| r.err(c, "needs <coupled_coordinates_function>"))?;
+            let function = function_of(r, f, scale)?;
+            coupled_by.insert(dependent.to_string(), (independent.to_string(), function));
+        }
+    }
+    Ok(coupled_by)
+}
+
+/// The placed bodies, parents before children (manus's body order); bodies no chain of joints
+/// connects to ground are an error naming them.
+fn parents_first(
+    r: &Reader<'_>,
+    model: Node<'_>,
+    ground: &str,
+    body_specs: &[BodySpec],
+) -> Result<Vec<BodySpec>, OsimImportError> {
+    let mut ordered: Vec<BodySpec> = Vec::new();
+    let mut done: HashSet<String> = HashSet::from([ground.to_string()]);
+    while ordered.len() < body_specs.len() {
+        let before = ordered.len();
+        for b in body_specs {
+            if !done.contains(&b.name) && b.parent.as_ref().is_some_and(|p| done.contains(p)) {
+                done.insert(b.name.clone());
+                ordered.push(b.clone());
+            }
+        }
+        if ordered.len() == before {
+            let lost: Vec<&str> = body_specs
+                .iter()
+                .filter(|b| !done.contains(&b.name))
+                .map(|b| b.name.as_str())
+                .collect();
+            return Err(r.err(
+                model,
+                format!(
+                    "bodies {} are not connected to ground by joints",
+                    lost.join(", ")
+                ),
+            ));
+        }
+    }
+    Ok(ordered)
+}
+
+/// The file's markers, as sites on the placed bodies.
+fn read_markers(
+    r: &Reader<'_>,
+    model: Node<'_>,
+    placed: &HashSet<String>,
+) -> Result<Vec<SiteSpec>, OsimImportError> {
+    let mut sites = Vec::new();
+    if let Some(set) = child(model, "MarkerSet") {
+        for m in objects(set).filter(|m| m.has_tag_name("Marker")) {
+            let body = body_of(text(m, "socket_parent_frame").unwrap_or(""));
+            if !placed.contains(&body) {
+                return Err(r.err(m, format!("is on `{body}`, which is not a placed body")));
+            }
+            sites.push(SiteSpec {
+                name: m.attribute("name").unwrap_or("").to_string(),
+                body,
+                pos: r.numbers::<3>(m, "location")?.unwrap_or([0.0; 3]),
+                moves: None,
+            });
+        }
+    }
+    Ok(sites)
 }
 
 /// A `Ligament` as a passive band, where it is one. manus's export writes a band (a moment of
