@@ -68,12 +68,26 @@ pub enum Error {
     Batch(#[from] crate::study::batch::BatchError),
     #[error(transparent)]
     Osim(#[from] crate::present::osim::OsimError),
+    /// Standard output cannot be written (a reader that went away is
+    /// [`Error::is_closed_pipe`]).
+    #[error("cannot write to standard output: {0}")]
+    Stdout(std::io::Error),
 }
 
 impl Error {
     /// A value (an option, an argument) that cannot be used, and why.
     pub fn invalid_value(name: impl Into<String>, reason: impl Into<String>) -> Error {
         CommonError::invalid_value(name, reason).into()
+    }
+
+    /// Whether the failure is only that the reader of standard output went away (`manus ... |
+    /// head -1`): a command then stops quietly, as Unix tools do.
+    pub fn is_closed_pipe(&self) -> bool {
+        let broken = |e: &std::io::Error| e.kind() == std::io::ErrorKind::BrokenPipe;
+        match self {
+            Error::Stdout(e) | Error::Stream(StreamError::Io(e)) => broken(e),
+            _ => false,
+        }
     }
 
     /// Whether this is the input's fault or the machine's.
@@ -92,7 +106,7 @@ impl Error {
                 StudyError::Plot(_) => Io,
                 _ => Input,
             },
-            Error::Write(_) | Error::Plot(_) => Io,
+            Error::Write(_) | Error::Plot(_) | Error::Stdout(_) => Io,
             Error::Stream(StreamError::Io(_)) => Io,
             _ => Input,
         }

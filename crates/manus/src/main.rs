@@ -32,9 +32,28 @@ use manus::sim::simulate::{SimConfig, Simulator};
 use manus::Error;
 use nalgebra::Vector3;
 
+/// `print!` that hands a failed write back as an error instead of panicking (a closed pipe:
+/// `manus model info | head -1`).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout(), $($arg)*).map_err(Error::Stdout)?
+    }};
+}
+
+/// `println!` as [`out!`] is `print!`.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*).map_err(Error::Stdout)?
+    }};
+}
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader went away: stop quietly, as Unix tools do.
+        Err(e) if e.is_closed_pipe() => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(e.kind().exit_code())
@@ -63,7 +82,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 );
             }
             write_file(&out, result.table.to_text().as_bytes())?;
-            println!(
+            outln!(
                 "{} frames at {rate} Hz, {} channels (activations by eq. 3, A = {}, {} s delay)",
                 result.table.time.len(),
                 result.table.columns.len(),
@@ -83,7 +102,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         } => {
             use manus::study::surgery;
             if list {
-                print!("{}", report::transfer_presets_text());
+                out!("{}", report::transfer_presets_text());
                 return Ok(());
             }
             let custom = custom.procedure(motion.as_deref())?;
@@ -103,7 +122,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             for note in notes {
                 eprintln!("note: {note}");
             }
-            print!("{}", report::transfer_summary(&procedure, &arms, &out));
+            out!("{}", report::transfer_summary(&procedure, &arms, &out));
             Ok(())
         }
         Command::Simulate {
@@ -160,7 +179,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 b.finish_and_clear();
             }
             let finished = sink.finish()?;
-            print!("{}", report::simulation_summary(model, &name, &finished));
+            out!("{}", report::simulation_summary(model, &name, &finished));
             Ok(())
         }
         Command::Stream { input } => {
@@ -195,7 +214,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             )?;
             warnings.iter().for_each(|w| eprintln!("warning: {w}"));
             write_file(&out, page.as_bytes())?;
-            println!(
+            outln!(
                 "{} ({} kB): open it in a browser",
                 out.display(),
                 page.len() / 1000
@@ -232,7 +251,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 manus::study::batch::summary_csv(&outcomes).as_bytes(),
             )?;
             let (counts, errors) = manus::study::batch::outcome_text(&outcomes);
-            println!("{counts}");
+            outln!("{counts}");
             eprint!("{errors}");
             let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
             if failed == 0 {
@@ -262,11 +281,11 @@ fn run(cli: Cli) -> Result<(), Error> {
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
                 let report =
                     manus::present::bench::batch_scaling(&model, &t, &config, trials, threads)?;
-                print!("{}", report.to_text());
+                out!("{}", report.to_text());
                 return Ok(());
             }
             let report = manus::present::bench::run(&model, &t, &config, passes, !no_clarabel)?;
-            print!("{}", report.to_text(&model, &t.name, &config));
+            out!("{}", report.to_text(&model, &t.name, &config));
             Ok(())
         }
         Command::InverseDynamics {
@@ -320,7 +339,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             let q = posture_of(&model, q.as_deref())?;
             let sweep = sweep.map(|dof| (dof, points));
             let text = moment_arms::report(&model, &q, sweep.as_ref(), format == Format::Csv)?;
-            print!("{text}");
+            out!("{text}");
             Ok(())
         }
     }
@@ -331,22 +350,22 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
         ModelCommand::Info { source, format } => {
             let loaded = source.load()?;
             match format {
-                Format::Table => print!("{}", report::loaded_model_info(&loaded)),
-                Format::Csv => print!("{}", report::muscle_csv(&loaded.model)),
+                Format::Table => out!("{}", report::loaded_model_info(&loaded)),
+                Format::Csv => out!("{}", report::muscle_csv(&loaded.model)),
             }
         }
-        ModelCommand::List => print!("{}", report::builtin_models_text()),
+        ModelCommand::List => out!("{}", report::builtin_models_text()),
         ModelCommand::Capacity { source, q } => {
             let model = source.load()?.model;
             let q = posture_of(&model, q.as_deref())?;
             let mut data = KinematicsData::new(&model);
             manus::kinematics::kinematics_at(&model, &mut data, &q)?;
-            print!(
+            out!(
                 "{}",
                 report::capacity_table(&model, &data, &MuscleConstants::PAPER)
             );
             match report::pure_torque_reach(&model, &data) {
-                Some(rows) => print!("{}", report::pure_torque_text(&rows)),
+                Some(rows) => out!("{}", report::pure_torque_text(&rows)),
                 None => eprintln!("warning: the pure-torque check failed (conic solver)"),
             }
         }
@@ -365,7 +384,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
                 manus::kinematics::DEFAULT_GRAVITY,
                 &MuscleConstants::PAPER,
             )?;
-            print!("{}", manus::sim::force_set::force_set_text(&model, &fs));
+            out!("{}", manus::sim::force_set::force_set_text(&model, &fs));
             if let Some(out) = out {
                 let title = format!(
                     "finger {finger} of {}: feasible fingertip forces",
@@ -399,7 +418,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
                 gravity,
                 &MuscleConstants::PAPER,
             )?;
-            print!(
+            out!(
                 "{}",
                 manus::sim::relaxed::relaxed_text(&model, &start, &relaxed)
             );
@@ -432,12 +451,12 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
         }
         ModelCommand::Paths { source, muscle } => {
             let loaded = source.load()?;
-            print!("{}", report::muscle_paths(&loaded.spec, muscle.as_deref())?);
+            out!("{}", report::muscle_paths(&loaded.spec, muscle.as_deref())?);
         }
         ModelCommand::Check { file } => {
             let (_, model) =
                 anatomy::load(&file).map_err(manus::input::source::ModelLoadError::from)?;
-            println!("{}: ok: {}", file.display(), report::model_summary(&model));
+            outln!("{}: ok: {}", file.display(), report::model_summary(&model));
         }
     }
     Ok(())
@@ -445,7 +464,7 @@ fn model_command(command: ModelCommand) -> Result<(), Error> {
 
 fn motion_command(command: MotionCommand) -> Result<(), Error> {
     match command {
-        MotionCommand::List => print!("{}", report::builtin_motions_text()),
+        MotionCommand::List => out!("{}", report::builtin_motions_text()),
         MotionCommand::Show { name } => {
             let spec = match motions::builtin(&name) {
                 Some(s) => s,
@@ -465,7 +484,7 @@ fn motion_command(command: MotionCommand) -> Result<(), Error> {
                         .map_err(|e| CommonError::invalid_file(Path::new(&name), e))?
                 }
             };
-            print!("{}", report::motion_summary(&spec));
+            out!("{}", report::motion_summary(&spec));
         }
         MotionCommand::Export {
             motion,

@@ -181,6 +181,50 @@ fn every_command_has_help_and_a_row_in_the_readme() {
     assert!(leaves >= 20, "only {leaves} commands found");
 }
 
+/// A reader that goes away (`manus model info | head -1`) stops a printing command quietly, with
+/// exit code 0, as Unix tools do: the pipe is closed before the command writes, so its first
+/// write fails (a panic on "Broken pipe" was exit 101).
+#[test]
+fn a_closed_pipe_is_a_quiet_exit() {
+    let out_dir = fresh_dir("closed-pipe");
+    let out = out_dir.to_string_lossy().into_owned();
+    for args in [
+        &["model", "list"][..],
+        &["model", "info"],
+        &["model", "info", "--format", "csv"],
+        &["model", "capacity"],
+        &["model", "force-set", "--finger", "2"],
+        &["model", "relaxed"],
+        &["model", "paths", "--muscle", "EIP"],
+        &[
+            "model",
+            "check",
+            "../../fixtures/models/test/two_link_finger.ron",
+        ],
+        &["moment-arms", "--sweep", "mcp2_flexion"],
+        &["moment-arms", "--format", "csv"],
+        &["motion", "list"],
+        &["motion", "show", "pinch"],
+        &["transfer", "--list"],
+        &["simulate", "--motion", "pinch", "--out", &out],
+        &["stream", "--rate", "100"],
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_manus"))
+            .args(args)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let done = child.wait_with_output().unwrap();
+        let stderr = text(&done.stderr);
+        assert_eq!(done.status.code(), Some(0), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+    let _ = std::fs::remove_dir_all(&out_dir);
+}
+
 #[test]
 fn moment_arms_of_the_default_model_match_the_closed_form() {
     let path = fixtures().join("test/two_link_finger.ron");
