@@ -25,11 +25,11 @@ STAGES = [
     ("muscle paths + R", "manus_kinematics::path::muscle_paths"),
     ("inverse dynamics", "manus_kinematics::dynamics::inverse_dynamics"),
     ("passive moments", "manus_kinematics::passive::passive_torques"),
-    ("force bounds", "manus::simulate::fill_bounds"),
+    ("force bounds", "manus::sim::simulate::fill_bounds"),
     ("static optimisation", "manus_optim::stage::StaticStage::solve"),
     ("activation/strain", "manus_optim::activation::activation_strain"),
 ]
-STEP = "manus::simulate::Simulator::step"
+STEP = "manus::sim::simulate::Simulator::step"
 
 
 def main():
