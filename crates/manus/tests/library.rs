@@ -46,7 +46,34 @@ fn trial_statistics_agree_with_the_frames() {
         settle: false,
         ..SimConfig::default()
     };
-    let trial = Simulator::new(model, config).unwrap().run(&t).unwrap();
+    let trial = Simulator::new(model.clone(), config)
+        .unwrap()
+        .run(&t)
+        .unwrap();
+    // A muscle's series, its peak and its mean over a window, against the frames themselves.
+    let edc = model.muscle_id("EDC").unwrap().index();
+    let a = trial.series(|f| f.activation[edc]);
+    assert_eq!(a.len(), trial.frames.len());
+    let (t_peak, peak) = trial.peak(&a).unwrap();
+    let k = trial.frames.iter().position(|f| f.time == t_peak).unwrap();
+    assert_eq!(trial.frames[k].activation[edc], peak);
+    assert!(a.iter().all(|x| *x <= peak) && a[..k].iter().all(|x| *x < peak));
+    let window: Vec<f64> = trial
+        .frames
+        .iter()
+        .filter(|f| f.time >= 0.5 - 1e-9 && f.time < 1.0 - 1e-9)
+        .map(|f| f.activation[edc])
+        .collect();
+    assert_eq!(window.len(), 50);
+    let mean = window.iter().sum::<f64>() / 50.0;
+    assert!((trial.mean_over(&a, 0.5, 1.0) - mean).abs() <= 1e-15 * mean.abs().max(1.0));
+    let c: f64 = trial.frames[k]
+        .force
+        .iter()
+        .zip(model.muscle_f_max())
+        .map(|(f, fm)| (f / fm) * (f / fm))
+        .sum();
+    assert!((trial.frames[k].criterion(&model) - c).abs() <= 1e-12 * c);
     let counts = trial.status_counts();
     assert_eq!(counts.values().sum::<usize>(), trial.frames.len());
     assert_eq!(

@@ -25,5 +25,5 @@ pub(crate) fn column(
         .muscle_id(muscle)
         .ok_or(format!("the default model has no {muscle}"))?
         .index();
-    Ok(trial.frames.iter().map(|f| get(f, i)).collect())
+    Ok(trial.series(|f| get(f, i)))
 }
